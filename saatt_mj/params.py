@@ -1,0 +1,168 @@
+"""Parameters: Table II of the paper as defaults, plus the values the paper leaves unnamed.
+
+Every value the paper does not give is explained in ``docs/paper_mapping.md``.
+Override with ``dataclasses.replace`` or :func:`params_from_dict` (e.g. from TOML).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+from saatt_mj.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class EnvironmentParams:
+    """The simulated world (Table II, Environment; Experimental Setup)."""
+
+    room_width_m: float = 10.0
+    room_height_m: float = 10.0
+    r_wc_m: float = 0.4
+    r_ped_m: float = 0.3
+    v_max_mps: float = 1.5
+    omega_max_radps: float = 1.0
+    dt_s: float = 0.1
+    max_steps: int = 1000
+    goal_tolerance_m: float = 0.5
+
+    @property
+    def collision_distance_m(self) -> float:
+        """Centre distance below which a step counts as a collision (r_wc + r_ped)."""
+        return self.r_wc_m + self.r_ped_m
+
+
+@dataclass(frozen=True)
+class TriggerParams:
+    """LLM call scheduling, Eqs. 1-3 (``eq:trigger``, ``eq:t_periodic``, ``eq:t_risk``)."""
+
+    t_period_steps: int = 30
+    d_risk_m: float = 3.0
+    dt_min_steps: int = 15
+    k: int = 8
+    temperature: float = 0.7
+
+
+@dataclass(frozen=True)
+class RolloutParams:
+    """Rollout scorer, Eqs. 4-7 (``eq:ped_velocity`` .. ``eq:total``)."""
+
+    horizon_steps: int = 30
+    alpha_yield: float = 0.2
+    alpha_rush: float = 1.5
+    d_safe_m: float = 2.0
+    w_p: float = 10.0
+    w_s: float = 20.0
+    lambda_c: float = 50.0
+    lambda_b: float = 100.0
+
+
+@dataclass(frozen=True)
+class IntentThresholds:
+    """d*_stop, d*_slow (clearances, m) and v*_slow (m/s) of Eq. 8 for one intent."""
+
+    d_stop_m: float
+    d_slow_m: float
+    v_slow_mps: float
+
+
+@dataclass(frozen=True)
+class PlannerParams:
+    """Rule-based motion planner, Eq. 8 (``eq:v_ref``) and Eq. 9 (``eq:bubble``)."""
+
+    v_nom_mps: float = 1.5
+    d_slow_m: float = 1.0
+    d_stop_m: float = 0.6
+    m_bubble_m: float = 0.3
+    # Unnamed in the paper (docs/paper_mapping.md):
+    yield_thresholds: IntentThresholds = IntentThresholds(1.0, 2.0, 0.5)
+    rush_thresholds: IntentThresholds = IntentThresholds(0.6, 1.0, 0.75)
+    m_personal_m: float = 0.15
+    m_group_m: float = 0.15
+    forward_cone_deg: float = 100.0
+    rush_lateral_offset_m: float = 1.2
+    rush_active_distance_m: float = 3.0
+    detour_clearance_m: float = 0.3
+    group_distance_m: float = 3.6
+    still_speed_mps: float = 0.1
+    waypoint_lookahead_m: float = 2.0
+
+
+@dataclass(frozen=True)
+class PursuitParams:
+    """Pure pursuit, Eqs. 10-11 (``eq:omega``, ``eq:accel``)."""
+
+    k_theta: float = 2.0
+    k_v: float = 1.0
+    omega_min_radps: float = -1.0
+    omega_max_radps: float = 1.0
+    # Unnamed in the paper: a power wheelchair's acceleration limits (m/s^2).
+    a_min_mps2: float = -1.5
+    a_max_mps2: float = 1.0
+
+
+@dataclass(frozen=True)
+class AStarParams:
+    """A* baseline: occupancy grid and path following (all unnamed in the paper)."""
+
+    resolution_m: float = 0.1
+    ped_inflation_m: float = 0.8
+    wall_inflation_m: float = 0.45
+    lookahead_m: float = 1.0
+
+
+@dataclass(frozen=True)
+class SFMParams:
+    """Social Force Model baseline, Eq. 12 (``eq:sfm``); constants unnamed in the paper."""
+
+    goal_strength: float = 1.0
+    ped_strength: float = 2.0
+    ped_range_m: float = 0.5
+    wall_strength: float = 1.0
+    wall_range_m: float = 0.3
+    subgoal_distance_m: float = 1.0
+    interaction_radius_m: float = 4.0
+
+
+@dataclass(frozen=True)
+class Params:
+    """Every parameter of one run."""
+
+    env: EnvironmentParams = field(default_factory=EnvironmentParams)
+    trigger: TriggerParams = field(default_factory=TriggerParams)
+    rollout: RolloutParams = field(default_factory=RolloutParams)
+    planner: PlannerParams = field(default_factory=PlannerParams)
+    pursuit: PursuitParams = field(default_factory=PursuitParams)
+    astar: AStarParams = field(default_factory=AStarParams)
+    sfm: SFMParams = field(default_factory=SFMParams)
+
+
+def _replace_from_dict(obj: Any, values: dict[str, Any], where: str) -> Any:
+    names = {f.name: f for f in dataclasses.fields(obj)}
+    changes: dict[str, Any] = {}
+    for key, value in values.items():
+        if key not in names:
+            raise ConfigError(f"unknown parameter {where}{key!r}; valid: {sorted(names)}")
+        current = getattr(obj, key)
+        if dataclasses.is_dataclass(current):
+            if not isinstance(value, dict):
+                raise ConfigError(f"parameter {where}{key} must be a table")
+            changes[key] = _replace_from_dict(current, value, f"{where}{key}.")
+        elif isinstance(current, bool) or not isinstance(current, (int, float)):
+            changes[key] = value
+        else:
+            if not isinstance(value, (int, float)) or isinstance(value, bool):
+                raise ConfigError(f"parameter {where}{key} must be a number, got {value!r}")
+            changes[key] = type(current)(value)
+    return dataclasses.replace(obj, **changes)
+
+
+def params_from_dict(values: dict[str, Any], base: Params | None = None) -> Params:
+    """Return ``base`` (default: Table II) with the nested overrides in ``values``."""
+    return _replace_from_dict(base or Params(), values, "")
+
+
+def params_to_dict(params: Params) -> dict[str, Any]:
+    """Plain nested dict of every parameter (for run.json and hashing)."""
+    return dataclasses.asdict(params)

@@ -1,0 +1,357 @@
+"""Load, validate and sample scenario specs.
+
+A spec (TOML) declares the room, the start and goal distributions and the pedestrians.
+Every number may be a scalar or a ``[low, high]`` uniform range. Pedestrians are placed
+either absolutely (``x``, ``y``) or relative to the start-goal segment (``along``: fraction
+of the way from start to goal, ``offset_m``: signed lateral offset, left positive).
+
+Pedestrian kinds:
+  * ``standing``        one still person.
+  * ``conversing_pair`` two still people face to face, a true social group, their axis
+                        across the wheelchair's path so the path runs through their gap
+                        (``spacing_m`` is the centre distance).
+  * ``crossing``        walks horizontally (along x) across the path at ``speed_mps``,
+                        timed to reach the path point when the wheelchair would.
+  * ``path``            walks absolute ``waypoints`` at ``speed_mps``.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from saatt_mj.errors import ScenarioError
+from saatt_mj.paths import tasks_dir
+from saatt_mj.types import Layout, PedestrianScript
+
+_TOP_KEYS = {"name", "description", "room", "start", "goal", "pedestrians", "min_start_goal_m"}
+_ROOM_KEYS = {"width_m", "height_m"}
+_START_KEYS = {"x", "y", "theta"}
+_GOAL_KEYS = {"x", "y"}
+_PED_KEYS = {
+    "standing": {"kind", "x", "y", "along", "offset_m", "facing_deg", "radius_m", "behaviour"},
+    "conversing_pair": {"kind", "along", "offset_m", "spacing_m", "radius_m"},
+    "crossing": {
+        "kind", "along", "offset_m", "speed_mps", "side", "radius_m", "meet_speed_mps",
+        "meet_lag_s", "behaviour",
+    },
+    "path": {"kind", "waypoints", "speed_mps", "start_delay_s", "radius_m", "behaviour"},
+}
+_BEHAVIOURS = {"constant_velocity", "yield", "rush"}
+_WALL_MARGIN_M = 0.05
+_WHEELCHAIR_RADIUS_M = 0.4
+
+
+def _pt(p: Any) -> tuple[float, float]:
+    return (float(p[0]), float(p[1]))
+
+
+class Range:
+    """A scalar or uniform ``[low, high]`` range from a spec field."""
+
+    def __init__(self, value: Any, field: str, low_bound: float | None = None) -> None:
+        if isinstance(value, bool) or not isinstance(value, (int, float, list)):
+            raise ScenarioError(f"{field}: expected a number or [low, high], got {value!r}")
+        if isinstance(value, list):
+            if len(value) != 2 or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) for v in value
+            ):
+                raise ScenarioError(f"{field}: a range must be [low, high] numbers, got {value!r}")
+            lo, hi = float(value[0]), float(value[1])
+        else:
+            lo = hi = float(value)
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            raise ScenarioError(f"{field}: values must be finite, got {value!r}")
+        if lo > hi:
+            raise ScenarioError(f"{field}: range low {lo} is above high {hi}")
+        if low_bound is not None and lo < low_bound:
+            raise ScenarioError(f"{field}: must be at least {low_bound}, got {lo}")
+        self.lo, self.hi, self.field = lo, hi, field
+
+    def sample(self, rng: np.random.Generator) -> float:
+        return self.lo if self.lo == self.hi else float(rng.uniform(self.lo, self.hi))
+
+
+def _table(data: Any, field: str, keys: set[str]) -> dict[str, Any]:
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{field}: expected a table, got {type(data).__name__}")
+    unknown = sorted(set(data) - keys)
+    if unknown:
+        raise ScenarioError(f"{field}: unknown key(s) {unknown}; valid keys: {sorted(keys)}")
+    return data
+
+
+@dataclass(frozen=True)
+class ScenarioSpec:
+    """A validated scenario; :meth:`sample` turns a seed into a :class:`Layout`."""
+
+    name: str
+    description: str
+    width_m: float
+    height_m: float
+    raw: dict[str, Any]
+    source: str
+
+    # ------------------------------------------------------------------ sampling
+    def rng_for(self, seed: int) -> np.random.Generator:
+        """The layout generator: a function of the scenario name and the seed only."""
+        return np.random.default_rng([int(seed), zlib.crc32(self.name.encode())])
+
+    def sample(self, seed: int) -> Layout:
+        """Sample the layout of episode ``seed`` (same for every method and world)."""
+        rng = self.rng_for(seed)
+        raw = self.raw
+        min_dist = float(raw.get("min_start_goal_m", 0.0))
+        for _ in range(100):
+            sx = Range(raw["start"]["x"], "start.x").sample(rng)
+            sy = Range(raw["start"]["y"], "start.y").sample(rng)
+            gx = Range(raw["goal"]["x"], "goal.x").sample(rng)
+            gy = Range(raw["goal"]["y"], "goal.y").sample(rng)
+            if math.hypot(gx - sx, gy - sy) >= max(min_dist, 1e-6):
+                break
+        else:
+            raise ScenarioError(f"min_start_goal_m: {min_dist} m cannot be met by start/goal ranges")
+        theta_spec = raw["start"].get("theta", "toward_goal")
+        heading = math.atan2(gy - sy, gx - sx)
+        if theta_spec == "toward_goal":
+            theta = heading
+        else:
+            theta = math.radians(Range(theta_spec, "start.theta").sample(rng))
+        peds: list[PedestrianScript] = []
+        groups: list[tuple[int, ...]] = []
+        for i, ped in enumerate(raw.get("pedestrians", [])):
+            new = self._sample_pedestrian(ped, i, len(peds), rng, (sx, sy), (gx, gy))
+            if ped["kind"] == "conversing_pair":
+                groups.append(tuple(p.id for p in new))
+            peds.extend(new)
+        layout = Layout(
+            scenario=self.name,
+            seed=int(seed),
+            room_width_m=self.width_m,
+            room_height_m=self.height_m,
+            start=(float(sx), float(sy), float(theta)),
+            goal=(gx, gy),
+            pedestrians=tuple(peds),
+            groups=tuple(groups),
+            description=self.description,
+        )
+        self._check_layout(layout)
+        return layout
+
+    def _sample_pedestrian(
+        self,
+        ped: dict[str, Any],
+        index: int,
+        next_id: int,
+        rng: np.random.Generator,
+        start: tuple[float, float],
+        goal: tuple[float, float],
+    ) -> list[PedestrianScript]:
+        field = f"pedestrians[{index}]"
+        kind = ped["kind"]
+        radius = Range(ped.get("radius_m", 0.3), f"{field}.radius_m", 0.05).sample(rng)
+        behaviour = ped.get("behaviour", "constant_velocity")
+        s, g = np.asarray(start), np.asarray(goal)
+        seg = g - s
+        length = float(np.linalg.norm(seg))
+        u = seg / length
+        left = np.array([-u[1], u[0]])
+
+        def relative_point() -> np.ndarray:
+            along = Range(ped.get("along", 0.5), f"{field}.along", 0.0).sample(rng)
+            offset = Range(ped.get("offset_m", 0.0), f"{field}.offset_m").sample(rng)
+            return s + along * seg + offset * left
+
+        if kind == "standing":
+            if "x" in ped or "y" in ped:
+                p = np.array(
+                    [
+                        Range(ped.get("x", 0.0), f"{field}.x").sample(rng),
+                        Range(ped.get("y", 0.0), f"{field}.y").sample(rng),
+                    ]
+                )
+            else:
+                p = relative_point()
+            facing = ped.get("facing_deg")
+            facing_rad = math.radians(Range(facing, f"{field}.facing_deg").sample(rng)) if facing is not None else None
+            return [PedestrianScript(next_id, (_pt(p),), 0.0, 0.0, radius, facing_rad, behaviour)]
+        if kind == "conversing_pair":
+            centre = relative_point()
+            spacing = Range(ped["spacing_m"], f"{field}.spacing_m", 2 * radius).sample(rng)
+            p1, p2 = centre + left * spacing / 2, centre - left * spacing / 2
+            yaw1 = math.atan2(*(p2 - p1)[::-1])
+            yaw2 = math.atan2(*(p1 - p2)[::-1])
+            return [
+                PedestrianScript(next_id, (_pt(p1),), 0.0, 0.0, radius, yaw1),
+                PedestrianScript(next_id + 1, (_pt(p2),), 0.0, 0.0, radius, yaw2),
+            ]
+        if kind == "crossing":
+            meet = relative_point()
+            speed = Range(ped["speed_mps"], f"{field}.speed_mps", 0.01).sample(rng)
+            meet_speed = Range(ped.get("meet_speed_mps", 1.5), f"{field}.meet_speed_mps", 0.01).sample(rng)
+            lag = Range(ped.get("meet_lag_s", 0.75), f"{field}.meet_lag_s", 0.0).sample(rng)
+            side = ped.get("side", "random")
+            if side not in ("left", "right", "random"):
+                raise ScenarioError(f"{field}.side: expected left, right or random, got {side!r}")
+            if side == "random":
+                side = "left" if rng.random() < 0.5 else "right"
+            # Time the wheelchair needs to reach the meeting point at nominal speed.
+            t_meet = float(np.linalg.norm(meet - s)) / meet_speed + lag
+            direction = 1.0 if side == "left" else -1.0  # left: starts at small x, walks +x
+            x_edge = radius + _WALL_MARGIN_M + 0.1
+            x_start_limit = x_edge if direction > 0 else self.width_m - x_edge
+            x_end = self.width_m - x_edge if direction > 0 else x_edge
+            available = abs(meet[0] - x_start_limit)
+            walk = min(speed * t_meet, available)
+            x0 = meet[0] - direction * walk
+            delay = t_meet - walk / speed
+            return [
+                PedestrianScript(
+                    next_id, (_pt((x0, meet[1])), _pt((x_end, meet[1]))), speed, delay, radius, None, behaviour
+                )
+            ]
+        if kind == "path":
+            wps = ped["waypoints"]
+            if not isinstance(wps, list) or not wps or not all(
+                isinstance(w, list) and len(w) == 2 for w in wps
+            ):
+                raise ScenarioError(f"{field}.waypoints: expected a list of [x, y] pairs")
+            speed = Range(ped.get("speed_mps", 0.0), f"{field}.speed_mps", 0.0).sample(rng)
+            delay = Range(ped.get("start_delay_s", 0.0), f"{field}.start_delay_s", 0.0).sample(rng)
+            waypoints = tuple((float(w[0]), float(w[1])) for w in wps)
+            return [PedestrianScript(next_id, waypoints, speed, delay, radius, None, behaviour)]
+        raise AssertionError(kind)
+
+    def _check_layout(self, layout: Layout) -> None:
+        """Positions inside the room, no overlapping bodies at t = 0."""
+        w, h = self.width_m, self.height_m
+
+        def inside(p: tuple[float, float], r: float, what: str) -> None:
+            if not (r <= p[0] <= w - r and r <= p[1] <= h - r):
+                raise ScenarioError(
+                    f"{what}: position ({p[0]:.2f}, {p[1]:.2f}) with radius {r} m lies outside "
+                    f"the {w} m x {h} m room (seed {layout.seed})"
+                )
+
+        inside(layout.start[:2], _WHEELCHAIR_RADIUS_M, "start")
+        inside(layout.goal, 0.0, "goal")
+        bodies = [("start", np.asarray(layout.start[:2]), _WHEELCHAIR_RADIUS_M)]
+        for ped in layout.pedestrians:
+            for k, wp in enumerate(ped.waypoints):
+                inside(wp, ped.radius_m, f"pedestrians (id {ped.id}) waypoint {k}")
+            bodies.append((f"pedestrian id {ped.id}", ped.state_at(0.0)[0], ped.radius_m))
+        for i in range(len(bodies)):
+            for j in range(i + 1, len(bodies)):
+                (na, pa, ra), (nb, pb, rb) = bodies[i], bodies[j]
+                if float(np.linalg.norm(pa - pb)) < ra + rb:
+                    raise ScenarioError(
+                        f"pedestrians: bodies overlap at t = 0: {na} and {nb} "
+                        f"(centre distance {np.linalg.norm(pa - pb):.2f} m < {ra + rb:.2f} m, "
+                        f"seed {layout.seed})"
+                    )
+        for ped in layout.pedestrians:
+            if float(np.linalg.norm(ped.state_at(0.0)[0] - np.asarray(layout.goal))) < ped.radius_m + 0.5:
+                raise ScenarioError(f"pedestrians: id {ped.id} stands on the goal (seed {layout.seed})")
+
+
+def _validate(raw: dict[str, Any], source: str) -> ScenarioSpec:
+    _table(raw, "scenario", _TOP_KEYS)
+    for key in ("name", "room", "start", "goal"):
+        if key not in raw:
+            raise ScenarioError(f"{key}: missing (required keys: name, room, start, goal)")
+    if not isinstance(raw["name"], str) or not raw["name"]:
+        raise ScenarioError(f"name: expected a non-empty string, got {raw['name']!r}")
+    room = _table(raw["room"], "room", _ROOM_KEYS)
+    width = Range(room.get("width_m", 10.0), "room.width_m", 1.0)
+    height = Range(room.get("height_m", 10.0), "room.height_m", 1.0)
+    if width.lo != width.hi or height.lo != height.hi:
+        raise ScenarioError("room: width_m and height_m must be single numbers")
+    start = _table(raw["start"], "start", _START_KEYS)
+    goal = _table(raw["goal"], "goal", _GOAL_KEYS)
+    for table, name, keys in ((start, "start", ("x", "y")), (goal, "goal", ("x", "y"))):
+        for key in keys:
+            if key not in table:
+                raise ScenarioError(f"{name}.{key}: missing")
+            r = Range(table[key], f"{name}.{key}")
+            limit = width.lo if key == "x" else height.lo
+            if r.lo < 0 or r.hi > limit:
+                raise ScenarioError(
+                    f"{name}.{key}: range [{r.lo}, {r.hi}] lies outside the room [0, {limit}]"
+                )
+    theta = start.get("theta", "toward_goal")
+    if theta != "toward_goal":
+        Range(theta, "start.theta")
+    peds = raw.get("pedestrians", [])
+    if not isinstance(peds, list):
+        raise ScenarioError("pedestrians: expected an array of tables ([[pedestrians]])")
+    for i, ped in enumerate(peds):
+        field = f"pedestrians[{i}]"
+        if not isinstance(ped, dict) or "kind" not in ped:
+            raise ScenarioError(f"{field}.kind: missing; valid kinds: {sorted(_PED_KEYS)}")
+        if ped["kind"] not in _PED_KEYS:
+            raise ScenarioError(f"{field}.kind: unknown kind {ped['kind']!r}; valid: {sorted(_PED_KEYS)}")
+        _table(ped, field, _PED_KEYS[ped["kind"]])
+        if ped.get("behaviour", "constant_velocity") not in _BEHAVIOURS:
+            raise ScenarioError(
+                f"{field}.behaviour: unknown {ped['behaviour']!r}; valid: {sorted(_BEHAVIOURS)}"
+            )
+        for key in ("x", "y"):
+            if key in ped:
+                r = Range(ped[key], f"{field}.{key}")
+                limit = width.lo if key == "x" else height.lo
+                if r.lo < 0 or r.hi > limit:
+                    raise ScenarioError(
+                        f"{field}.{key}: range [{r.lo}, {r.hi}] lies outside the room [0, {limit}]"
+                    )
+        for key in ("along",):
+            if key in ped:
+                r = Range(ped[key], f"{field}.{key}")
+                if r.lo < 0 or r.hi > 1:
+                    raise ScenarioError(f"{field}.{key}: must lie in [0, 1], got [{r.lo}, {r.hi}]")
+        for key in ("speed_mps", "spacing_m", "radius_m", "start_delay_s", "meet_speed_mps"):
+            if key in ped:
+                Range(ped[key], f"{field}.{key}", 0.0)
+        if ped["kind"] == "crossing" and "speed_mps" not in ped:
+            raise ScenarioError(f"{field}.speed_mps: missing (crossing pedestrians need a speed)")
+        if ped["kind"] == "conversing_pair" and "spacing_m" not in ped:
+            raise ScenarioError(f"{field}.spacing_m: missing (the pair's centre distance)")
+        if ped["kind"] == "path" and "waypoints" not in ped:
+            raise ScenarioError(f"{field}.waypoints: missing")
+    spec = ScenarioSpec(
+        name=raw["name"],
+        description=str(raw.get("description", "")),
+        width_m=width.lo,
+        height_m=height.lo,
+        raw=raw,
+        source=source,
+    )
+    for seed in range(10):  # placement errors (overlaps, outside the room) show up at load time
+        spec.sample(seed)
+    return spec
+
+
+def available() -> list[str]:
+    """Names of the scenarios shipped in tasks/."""
+    return sorted(p.stem for p in tasks_dir().glob("*.toml"))
+
+
+def load(name_or_path: str | Path) -> ScenarioSpec:
+    """Load and validate a scenario by name (``"B"``) or by path to a TOML file."""
+    path = Path(name_or_path)
+    if path.suffix != ".toml":
+        path = tasks_dir() / f"{name_or_path}.toml"
+        if not path.is_file():
+            raise ScenarioError(f"unknown scenario {str(name_or_path)!r}; available: {available()}")
+    if not path.is_file():
+        raise ScenarioError(f"scenario file {str(path)!r} not found")
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML: {exc}") from exc
+    return _validate(raw, str(path))
