@@ -80,13 +80,15 @@ class PlannerParams:
     rush_thresholds: IntentThresholds = IntentThresholds(0.6, 1.0, 0.75)
     m_personal_m: float = 0.15
     m_group_m: float = 0.15
-    forward_cone_deg: float = 100.0
+    ahead_half_angle_deg: float = 90.0
     rush_lateral_offset_m: float = 1.2
     rush_active_distance_m: float = 3.0
+    rush_prediction_s: float = 2.0
     detour_clearance_m: float = 0.3
     group_distance_m: float = 3.6
     still_speed_mps: float = 0.1
     waypoint_lookahead_m: float = 2.0
+    detour_lookahead_m: float = 1.0
 
 
 @dataclass(frozen=True)

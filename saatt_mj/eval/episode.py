@@ -106,6 +106,9 @@ def run_episode(
     if failure:
         metrics["success"] = 0.0
     extras = dict(world.episode_extras())
+    method_extras = getattr(method, "episode_extras", None)
+    if method_extras is not None:
+        extras.update(method_extras())
     result = EpisodeResult(
         layout=layout,
         method=method.name,

@@ -1,0 +1,106 @@
+"""A rule-based hypothesis source: intents from speed trends, groups from stillness.
+
+The first hypothesis is the rule reading of the scene: a pedestrian whose speed fell
+by more than ``TREND_MPS`` over the history is yielding, one whose speed rose by more
+is rushing, the rest keep constant velocity; still pedestrians (speed below
+``still_speed_mps``) closer than ``group_distance_m`` to each other form a group. The
+other k - 1 hypotheses perturb it: each intent is replaced by one of the other two
+with probability ``0.5 * temperature`` and each group dropped with probability
+``0.2 * temperature``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from saatt_mj.hypotheses.base import GenerationResult, Scene
+from saatt_mj.params import PlannerParams
+from saatt_mj.types import INTENTS, Hypothesis, Observation
+
+TREND_MPS = 0.1
+
+
+def speed_trend(scene: Scene, ped_id: int) -> float:
+    """Speed now minus speed at the start of the history (m/s); 0 if unseen."""
+    first = None
+    for o in scene.history:
+        for p in o.pedestrians:
+            if p.id == ped_id:
+                first = p
+                break
+        if first is not None:
+            break
+    now = next((p for p in scene.obs.pedestrians if p.id == ped_id), None)
+    if first is None or now is None:
+        return 0.0
+    return now.speed - first.speed
+
+
+def still_groups(obs: Observation, still_speed_mps: float, group_distance_m: float) -> list[list[int]]:
+    """Connected groups (>= 2) of still pedestrians closer than ``group_distance_m``."""
+    still = [p for p in obs.pedestrians if p.speed < still_speed_mps]
+    parent = {p.id: p.id for p in still}
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            i = parent[i]
+        return i
+
+    for a in range(len(still)):
+        for b in range(a + 1, len(still)):
+            pa, pb = still[a], still[b]
+            if math.hypot(pa.x - pb.x, pa.y - pb.y) < group_distance_m:
+                parent[find(pa.id)] = find(pb.id)
+    comps: dict[int, list[int]] = {}
+    for p in still:
+        comps.setdefault(find(p.id), []).append(p.id)
+    return sorted(sorted(c) for c in comps.values() if len(c) >= 2)
+
+
+def _rationale(intents: dict[int, str], groups: list[list[int]]) -> str:
+    parts = [f"pedestrian {i} will {'keep its pace' if v == 'constant_velocity' else v}"
+             for i, v in sorted(intents.items())]
+    if groups:
+        parts.append("pedestrians " + " and ".join("+".join(map(str, g)) for g in groups)
+                     + " are conversing, so I keep out of their space")
+    return ("; ".join(parts) + ".").capitalize() if parts else "Nobody is around."
+
+
+class HeuristicSource:
+    """Rule-based hypotheses (no model): deterministic base reading plus seeded variants."""
+
+    name = "heuristic"
+    model_id = "heuristic"
+
+    def __init__(self, planner: PlannerParams | None = None) -> None:
+        self.planner = planner or PlannerParams()
+
+    def base_hypothesis(self, scene: Scene) -> Hypothesis:
+        intents = {}
+        for p in scene.obs.pedestrians:
+            trend = speed_trend(scene, p.id)
+            intents[p.id] = "yield" if trend < -TREND_MPS else "rush" if trend > TREND_MPS else "constant_velocity"
+        groups = still_groups(scene.obs, self.planner.still_speed_mps, self.planner.group_distance_m)
+        return Hypothesis.make(intents, groups, _rationale(intents, groups))
+
+    def generate(self, scene: Scene, k: int, temperature: float, rng: np.random.Generator) -> GenerationResult:
+        base = self.base_hypothesis(scene)
+        out = [base]
+        p_intent = min(1.0, 0.5 * temperature)
+        p_group = min(1.0, 0.2 * temperature)
+        for _ in range(max(0, k - 1)):
+            intents = {}
+            for pid, intent in base.intents:
+                others = [i for i in INTENTS if i != intent]
+                change = rng.random() < p_intent
+                pick = str(others[int(rng.integers(len(others)))])
+                intents[pid] = pick if change else intent
+            groups = [list(g) for g in base.groups if rng.random() >= p_group]
+            out.append(Hypothesis.make(intents, groups, _rationale(intents, groups)))
+        return GenerationResult(
+            hypotheses=out,
+            record={"source": self.name, "k": k, "temperature": temperature,
+                    "rationales": [h.rationale for h in out]},
+        )

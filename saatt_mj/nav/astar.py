@@ -1,0 +1,161 @@
+"""A* baseline: shortest path on an occupancy grid, replanned every control step.
+
+Pedestrians are inanimate obstacles: discs inflated by ``ped_inflation_m`` around their
+current centres; walls are inflated by ``wall_inflation_m``. The path is followed by
+pure pursuit towards a lookahead point ``lookahead_m`` ahead along it, at v_nom.
+Blocked cells cost ``BLOCKED_COST`` per cell instead of being forbidden, so a path
+exists even when the wheelchair already stands inside an inflated zone.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+
+import numpy as np
+
+from saatt_mj.nav.pure_pursuit import pure_pursuit
+from saatt_mj.params import Params
+from saatt_mj.types import Command, Decision, Layout, Observation
+
+BLOCKED_COST = 50.0
+_SQRT2 = math.sqrt(2.0)
+
+
+def astar_grid(
+    blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int]
+) -> list[tuple[int, int]]:
+    """Least-cost 8-connected path from ``start`` to ``goal`` (row, col cells), inclusive.
+
+    Free cells cost their step length (1 or sqrt 2); blocked cells cost that times
+    ``BLOCKED_COST``. The octile-distance heuristic is admissible, so the path is optimal.
+    """
+    rows, cols = blocked.shape
+    block = blocked.ravel().tolist()
+    s = start[0] * cols + start[1]
+    g_idx = goal[0] * cols + goal[1]
+    gr, gc = goal
+    moves = [(-1, 0, 1.0), (1, 0, 1.0), (0, -1, 1.0), (0, 1, 1.0),
+             (-1, -1, _SQRT2), (-1, 1, _SQRT2), (1, -1, _SQRT2), (1, 1, _SQRT2)]
+    g_cost = {s: 0.0}
+    parent = {s: -1}
+    closed = set()
+    heap = [(0.0, 0.0, s)]
+    while heap:
+        _, g, cur = heapq.heappop(heap)
+        if cur in closed:
+            continue
+        if cur == g_idx:
+            break
+        closed.add(cur)
+        r, c = divmod(cur, cols)
+        for dr, dc, step in moves:
+            nr, nc = r + dr, c + dc
+            if nr < 0 or nc < 0 or nr >= rows or nc >= cols:
+                continue
+            nxt = nr * cols + nc
+            if nxt in closed:
+                continue
+            ng = g + (step * BLOCKED_COST if block[nxt] else step)
+            if ng < g_cost.get(nxt, math.inf):
+                g_cost[nxt] = ng
+                parent[nxt] = cur
+                ar, ac = abs(nr - gr), abs(nc - gc)
+                h = (ar + ac) + (_SQRT2 - 2.0) * min(ar, ac)
+                heapq.heappush(heap, (ng + h, ng, nxt))
+    if g_idx not in parent:
+        return [start]
+    path = []
+    cur = g_idx
+    while cur != -1:
+        path.append(divmod(cur, cols))
+        cur = parent[cur]
+    return path[::-1]
+
+
+def lookahead_point(path_xy: np.ndarray, position: np.ndarray, lookahead_m: float) -> np.ndarray:
+    """The point ``lookahead_m`` along the path from its vertex nearest ``position``."""
+    if len(path_xy) == 1:
+        return path_xy[0]
+    nearest = int(np.argmin(np.linalg.norm(path_xy - position, axis=1)))
+    remaining = lookahead_m
+    for k in range(nearest, len(path_xy) - 1):
+        seg = path_xy[k + 1] - path_xy[k]
+        length = float(np.linalg.norm(seg))
+        if length >= remaining:
+            return path_xy[k] + seg * (remaining / length)
+        remaining -= length
+    return path_xy[-1]
+
+
+class AStarMethod:
+    """Grid A* replanned each step, pedestrians as inflated static obstacles."""
+
+    name = "astar"
+
+    def __init__(self, params: Params) -> None:
+        self.params = params
+        self._static: np.ndarray | None = None
+        self._centres: np.ndarray | None = None
+        self._layout: Layout | None = None
+
+    def reset(self, layout: Layout, rng: np.random.Generator) -> None:
+        del rng  # deterministic method
+        self._layout = layout
+        res = self.params.astar.resolution_m
+        cols = int(round(layout.room_width_m / res))
+        rows = int(round(layout.room_height_m / res))
+        ys = (np.arange(rows) + 0.5) * res
+        xs = (np.arange(cols) + 0.5) * res
+        self._centres = np.stack(np.meshgrid(xs, ys), axis=-1)  # (rows, cols, 2) as (x, y)
+        infl = self.params.astar.wall_inflation_m
+        cx, cy = self._centres[..., 0], self._centres[..., 1]
+        self._static = (
+            (cx < infl) | (cy < infl) | (cx > layout.room_width_m - infl) | (cy > layout.room_height_m - infl)
+        )
+
+    def _cell(self, xy: np.ndarray) -> tuple[int, int]:
+        res = self.params.astar.resolution_m
+        assert self._static is not None
+        rows, cols = self._static.shape
+        return (
+            min(max(int(xy[1] / res), 0), rows - 1),
+            min(max(int(xy[0] / res), 0), cols - 1),
+        )
+
+    def occupancy(self, obs: Observation) -> np.ndarray:
+        """Blocked cells: inflated walls plus every pedestrian's inflated disc."""
+        assert self._static is not None and self._centres is not None
+        blocked = self._static.copy()
+        infl = self.params.astar.ped_inflation_m
+        for ped in obs.pedestrians:
+            d2 = (self._centres[..., 0] - ped.x) ** 2 + (self._centres[..., 1] - ped.y) ** 2
+            blocked |= d2 < infl**2
+        return blocked
+
+    def plan(self, obs: Observation) -> np.ndarray:
+        """The current A* path as (n, 2) world points from the wheelchair to the goal."""
+        blocked = self.occupancy(obs)
+        cells = astar_grid(blocked, self._cell(obs.wheelchair.xy), self._cell(obs.goal_xy))
+        res = self.params.astar.resolution_m
+        path = (np.array(cells, float)[:, ::-1] + 0.5) * res
+        path[0] = obs.wheelchair.xy
+        path[-1] = obs.goal_xy
+        return path
+
+    def act(self, obs: Observation) -> tuple[Command, Decision]:
+        path = self.plan(obs)
+        wc = obs.wheelchair
+        wp = lookahead_point(path, wc.xy, self.params.astar.lookahead_m)
+        v_ref = self.params.planner.v_nom_mps
+        cmd = pure_pursuit(wc.x, wc.y, wc.theta, wc.v, (wp[0], wp[1]), v_ref, self.params.pursuit)
+        decision = Decision(
+            step=obs.step,
+            method=self.name,
+            command=cmd,
+            waypoint=(float(wp[0]), float(wp[1])),
+            v_ref=v_ref,
+            rationale="A*: shortest grid path, pedestrians as static obstacles",
+            plan={"path": path[:: max(1, len(path) // 40)].round(3).tolist()},
+        )
+        return cmd, decision

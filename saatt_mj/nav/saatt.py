@@ -1,0 +1,171 @@
+"""SAATT Nav (Algorithm 1) and its Ablation.
+
+SAATT: the trigger policy (Eqs. 1-3) asks the hypothesis source for k hypotheses; every
+step each distinct hypothesis is rolled out and scored (Eqs. 4-7); the best one drives
+the rule planner (Eq. 8 thresholds per intent, lateral steering under rush, bubble
+detour around its groups, Eq. 9); pure pursuit turns the waypoint into a command.
+Ablation: the same planner with every pedestrian constant velocity, no hypotheses, no
+lateral steering, no detour; the safety stop at d_stop stays.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+
+from saatt_mj.hypotheses.base import HypothesisSource, Scene
+from saatt_mj.nav.planner import Bubble, make_bubble, rule_plan
+from saatt_mj.nav.pure_pursuit import pure_pursuit
+from saatt_mj.nav.scorer import rollout_hypothesis
+from saatt_mj.params import Params, TriggerParams
+from saatt_mj.types import Command, Decision, Hypothesis, Layout, Observation, ScoredHypothesis
+
+HISTORY_STEPS = 30  # observations kept for the hypothesis source (3 s at dt = 0.1 s)
+
+
+def should_call(step: int, t_last: float, min_ped_distance_m: float, trigger: TriggerParams) -> bool:
+    """Algorithm 1's trigger (Eqs. 1-3): periodic or risk, at least dt_min steps apart."""
+    due = step >= t_last + trigger.t_period_steps or min_ped_distance_m < trigger.d_risk_m
+    return due and step - t_last >= trigger.dt_min_steps
+
+
+def bubbles_of(groups: tuple[tuple[int, ...], ...], obs: Observation, params: Params) -> list[Bubble]:
+    """Bubbles (Eq. 9) of the named groups of at least two visible pedestrians."""
+    where = {p.id: (p.x, p.y) for p in obs.pedestrians}
+    out = []
+    for g in groups:
+        members = [(i, where[i]) for i in g if i in where]
+        if len(members) >= 2:
+            out.append(make_bubble(members, params))
+    return out
+
+
+class AblationMethod:
+    """The rule planner with no hypotheses (all constant velocity)."""
+
+    name = "ablation"
+
+    def __init__(self, params: Params) -> None:
+        self.params = params
+
+    def reset(self, layout: Layout, rng: np.random.Generator) -> None:
+        del layout, rng
+
+    def act(self, obs: Observation) -> tuple[Command, Decision]:
+        wc = obs.wheelchair
+        peds = [(p.id, p.x, p.y, p.radius_m, p.vx, p.vy) for p in obs.pedestrians]
+        plan = rule_plan(wc.x, wc.y, wc.theta, obs.goal, peds, None, [], False, self.params)
+        cmd = pure_pursuit(wc.x, wc.y, wc.theta, wc.v, plan.waypoint, plan.v_ref, self.params.pursuit)
+        return cmd, Decision(
+            step=obs.step, method=self.name, command=cmd, waypoint=plan.waypoint,
+            v_ref=plan.v_ref, rationale=f"Ablation: {plan.reason}",
+        )
+
+
+class SAATTMethod:
+    """SAATT Nav with a pluggable hypothesis source (LLM or heuristic)."""
+
+    name = "saatt"
+
+    def __init__(self, params: Params, source: HypothesisSource) -> None:
+        self.params = params
+        self.source = source
+        self._rng = np.random.default_rng(0)
+        self._seed = 0
+        self._reset_state()
+
+    def _reset_state(self) -> None:
+        self._t_last = -math.inf
+        self._hypotheses: list[Hypothesis] = []
+        self._history: deque[Observation] = deque(maxlen=HISTORY_STEPS + 1)
+        self._calls = 0
+        self.llm_fallbacks = 0
+        self.detour_steps = 0
+
+    def reset(self, layout: Layout, rng: np.random.Generator) -> None:
+        self._rng = rng
+        self._seed = layout.seed
+        self._reset_state()
+
+    def _refresh(self, obs: Observation) -> dict | None:
+        """Ask the source for k hypotheses; returns the call's record."""
+        tr = self.params.trigger
+        if not obs.pedestrians:
+            self._hypotheses = [Hypothesis.make({}, [], "No pedestrians are visible; heading to the goal.")]
+            return {"source": "none", "note": "no pedestrians visible, source not called"}
+        scene = Scene(obs=obs, history=tuple(self._history), seed=self._seed,
+                      call_index=self._calls, dt_s=self.params.env.dt_s)
+        result = self.source.generate(scene, tr.k, tr.temperature, self._rng)
+        self._calls += 1
+        self.llm_fallbacks += result.fallbacks
+        self._hypotheses = list(result.hypotheses) or [
+            Hypothesis.make({p.id: "constant_velocity" for p in obs.pedestrians}, [],
+                            "fallback: the source returned no hypotheses", fallback=True)
+        ]
+        return {"source": self.source.name, **result.record}
+
+    def act(self, obs: Observation) -> tuple[Command, Decision]:
+        params = self.params
+        self._history.append(obs)
+        wc = obs.wheelchair
+        min_dist = min((math.dist((p.x, p.y), (wc.x, wc.y)) for p in obs.pedestrians), default=math.inf)
+        record = None
+        called = should_call(obs.step, self._t_last, min_dist, params.trigger)
+        if called:
+            record = self._refresh(obs)
+            self._t_last = obs.step
+
+        detected: list[Bubble] = []
+        seen_groups = set()
+        for h in self._hypotheses:
+            for g in h.groups:
+                if g not in seen_groups:
+                    seen_groups.add(g)
+                    detected.extend(bubbles_of((g,), obs, params))
+        scored: list[ScoredHypothesis] = []
+        cache: dict[tuple, ScoredHypothesis] = {}
+        for h in self._hypotheses:
+            key = (h.intents, h.groups)
+            if key not in cache:
+                cache[key] = rollout_hypothesis(obs, h, bubbles_of(h.groups, obs, params), detected, params)
+            s = cache[key]
+            scored.append(ScoredHypothesis(h, s.s_safety, s.s_progress, s.n_coll, s.bubble_violation, s.s_total))
+        chosen = int(np.argmax([s.s_total for s in scored]))
+        best = scored[chosen].hypothesis
+        own = bubbles_of(best.groups, obs, params)
+        peds = [(p.id, p.x, p.y, p.radius_m, p.vx, p.vy) for p in obs.pedestrians]
+        plan = rule_plan(wc.x, wc.y, wc.theta, obs.goal, peds, dict(best.intents), own, True, params)
+        cmd = pure_pursuit(wc.x, wc.y, wc.theta, wc.v, plan.waypoint, plan.v_ref, params.pursuit)
+        self.detour_steps += plan.detour is not None
+        return cmd, Decision(
+            step=obs.step,
+            method=self.name,
+            command=cmd,
+            waypoint=plan.waypoint,
+            v_ref=plan.v_ref,
+            rationale=f"{best.rationale} -> {plan.reason}",
+            scored=scored if called else [],
+            chosen=chosen,
+            llm_called=called,
+            llm_record=record,
+            plan={
+                "detour": list(plan.detour) if plan.detour is not None else None,
+                "bubbles": [b.to_dict() for b in own],
+                "chosen_intents": {str(k): v for k, v in best.intents},
+                "chosen_groups": [list(g) for g in best.groups],
+                "chosen_rationale": best.rationale,
+                "scores": [round(s.s_total, 3) for s in scored],
+                "intent": plan.intent,
+                "lateral": plan.lateral,
+            },
+        )
+
+    def episode_extras(self) -> dict[str, float]:
+        """Per-episode columns: LLM fallbacks, calls, steps spent detouring."""
+        return {
+            "llm_fallbacks": float(self.llm_fallbacks),
+            "hypothesis_calls": float(self._calls),
+            "detour_steps": float(self.detour_steps),
+        }
