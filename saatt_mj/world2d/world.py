@@ -2,18 +2,33 @@
 
 from __future__ import annotations
 
+from collections import deque
+
 from saatt_mj.params import EnvironmentParams
 from saatt_mj.types import Command, Layout, Observation, PedestrianState, WheelchairState
 from saatt_mj.world2d.kinematics import clamp_to_room, unicycle_step
+from saatt_mj.world2d.response import FirstOrderResponse
 
 
 class World2D:
-    """Unicycle wheelchair of radius r_wc, scripted pedestrians, walls; dt = 0.1 s."""
+    """Unicycle wheelchair of radius r_wc, scripted pedestrians, walls; dt = 0.1 s.
+
+    With a ``response`` (a calibrated drive, see :mod:`saatt_mj.world2d.response`) the
+    commands pass through first-order lags and a dead time before moving the chair; the
+    world is then named ``2d-calibrated``.
+    """
 
     name = "2d"
 
-    def __init__(self, env: EnvironmentParams | None = None) -> None:
+    def __init__(
+        self, env: EnvironmentParams | None = None, response: FirstOrderResponse | None = None
+    ) -> None:
         self.env = env or EnvironmentParams()
+        self.response = response
+        if response is not None:
+            self.name = "2d-calibrated"
+        self._pending: deque[tuple[float, float]] = deque()
+        self._v_cmd = 0.0
         self._layout: Layout | None = None
         self._state = (0.0, 0.0, 0.0, 0.0, 0.0)
         self._step = 0
@@ -25,15 +40,20 @@ class World2D:
         self._state = (x, y, theta, 0.0, 0.0)
         self._step = 0
         self.wall_contact_steps = 0
+        self._pending.clear()
+        self._v_cmd = 0.0
         return self._observe()
 
     def step(self, command: Command) -> Observation:
         assert self._layout is not None, "reset() first"
         env = self.env
-        x, y, theta, v, _ = self._state
-        x, y, theta, v, w = unicycle_step(
-            x, y, theta, v, command.a, command.omega, env.dt_s, env.v_max_mps, env.omega_max_radps
-        )
+        x, y, theta, v, w_prev = self._state
+        if self.response is None:
+            x, y, theta, v, w = unicycle_step(
+                x, y, theta, v, command.a, command.omega, env.dt_s, env.v_max_mps, env.omega_max_radps
+            )
+        else:
+            x, y, theta, v, w = self._lagged_step(x, y, theta, v, w_prev, command)
         x, y, touched = clamp_to_room(
             x, y, env.r_wc_m, self._layout.room_width_m, self._layout.room_height_m
         )
@@ -42,6 +62,26 @@ class World2D:
         self._state = (x, y, theta, v, w)
         self._step += 1
         return self._observe()
+
+    def _lagged_step(
+        self, x: float, y: float, theta: float, v: float, w: float, command: Command
+    ) -> tuple[float, float, float, float, float]:
+        """The calibrated drive: commanded speed/yaw rate through delay and first-order lags."""
+        env, resp = self.env, self.response
+        assert resp is not None
+        self._v_cmd = min(max(self._v_cmd + command.a * env.dt_s, 0.0), env.v_max_mps)
+        w_cmd = min(max(command.omega, -env.omega_max_radps), env.omega_max_radps)
+        self._pending.append((self._v_cmd, w_cmd))
+        if len(self._pending) > resp.delay_steps:
+            v_target, w_target = self._pending.popleft()
+        else:
+            v_target, w_target = 0.0, 0.0
+        v_new = v + resp.gain(resp.tau_v_s, env.dt_s) * (v_target - v)
+        w_new = w + resp.gain(resp.tau_omega_s, env.dt_s) * (w_target - w)
+        # The kinematic step with a = (v_new - v) / dt reproduces v_new exactly.
+        return unicycle_step(
+            x, y, theta, v, (v_new - v) / env.dt_s, w_new, env.dt_s, env.v_max_mps, env.omega_max_radps
+        )
 
     def _observe(self) -> Observation:
         assert self._layout is not None
