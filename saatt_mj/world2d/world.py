@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections import deque
 
 from saatt_mj.params import EnvironmentParams
+from saatt_mj.scenarios.motion import PedestrianMotion
 from saatt_mj.types import Command, Layout, Observation, PedestrianState, WheelchairState
 from saatt_mj.world2d.kinematics import clamp_to_room, unicycle_step
 from saatt_mj.world2d.response import FirstOrderResponse
@@ -33,6 +34,7 @@ class World2D:
         self._state = (0.0, 0.0, 0.0, 0.0, 0.0)
         self._step = 0
         self.wall_contact_steps = 0
+        self.pedestrians: list[PedestrianMotion] = []
 
     def reset(self, layout: Layout) -> Observation:
         self._layout = layout
@@ -42,6 +44,7 @@ class World2D:
         self.wall_contact_steps = 0
         self._pending.clear()
         self._v_cmd = 0.0
+        self.pedestrians = [PedestrianMotion(s, self.env.r_wc_m) for s in layout.pedestrians]
         return self._observe()
 
     def step(self, command: Command) -> Observation:
@@ -59,7 +62,10 @@ class World2D:
         )
         if touched:
             self.wall_contact_steps += 1
+        wheelchair_before = (self._state[0], self._state[1])
         self._state = (x, y, theta, v, w)
+        for ped in self.pedestrians:
+            ped.step(self._step * env.dt_s, env.dt_s, wheelchair_before)
         self._step += 1
         return self._observe()
 
@@ -86,30 +92,32 @@ class World2D:
     def _observe(self) -> Observation:
         assert self._layout is not None
         t_s = self._step * self.env.dt_s
-        peds = []
-        for script in self._layout.pedestrians:
-            p, vel = script.state_at(t_s)
-            peds.append(
-                PedestrianState(
-                    id=script.id,
-                    x=float(p[0]),
-                    y=float(p[1]),
-                    vx=float(vel[0]),
-                    vy=float(vel[1]),
-                    radius_m=script.radius_m,
-                    yaw=script.yaw_at(t_s),
-                )
+        peds = tuple(
+            PedestrianState(
+                id=m.script.id,
+                x=float(m.position[0]),
+                y=float(m.position[1]),
+                vx=float(m.velocity[0]),
+                vy=float(m.velocity[1]),
+                radius_m=m.script.radius_m,
+                yaw=m.yaw(),
             )
+            for m in self.pedestrians
+        )
         x, y, theta, v, w = self._state
         return Observation(
             step=self._step,
             t_s=t_s,
             wheelchair=WheelchairState(x, y, theta, v, w),
-            pedestrians=tuple(peds),
+            pedestrians=peds,
             goal=self._layout.goal,
             room_width_m=self._layout.room_width_m,
             room_height_m=self._layout.room_height_m,
         )
+
+    def true_intents(self) -> list[str]:
+        """Each pedestrian's true intent (its behaviour), in layout order."""
+        return [m.behaviour for m in self.pedestrians]
 
     def failure_reason(self) -> str | None:
         return None

@@ -1,0 +1,92 @@
+"""Pedestrian motion over an episode: scripted paths plus reactive behaviours.
+
+Both worlds step the same :class:`PedestrianMotion` objects, so a layout moves its
+pedestrians identically in 2D and in MuJoCo (as long as the wheelchair is in the same
+place). Behaviours (the pedestrian's true intent, recorded every step):
+
+* ``constant_velocity``: walks its path at the scripted speed, whatever happens.
+* ``yield``: when the wheelchair comes within ``YIELD_CLEARANCE_M`` ahead of it, slows
+  down to a stop and waits until the way is clear.
+* ``rush``: when the wheelchair comes within ``RUSH_CLEARANCE_M`` ahead of it, speeds up
+  to ``RUSH_FACTOR`` times its speed to pass first.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from saatt_mj.types import PedestrianScript
+
+YIELD_CLEARANCE_M = 2.0
+RUSH_CLEARANCE_M = 3.0
+RUSH_FACTOR = 1.6
+SPEED_RESPONSE = 0.3  # fraction of the speed-factor error closed per 0.1 s step
+
+
+class PedestrianMotion:
+    """One pedestrian's progress along its script (arc length s, m) with its behaviour."""
+
+    def __init__(self, script: PedestrianScript, wheelchair_radius_m: float = 0.4) -> None:
+        self.script = script
+        self.r_wc = wheelchair_radius_m
+        pts = np.asarray(script.waypoints, float)
+        seg = np.diff(pts, axis=0)
+        self._pts = pts
+        self._lengths = np.linalg.norm(seg, axis=1) if len(pts) > 1 else np.zeros(0)
+        self._cum = np.concatenate([[0.0], np.cumsum(self._lengths)])
+        self.s_m = 0.0
+        self.factor = 1.0
+        self.reacting = False
+        self.position, self.velocity = self._at(0.0, 0.0)
+
+    @property
+    def behaviour(self) -> str:
+        return self.script.behaviour
+
+    def _at(self, s_m: float, speed_mps: float) -> tuple[np.ndarray, np.ndarray]:
+        if len(self._pts) == 1 or self._cum[-1] <= 0.0:
+            return self._pts[0].copy(), np.zeros(2)
+        if s_m >= self._cum[-1]:
+            return self._pts[-1].copy(), np.zeros(2)
+        k = int(np.searchsorted(self._cum, s_m, side="right") - 1)
+        k = min(max(k, 0), len(self._lengths) - 1)
+        direction = (self._pts[k + 1] - self._pts[k]) / max(self._lengths[k], 1e-12)
+        return self._pts[k] + direction * (s_m - self._cum[k]), direction * speed_mps
+
+    def step(self, t_s: float, dt_s: float, wheelchair_xy: np.ndarray) -> None:
+        """Advance from time ``t_s`` to ``t_s + dt_s`` given where the wheelchair is."""
+        script = self.script
+        walking = t_s + dt_s > script.start_delay_s and script.speed_mps > 0.0
+        target = 1.0
+        self.reacting = False
+        if walking and script.behaviour != "constant_velocity":
+            heading = self.velocity if np.linalg.norm(self.velocity) > 1e-9 else self._direction()
+            rel = np.asarray(wheelchair_xy, float) - self.position
+            dist = float(np.linalg.norm(rel))
+            clearance = dist - self.r_wc - script.radius_m
+            ahead = dist > 1e-9 and float(np.dot(rel, heading)) > 0.0
+            if script.behaviour == "yield" and ahead and clearance < YIELD_CLEARANCE_M:
+                target, self.reacting = 0.0, True
+            elif script.behaviour == "rush" and ahead and clearance < RUSH_CLEARANCE_M:
+                target, self.reacting = RUSH_FACTOR, True
+        self.factor += SPEED_RESPONSE * (target - self.factor)
+        speed = script.speed_mps * self.factor if walking else 0.0
+        if walking:
+            moving_time = min(dt_s, t_s + dt_s - script.start_delay_s)
+            self.s_m += speed * moving_time
+        self.position, self.velocity = self._at(self.s_m, speed)
+
+    def _direction(self) -> np.ndarray:
+        _, v = self._at(self.s_m, 1.0)
+        return v
+
+    def yaw(self) -> float:
+        """Body yaw (rad): walking direction, else the script's facing."""
+        if np.linalg.norm(self.velocity) > 1e-6:
+            return math.atan2(self.velocity[1], self.velocity[0])
+        if self.script.facing_rad is not None:
+            return self.script.facing_rad
+        d = self._direction()
+        return math.atan2(d[1], d[0]) if np.linalg.norm(d) > 0 else 0.0
