@@ -12,6 +12,7 @@ import numpy as np
 
 from saatt_mj.errors import SaattError
 from saatt_mj.metrics import compute_metrics
+from saatt_mj.metrics.reading import reading_scores
 from saatt_mj.params import Params
 from saatt_mj.types import Decision, Layout, Method, Observation, Trajectory, World
 
@@ -109,6 +110,15 @@ def run_episode(
     method_extras = getattr(method, "episode_extras", None)
     if method_extras is not None:
         extras.update(method_extras())
+        true_intents = getattr(world, "true_intents", None)
+        intents = true_intents() if true_intents is not None else []
+        extras.update(
+            reading_scores(
+                (d.to_dict(with_scores=False) for d in decisions),
+                {p.id: intent for p, intent in zip(layout.pedestrians, intents, strict=False)},
+                layout.groups,
+            )
+        )
     result = EpisodeResult(
         layout=layout,
         method=method.name,

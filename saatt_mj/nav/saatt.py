@@ -166,6 +166,6 @@ class SAATTMethod:
         """Per-episode columns: LLM fallbacks, calls, steps spent detouring."""
         return {
             "llm_fallbacks": float(self.llm_fallbacks),
-            "hypothesis_calls": float(self._calls),
+            "source_calls": float(self._calls),
             "detour_steps": float(self.detour_steps),
         }
