@@ -1,0 +1,133 @@
+"""``python -m saatt_mj.eval``: run a suite, then write stats.json, report.md, table.tex, figures."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from saatt_mj.errors import SaattError
+
+EPILOG = """\
+examples:
+  python -m saatt_mj.eval                          the paper suite (360 episodes, MuJoCo, LLM)
+  python -m saatt_mj.eval --suite quick            3 seeds, for a first look
+  python -m saatt_mj.eval --backend 2d --hypotheses heuristic --seeds 0-29 --out runs/paper2d
+  python -m saatt_mj.eval --out runs/paper --resume       finish an interrupted run
+  python -m saatt_mj.eval --report-only runs/paper        redo stats, report and figures
+
+output (DIR): episodes.csv (one row per episode), trajectories/<scenario>_<method>_<seed>.npz,
+decisions/<scenario>_<method>_<seed>.jsonl, recordings/*.rrd, run.json, stats.json, report.md,
+table.tex, figures/*.png|pdf.  Exit codes: 0 done, 1 failure, 2 bad input, 130 interrupted.
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m saatt_mj.eval",
+        description=(
+            "Run an evaluation suite (scenarios x methods x seeds) in parallel, resumably, and "
+            "report the SAATT Nav paper's metrics, statistics (Shapiro-Wilk, Friedman, Conover "
+            "post-hoc with Holm adjustment, Cochran's Q), Table I, and figures. Flags override "
+            "the suite file."
+        ),
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--suite", default="paper", metavar="NAME|PATH",
+                   help="suite name in eval/ (paper, quick) or a suite TOML file (default: paper)")
+    p.add_argument("--backend", metavar="NAME", help="world: mujoco (physics) or 2d (the paper's kinematic world)")
+    p.add_argument("--scenarios", metavar="LIST",
+                   help="comma list of scenario names from tasks/ (A,B,C) and/or scenario TOML paths")
+    p.add_argument("--methods", metavar="LIST", help="comma list of saatt, astar, sfm, ablation")
+    p.add_argument("--seeds", metavar="SPEC", help="seeds: 0-29, 0,3,5 or 0-4,10")
+    p.add_argument("--hypotheses", metavar="SOURCE", help="SAATT's hypothesis source: llm or heuristic")
+    p.add_argument("--llm", metavar="PATH", help="LLM weights for --hypotheses llm (default: the source's own)")
+    p.add_argument("--llm-cache", metavar="DIR", help="cache folder for the LLM source")
+    p.add_argument("--params", metavar="FILE.toml",
+                   help="parameter overrides, nested tables as in saatt_mj.params (e.g. [rollout] horizon_steps = 20)")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="parallel worker processes (default: the core count; 0: run in this process)")
+    p.add_argument("--out", metavar="DIR", help="run directory (default: runs/<suite>)")
+    p.add_argument("--resume", action="store_true",
+                   help="finish an interrupted run in --out (refused if its configuration differs)")
+    p.add_argument("--no-record", action="store_true", help="do not write rerun recordings")
+    p.add_argument("--no-report", action="store_true", help="run episodes only; skip stats, report and figures")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--report-only", metavar="DIR",
+                   help="recompute stats.json, report.md, table.tex and figures of an existing run")
+    return p
+
+
+def _error(msg: str) -> int:
+    print(f"error: {msg}", file=sys.stderr)
+    return 2
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.report_only:
+        return report_only(Path(args.report_only))
+    try:
+        from saatt_mj.eval.suite import load_suite, resolve
+
+        suite = load_suite(args.suite)
+        cfg = resolve(
+            suite,
+            backend=args.backend,
+            scenarios=args.scenarios,
+            methods=args.methods,
+            seeds=args.seeds,
+            hypotheses=args.hypotheses,
+            llm=args.llm,
+            llm_cache=args.llm_cache,
+            params_file=args.params,
+            record=False if args.no_record else None,
+        )
+        if args.workers is not None and args.workers < 0:
+            return _error(f"--workers must be >= 0, got {args.workers}")
+    except SaattError as exc:
+        return _error(str(exc))
+    out = Path(args.out) if args.out else Path("runs") / cfg.suite
+    from saatt_mj.eval.runner import WorkerInitError, run_suite
+
+    t0 = time.perf_counter()
+    try:
+        outcome = run_suite(cfg, out, workers=args.workers, resume=args.resume,
+                            progress=not args.no_progress)
+    except WorkerInitError as exc:
+        print(f"error: a worker could not start: {exc}", file=sys.stderr)
+        if exc.tb and not exc.is_config:
+            print(exc.tb, file=sys.stderr)
+        return 2 if exc.is_config else 1
+    except SaattError as exc:
+        return _error(str(exc))
+    msg = f"{outcome.done}/{outcome.total} episodes in {out} ({outcome.ran} run now, {outcome.wall_s:.1f} s)"
+    if outcome.errors:
+        msg += f"; {len(outcome.errors)} episode(s) raised, see failure_reason in episodes.csv"
+    print(msg, file=sys.stderr)
+    if outcome.interrupted:
+        print(f"interrupted: finish with  python -m saatt_mj.eval --out {out} --resume  (same flags)",
+              file=sys.stderr)
+        return 130
+    if args.no_report:
+        return 0
+    rc = report_only(out)
+    print(f"total {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    return rc
+
+
+def report_only(run_dir: Path) -> int:
+    """Stats, report and figures from an existing run directory."""
+    if not (run_dir / "episodes.csv").is_file():
+        return _error(f"{run_dir}: no episodes.csv (not a run directory)")
+    try:
+        from saatt_mj.eval.report import write_all
+
+        paths = write_all(run_dir)
+    except SaattError as exc:
+        return _error(str(exc))
+    for p in paths:
+        print(f"wrote {p}", file=sys.stderr)
+    return 0

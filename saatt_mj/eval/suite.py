@@ -1,0 +1,412 @@
+"""Suites as data: ``eval/*.toml`` -> validated, resolved :class:`RunConfig`.
+
+A suite file holds (every key optional except ``name``)::
+
+    name = "paper"                 # shown in reports; default output runs/<name>
+    description = "..."
+    backend = "mujoco"             # "2d" | "mujoco"
+    scenarios = ["A", "B", "C"]    # names from tasks/ or paths to scenario TOML files
+    methods = ["saatt", "astar", "sfm", "ablation"]
+    seeds = "0-29"                 # "0-29", "0,3,5", "0-4,10", an integer or a list
+    hypotheses = "llm"             # SAATT's source: "llm" | "heuristic"
+    llm = "path/to/model"          # optional: LLM weights (default: the source's own)
+    llm_cache = "dir"              # optional: the LLM source's cache folder
+    record = true                  # write a rerun recording per episode
+    params_file = "file.toml"      # optional: Params overrides (relative to the suite)
+    [params]                       # optional: inline Params overrides (win over params_file)
+    rollout.horizon_steps = 30
+
+Command-line flags override the suite. Every error is a :class:`ConfigError` whose
+message names the file and the bad field.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from saatt_mj.errors import ConfigError, SaattError
+from saatt_mj.params import Params, params_from_dict, params_to_dict
+from saatt_mj.paths import suites_dir
+
+BACKENDS: tuple[str, ...] = ("2d", "mujoco")
+METHODS: tuple[str, ...] = ("saatt", "astar", "sfm", "ablation")
+SOURCES: tuple[str, ...] = ("llm", "heuristic")
+
+_SUITE_KEYS = {
+    "name", "description", "backend", "scenarios", "methods", "seeds", "hypotheses",
+    "llm", "llm_cache", "record", "params", "params_file",
+}
+_DEFAULTS: dict[str, Any] = {
+    "description": "",
+    "backend": "mujoco",
+    "scenarios": ["A", "B", "C"],
+    "methods": list(METHODS),
+    "seeds": "0-29",
+    "hypotheses": "llm",
+    "llm": None,
+    "llm_cache": None,
+    "record": True,
+}
+
+
+# ----------------------------------------------------------------------------- seeds
+def parse_seeds(value: Any, where: str = "seeds") -> tuple[int, ...]:
+    """Seeds from ``"0-29"``, ``"0,3,5"``, ``"0-4,10"``, an int or a list of ints.
+
+    Returns the sorted distinct seeds; raises :class:`ConfigError` naming ``where``.
+    """
+    items: list[int] = []
+    if isinstance(value, bool):
+        raise ConfigError(f"{where}: expected seeds like '0-29' or '0,3,5', got {value!r}")
+    if isinstance(value, int):
+        items = [value]
+    elif isinstance(value, list):
+        for v in value:
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise ConfigError(f"{where}: every seed must be an integer, got {v!r}")
+            items.append(v)
+    elif isinstance(value, str):
+        text = value.replace(" ", "")
+        if not text:
+            raise ConfigError(f"{where}: empty seed list")
+        for part in text.split(","):
+            m = re.fullmatch(r"(\d+)(?:-(\d+))?", part)
+            if not m:
+                raise ConfigError(
+                    f"{where}: cannot read {part!r} in {value!r}; use e.g. '0-29', '0,3,5' or '0-4,10'"
+                )
+            lo = int(m.group(1))
+            hi = int(m.group(2)) if m.group(2) is not None else lo
+            if hi < lo:
+                raise ConfigError(f"{where}: range {part!r} runs backwards")
+            items.extend(range(lo, hi + 1))
+    else:
+        raise ConfigError(f"{where}: expected seeds like '0-29' or '0,3,5', got {value!r}")
+    if not items:
+        raise ConfigError(f"{where}: no seeds given")
+    if any(s < 0 for s in items):
+        raise ConfigError(f"{where}: seeds must be non-negative, got {min(items)}")
+    return tuple(sorted(set(items)))
+
+
+def format_seeds(seeds: tuple[int, ...] | list[int]) -> str:
+    """Compact text form, e.g. ``0-29`` or ``0-4,10``."""
+    seeds = sorted(seeds)
+    parts: list[str] = []
+    i = 0
+    while i < len(seeds):
+        j = i
+        while j + 1 < len(seeds) and seeds[j + 1] == seeds[j] + 1:
+            j += 1
+        parts.append(str(seeds[i]) if i == j else f"{seeds[i]}-{seeds[j]}")
+        i = j + 1
+    return ",".join(parts)
+
+
+def _name_list(value: Any, where: str, valid: tuple[str, ...] | None, kind: str = "") -> list[str]:
+    if isinstance(value, str):
+        value = [v for v in value.replace(" ", "").split(",") if v]
+    if not isinstance(value, list) or not value:
+        raise ConfigError(f"{where}: expected a non-empty list of names, got {value!r}")
+    out: list[str] = []
+    for v in value:
+        if not isinstance(v, str) or not v:
+            raise ConfigError(f"{where}: expected names (strings), got {v!r}")
+        if valid is not None and v not in valid:
+            raise ConfigError(f"{where}: unknown {kind} {v!r}; valid: {list(valid)}")
+        if v in out:
+            raise ConfigError(f"{where}: {v!r} is listed twice")
+        out.append(v)
+    return out
+
+
+def _choice(value: Any, where: str, valid: tuple[str, ...]) -> str:
+    if value not in valid:
+        raise ConfigError(f"{where}: unknown value {value!r}; valid: {list(valid)}")
+    return str(value)
+
+
+# ----------------------------------------------------------------------------- suites
+@dataclass
+class Suite:
+    """A suite file's settings, validated but not yet overridden by the CLI."""
+
+    name: str
+    source: str
+    description: str = ""
+    backend: str = "mujoco"
+    scenarios: list[str] = field(default_factory=lambda: ["A", "B", "C"])
+    methods: list[str] = field(default_factory=lambda: list(METHODS))
+    seeds: tuple[int, ...] = tuple(range(30))
+    hypotheses: str = "llm"
+    llm: str | None = None
+    llm_cache: str | None = None
+    record: bool = True
+    params: dict[str, Any] = field(default_factory=dict)
+
+
+def available_suites() -> list[str]:
+    """Names of the suites shipped in eval/."""
+    try:
+        return sorted(p.stem for p in suites_dir().glob("*.toml"))
+    except SaattError:
+        return []
+
+
+def _suite_path(name_or_path: str | Path) -> Path:
+    path = Path(name_or_path)
+    if path.suffix == ".toml":
+        if not path.is_file():
+            raise ConfigError(f"suite file {str(path)!r} not found")
+        return path
+    try:
+        candidate = suites_dir() / f"{name_or_path}.toml"
+    except SaattError as exc:
+        raise ConfigError(f"unknown suite {str(name_or_path)!r}: {exc}") from exc
+    if not candidate.is_file():
+        raise ConfigError(f"unknown suite {str(name_or_path)!r}; available: {available_suites()}")
+    return candidate
+
+
+def _resolve_rel(value: str, base: Path) -> str:
+    p = Path(value).expanduser()
+    if not p.is_absolute() and (base / p).exists():
+        return str((base / p).resolve())
+    return str(p)
+
+
+def _read_toml(path: Path, what: str) -> dict[str, Any]:
+    try:
+        return tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{what} {path}: not valid TOML: {exc}") from exc
+    except OSError as exc:
+        raise ConfigError(f"{what} {path}: cannot read: {exc}") from exc
+
+
+def load_params_file(path: str | Path) -> dict[str, Any]:
+    """Params overrides from a TOML file (checked against :class:`Params`)."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"params file {str(p)!r} not found")
+    raw = _read_toml(p, "params file")
+    try:
+        params_from_dict(raw)
+    except ConfigError as exc:
+        raise ConfigError(f"params file {p}: {exc}") from exc
+    return raw
+
+
+def load_suite(name_or_path: str | Path) -> Suite:
+    """Load and validate a suite by name (``paper``) or path; errors name the bad field."""
+    path = _suite_path(name_or_path)
+    raw = _read_toml(path, "suite")
+    where = f"suite {path.name}"
+    unknown = sorted(set(raw) - _SUITE_KEYS)
+    if unknown:
+        raise ConfigError(f"{where}: unknown field(s) {unknown}; valid fields: {sorted(_SUITE_KEYS)}")
+    if "name" not in raw:
+        raise ConfigError(f"{where}: field 'name' is missing")
+    if not isinstance(raw["name"], str) or not re.fullmatch(r"[A-Za-z0-9_.-]+", raw["name"]):
+        raise ConfigError(
+            f"{where}: field 'name' must be a simple identifier (letters, digits, _.-), got {raw['name']!r}"
+        )
+    vals = {**_DEFAULTS, **raw}
+    base = path.parent
+    try:
+        if not isinstance(vals["description"], str):
+            raise ConfigError(f"field 'description' must be a string, got {vals['description']!r}")
+        backend = _choice(vals["backend"], "field 'backend'", BACKENDS)
+        scenarios = _name_list(vals["scenarios"], "field 'scenarios'", None)
+        scenarios = [_resolve_rel(s, base) if s.endswith(".toml") else s for s in scenarios]
+        methods = _name_list(vals["methods"], "field 'methods'", METHODS, "method")
+        seeds = parse_seeds(vals["seeds"], "field 'seeds'")
+        hyp = _choice(vals["hypotheses"], "field 'hypotheses'", SOURCES)
+        for key in ("llm", "llm_cache"):
+            if vals[key] is not None and (not isinstance(vals[key], str) or not vals[key]):
+                raise ConfigError(f"field {key!r} must be a path (string), got {vals[key]!r}")
+        if not isinstance(vals["record"], bool):
+            raise ConfigError(f"field 'record' must be true or false, got {vals['record']!r}")
+        params: dict[str, Any] = {}
+        if "params_file" in raw:
+            if not isinstance(raw["params_file"], str):
+                raise ConfigError(f"field 'params_file' must be a path, got {raw['params_file']!r}")
+            params = load_params_file(_resolve_rel(raw["params_file"], base))
+        if "params" in raw:
+            if not isinstance(raw["params"], dict):
+                raise ConfigError("field 'params' must be a table ([params])")
+            params = merge_overrides(params, raw["params"])
+        try:
+            params_from_dict(params)
+        except ConfigError as exc:
+            raise ConfigError(f"field 'params': {exc}") from exc
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from exc
+    return Suite(
+        name=raw["name"],
+        source=str(path.resolve()),
+        description=vals["description"],
+        backend=backend,
+        scenarios=scenarios,
+        methods=methods,
+        seeds=seeds,
+        hypotheses=hyp,
+        llm=_resolve_rel(vals["llm"], base) if vals["llm"] else None,
+        llm_cache=vals["llm_cache"],
+        record=vals["record"],
+        params=params,
+    )
+
+
+def merge_overrides(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
+    """Deep-merge two nested Params override dicts (``extra`` wins)."""
+    out = copy.deepcopy(base)
+    for k, v in extra.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = merge_overrides(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+# ------------------------------------------------------------------- resolved config
+@dataclass
+class RunConfig:
+    """Everything that determines a run's results (plus how to execute it)."""
+
+    suite: str
+    suite_source: str
+    description: str
+    backend: str
+    scenarios: list[str]  # load() arguments: names or absolute paths
+    scenario_names: list[str]
+    scenario_hashes: dict[str, str]
+    methods: list[str]
+    seeds: tuple[int, ...]
+    hypotheses: str
+    llm: str | None
+    llm_cache: str | None
+    record: bool
+    param_overrides: dict[str, Any]
+    params: Params
+
+    @property
+    def uses_llm(self) -> bool:
+        return "saatt" in self.methods and self.hypotheses == "llm"
+
+    def source_options(self) -> dict[str, Any]:
+        """Options for ``make_source`` (only what was given)."""
+        opts: dict[str, Any] = {}
+        if self.hypotheses == "llm":
+            if self.llm:
+                opts["llm_path"] = self.llm
+            if self.llm_cache:
+                opts["llm_cache"] = self.llm_cache
+        return opts
+
+    def episodes(self) -> list[tuple[str, str, int]]:
+        """(scenario, method, seed) of every episode, seed-major so pairs finish together."""
+        return [
+            (sc, m, s) for s in self.seeds for sc in self.scenario_names for m in self.methods
+        ]
+
+    def identity(self) -> dict[str, Any]:
+        """The part of the configuration that determines results (hashed for --resume)."""
+        return {
+            "suite": self.suite,
+            "backend": self.backend,
+            "scenarios": [
+                {"name": n, "spec_sha256": self.scenario_hashes[n]} for n in self.scenario_names
+            ],
+            "methods": list(self.methods),
+            "seeds": list(self.seeds),
+            "hypotheses": self.hypotheses if "saatt" in self.methods else None,
+            "llm": (self.llm or "default") if self.uses_llm else None,
+            "params": params_to_dict(self.params),
+        }
+
+    def config_hash(self) -> str:
+        return hash_of(self.identity())
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            **self.identity(),
+            "suite_source": self.suite_source,
+            "scenario_sources": dict(zip(self.scenario_names, self.scenarios, strict=True)),
+            "seeds_text": format_seeds(self.seeds),
+            "llm_cache": self.llm_cache,
+            "record": self.record,
+            "param_overrides": self.param_overrides,
+        }
+
+
+def hash_of(obj: Any) -> str:
+    text = json.dumps(obj, sort_keys=True, default=str, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def resolve(
+    suite: Suite,
+    *,
+    backend: str | None = None,
+    scenarios: str | list[str] | None = None,
+    methods: str | list[str] | None = None,
+    seeds: Any = None,
+    hypotheses: str | None = None,
+    llm: str | None = None,
+    llm_cache: str | None = None,
+    params_file: str | None = None,
+    record: bool | None = None,
+) -> RunConfig:
+    """Apply command-line overrides to a suite and validate the result."""
+    from saatt_mj import scenarios as scen
+
+    be = _choice(backend, "--backend", BACKENDS) if backend is not None else suite.backend
+    if scenarios is not None:
+        items = _name_list(scenarios, "--scenarios", None)
+        items = [str(Path(s).resolve()) if s.endswith(".toml") else s for s in items]
+    else:
+        items = list(suite.scenarios)
+    meth = _name_list(methods, "--methods", METHODS, "method") if methods is not None else list(suite.methods)
+    sd = parse_seeds(seeds, "--seeds") if seeds is not None else suite.seeds
+    hyp = _choice(hypotheses, "--hypotheses", SOURCES) if hypotheses is not None else suite.hypotheses
+    overrides = suite.params
+    if params_file is not None:
+        overrides = merge_overrides(overrides, load_params_file(params_file))
+    params = params_from_dict(overrides)
+    origin = "--scenarios" if scenarios is not None else f"suite {Path(suite.source).name}: field 'scenarios'"
+    names: list[str] = []
+    hashes: dict[str, str] = {}
+    for item in items:
+        try:
+            spec = scen.load(item)
+        except ConfigError as exc:
+            raise ConfigError(f"{origin}: {exc}") from exc
+        if spec.name in names:
+            raise ConfigError(f"{origin}: two scenarios are named {spec.name!r}")
+        names.append(spec.name)
+        hashes[spec.name] = hash_of(spec.raw)
+    return RunConfig(
+        suite=suite.name,
+        suite_source=suite.source,
+        description=suite.description,
+        backend=be,
+        scenarios=items,
+        scenario_names=names,
+        scenario_hashes=hashes,
+        methods=meth,
+        seeds=sd,
+        hypotheses=hyp,
+        llm=str(Path(llm).expanduser().resolve()) if llm else suite.llm,
+        llm_cache=llm_cache if llm_cache else suite.llm_cache,
+        record=suite.record if record is None else record,
+        param_overrides=overrides,
+        params=params,
+    )
