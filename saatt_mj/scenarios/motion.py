@@ -6,7 +6,8 @@ place). Behaviours (the pedestrian's true intent, recorded every step):
 
 * ``constant_velocity``: walks its path at the scripted speed, whatever happens.
 * ``yield``: when the wheelchair comes within ``YIELD_CLEARANCE_M`` ahead of it, slows
-  down to a stop and waits until the way is clear.
+  down to a stop and waits until the way is clear, or at most ``YIELD_PATIENCE_S`` (then
+  it walks on, so that a chair waiting for it does not wait forever).
 * ``rush``: when the wheelchair comes within ``RUSH_CLEARANCE_M`` ahead of it, speeds up
   to ``RUSH_FACTOR`` times its speed to pass first.
 """
@@ -22,6 +23,7 @@ from saatt_mj.types import PedestrianScript
 YIELD_CLEARANCE_M = 2.0
 RUSH_CLEARANCE_M = 3.0
 RUSH_FACTOR = 1.6
+YIELD_PATIENCE_S = 2.5
 SPEED_RESPONSE = 0.3  # fraction of the speed-factor error closed per 0.1 s step
 
 
@@ -39,6 +41,7 @@ class PedestrianMotion:
         self.s_m = 0.0
         self.factor = 1.0
         self.reacting = False
+        self.waited_s = 0.0
         self.position, self.velocity = self._at(0.0, 0.0)
 
     @property
@@ -68,7 +71,9 @@ class PedestrianMotion:
             clearance = dist - self.r_wc - script.radius_m
             ahead = dist > 1e-9 and float(np.dot(rel, heading)) > 0.0
             if script.behaviour == "yield" and ahead and clearance < YIELD_CLEARANCE_M:
-                target, self.reacting = 0.0, True
+                if self.waited_s < YIELD_PATIENCE_S:
+                    target, self.reacting = 0.0, True
+                    self.waited_s += dt_s
             elif script.behaviour == "rush" and ahead and clearance < RUSH_CLEARANCE_M:
                 target, self.reacting = RUSH_FACTOR, True
         self.factor += SPEED_RESPONSE * (target - self.factor)

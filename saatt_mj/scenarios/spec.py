@@ -10,9 +10,17 @@ Pedestrian kinds:
   * ``conversing_pair`` two still people face to face, a true social group, their axis
                         across the wheelchair's path so the path runs through their gap
                         (``spacing_m`` is the centre distance).
+  * ``back_to_back_pair`` the same placement, facing away from each other: not a group.
   * ``crossing``        walks horizontally (along x) across the path at ``speed_mps``,
                         timed to reach the path point when the wheelchair would.
   * ``path``            walks absolute ``waypoints`` at ``speed_mps``.
+  * ``walkers``         ``count`` people walking back and forth between two random
+                        points of the room (at least ``min_walk_m`` apart) at ``speed_mps``
+                        for the whole episode.
+
+``behaviour`` (crossing, path, walkers) is the true intent: ``constant_velocity``,
+``yield`` or ``rush`` (see :mod:`saatt_mj.scenarios.motion`), or a list of them to draw
+one per seed.
 """
 
 from __future__ import annotations
@@ -37,6 +45,8 @@ _GOAL_KEYS = {"x", "y"}
 _PED_KEYS = {
     "standing": {"kind", "x", "y", "along", "offset_m", "facing_deg", "radius_m", "behaviour"},
     "conversing_pair": {"kind", "along", "offset_m", "spacing_m", "radius_m"},
+    "back_to_back_pair": {"kind", "along", "offset_m", "spacing_m", "radius_m"},
+    "walkers": {"kind", "count", "speed_mps", "min_walk_m", "radius_m", "behaviour"},
     "crossing": {
         "kind", "along", "offset_m", "speed_mps", "side", "radius_m", "meet_speed_mps",
         "meet_lag_s", "behaviour",
@@ -46,6 +56,7 @@ _PED_KEYS = {
 _BEHAVIOURS = {"constant_velocity", "yield", "rush"}
 _WALL_MARGIN_M = 0.05
 _WHEELCHAIR_RADIUS_M = 0.4
+_WALKER_LEGS = 40  # back-and-forth legs: enough to keep walking for the 100 s episode
 
 
 def _pt(p: Any) -> tuple[float, float]:
@@ -126,7 +137,7 @@ class ScenarioSpec:
         peds: list[PedestrianScript] = []
         groups: list[tuple[int, ...]] = []
         for i, ped in enumerate(raw.get("pedestrians", [])):
-            new = self._sample_pedestrian(ped, i, len(peds), rng, (sx, sy), (gx, gy))
+            new = self._sample_pedestrian(ped, i, peds, rng, (sx, sy), (gx, gy))
             if ped["kind"] == "conversing_pair":
                 groups.append(tuple(p.id for p in new))
             peds.extend(new)
@@ -148,15 +159,18 @@ class ScenarioSpec:
         self,
         ped: dict[str, Any],
         index: int,
-        next_id: int,
+        existing: list[PedestrianScript],
         rng: np.random.Generator,
         start: tuple[float, float],
         goal: tuple[float, float],
     ) -> list[PedestrianScript]:
         field = f"pedestrians[{index}]"
+        next_id = len(existing)
         kind = ped["kind"]
         radius = Range(ped.get("radius_m", 0.3), f"{field}.radius_m", 0.05).sample(rng)
         behaviour = ped.get("behaviour", "constant_velocity")
+        if isinstance(behaviour, list):
+            behaviour = str(behaviour[int(rng.integers(len(behaviour)))])
         s, g = np.asarray(start), np.asarray(goal)
         seg = g - s
         length = float(np.linalg.norm(seg))
@@ -181,12 +195,14 @@ class ScenarioSpec:
             facing = ped.get("facing_deg")
             facing_rad = math.radians(Range(facing, f"{field}.facing_deg").sample(rng)) if facing is not None else None
             return [PedestrianScript(next_id, (_pt(p),), 0.0, 0.0, radius, facing_rad, behaviour)]
-        if kind == "conversing_pair":
+        if kind in ("conversing_pair", "back_to_back_pair"):
             centre = relative_point()
             spacing = Range(ped["spacing_m"], f"{field}.spacing_m", 2 * radius).sample(rng)
             p1, p2 = centre + left * spacing / 2, centre - left * spacing / 2
             yaw1 = math.atan2(*(p2 - p1)[::-1])
             yaw2 = math.atan2(*(p1 - p2)[::-1])
+            if kind == "back_to_back_pair":
+                yaw1, yaw2 = yaw2, yaw1
             return [
                 PedestrianScript(next_id, (_pt(p1),), 0.0, 0.0, radius, yaw1),
                 PedestrianScript(next_id + 1, (_pt(p2),), 0.0, 0.0, radius, yaw2),
@@ -216,6 +232,30 @@ class ScenarioSpec:
                     next_id, (_pt((x0, meet[1])), _pt((x_end, meet[1]))), speed, delay, radius, None, behaviour
                 )
             ]
+        if kind == "walkers":
+            count = int(round(Range(ped.get("count", 6), f"{field}.count", 0).sample(rng)))
+            min_walk = Range(ped.get("min_walk_m", 4.0), f"{field}.min_walk_m", 0.0).sample(rng)
+            margin = radius + _WALL_MARGIN_M + 0.1
+            out: list[PedestrianScript] = []
+            taken = [(s, _WHEELCHAIR_RADIUS_M + 0.5), (g, 0.8)]
+            taken += [(np.asarray(e.waypoints[0], float), e.radius_m) for e in existing]
+            for _ in range(count):
+                for _attempt in range(200):
+                    a = rng.uniform([margin, margin], [self.width_m - margin, self.height_m - margin])
+                    b = rng.uniform([margin, margin], [self.width_m - margin, self.height_m - margin])
+                    free = all(np.linalg.norm(a - q) >= r + radius + 0.1 for q, r in taken)
+                    if free and np.linalg.norm(b - a) >= min_walk:
+                        break
+                else:
+                    raise ScenarioError(f"{field}.count: cannot place {count} walkers without overlap")
+                taken.append((a, radius))
+                speed = Range(ped.get("speed_mps", 1.0), f"{field}.speed_mps", 0.0).sample(rng)
+                pick = ped.get("behaviour", "constant_velocity")
+                if isinstance(pick, list):
+                    pick = str(pick[int(rng.integers(len(pick)))])
+                legs = tuple(_pt(a) if k % 2 == 0 else _pt(b) for k in range(_WALKER_LEGS + 1))
+                out.append(PedestrianScript(next_id + len(out), legs, speed, 0.0, radius, None, pick))
+            return out
         if kind == "path":
             wps = ped["waypoints"]
             if not isinstance(wps, list) or not wps or not all(
@@ -297,9 +337,12 @@ def _validate(raw: dict[str, Any], source: str) -> ScenarioSpec:
         if ped["kind"] not in _PED_KEYS:
             raise ScenarioError(f"{field}.kind: unknown kind {ped['kind']!r}; valid: {sorted(_PED_KEYS)}")
         _table(ped, field, _PED_KEYS[ped["kind"]])
-        if ped.get("behaviour", "constant_velocity") not in _BEHAVIOURS:
+        behaviours = ped.get("behaviour", "constant_velocity")
+        behaviours = behaviours if isinstance(behaviours, list) else [behaviours]
+        if not behaviours or any(b not in _BEHAVIOURS for b in behaviours):
             raise ScenarioError(
                 f"{field}.behaviour: unknown {ped['behaviour']!r}; valid: {sorted(_BEHAVIOURS)}"
+                " or a list of them"
             )
         for key in ("x", "y"):
             if key in ped:
@@ -314,12 +357,12 @@ def _validate(raw: dict[str, Any], source: str) -> ScenarioSpec:
                 r = Range(ped[key], f"{field}.{key}")
                 if r.lo < 0 or r.hi > 1:
                     raise ScenarioError(f"{field}.{key}: must lie in [0, 1], got [{r.lo}, {r.hi}]")
-        for key in ("speed_mps", "spacing_m", "radius_m", "start_delay_s", "meet_speed_mps"):
+        for key in ("speed_mps", "spacing_m", "radius_m", "start_delay_s", "meet_speed_mps", "count"):
             if key in ped:
                 Range(ped[key], f"{field}.{key}", 0.0)
         if ped["kind"] == "crossing" and "speed_mps" not in ped:
             raise ScenarioError(f"{field}.speed_mps: missing (crossing pedestrians need a speed)")
-        if ped["kind"] == "conversing_pair" and "spacing_m" not in ped:
+        if ped["kind"] in ("conversing_pair", "back_to_back_pair") and "spacing_m" not in ped:
             raise ScenarioError(f"{field}.spacing_m: missing (the pair's centre distance)")
         if ped["kind"] == "path" and "waypoints" not in ped:
             raise ScenarioError(f"{field}.waypoints: missing")
