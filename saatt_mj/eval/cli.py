@@ -128,6 +128,7 @@ def report_only(run_dir: Path) -> int:
         paths = write_all(run_dir)
     except SaattError as exc:
         return _error(str(exc))
-    for p in paths:
-        print(f"wrote {p}", file=sys.stderr)
+    figs = [p for p in paths if p.parent.name == "figures"]
+    others = [p.name for p in paths if p.parent.name != "figures"]
+    print(f"wrote {', '.join(others)} and {len(figs)} figure files in {run_dir}", file=sys.stderr)
     return 0

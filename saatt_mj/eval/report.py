@@ -1,0 +1,259 @@
+"""stats.json, report.md (Table I style, per-method summaries, ours beside the paper's
+Table I) and table.tex (booktabs) from a run directory."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+from saatt_mj.errors import ConfigError
+from saatt_mj.eval.paper_table import PAPER_TABLE_I, compare
+from saatt_mj.eval.stats import METRICS, analyze, display
+from saatt_mj.eval.store import ERROR_PREFIX, RunStore, as_float, atomic_write_text, write_json
+
+MARK = {"green": "🟩", "red": "🟥", "gray": "⬜", "undefined": "▫️"}
+TEX_COLOR = {"green": "lightgreen", "red": "lightred", "gray": "lightgray", "undefined": "lightgray"}
+
+
+def _cell_md(cell: dict[str, Any]) -> str:
+    cls = cell["class"]
+    if cls == "undefined":
+        return f"{MARK[cls]} undefined ({cell.get('reason', '')})"
+    if cls == "gray":
+        return f"{MARK[cls]} no significant difference"
+    return f"{MARK[cls]} {cell['ranking']}"
+
+
+def _num(v: Any, digits: int = 3) -> str:
+    f = as_float(v)
+    if not math.isfinite(f):
+        return "–"
+    if f != 0 and (abs(f) >= 1e4 or abs(f) < 1e-3):
+        return f"{f:.{digits}g}"
+    text = f"{f:.{digits}f}"
+    return text.rstrip("0").rstrip(".") if "." in text else text
+
+
+def _p(v: Any) -> str:
+    f = as_float(v)
+    if not math.isfinite(f):
+        return "–"
+    return f"{f:.2g}" if f < 0.001 else f"{f:.3f}"
+
+
+def _config_lines(run_json: dict[str, Any] | None, rows: list[dict[str, Any]]) -> list[str]:
+    rj = run_json or {}
+    cfg = rj.get("config", {})
+    versions = rj.get("versions", {})
+    vtext = ", ".join(f"{k} {v}" for k, v in versions.items() if v)
+    scen = ", ".join(s["name"] if isinstance(s, dict) else str(s) for s in cfg.get("scenarios", []))
+    lines = [
+        f"- suite **{rj.get('suite', '?')}**, backend **{cfg.get('backend', '?')}**, scenarios {scen}, "
+        f"methods {', '.join(display(m) for m in cfg.get('methods', []))}, seeds {cfg.get('seeds_text', '?')}",
+        f"- SAATT hypotheses: {cfg.get('hypotheses') or '–'}; model: {rj.get('model_id') or '–'}",
+        f"- episodes: {len(rows)} of {rj.get('episodes_total', '?')} ({rj.get('status', '?')}); "
+        f"config hash `{rj.get('config_hash', '?')}`",
+        f"- wall time of run sessions (s): {', '.join(str(x) for x in rj.get('wall_s_sessions', [])) or '–'}",
+        f"- versions: {vtext or '–'}",
+    ]
+    return lines
+
+
+def table_i_md(stats: dict[str, Any]) -> list[str]:
+    scen = stats["scenarios"]
+    out = ["| Category | Metric | " + " | ".join(scen) + " |",
+           "|---|---|" + "---|" * len(scen)]
+    last = None
+    for m in METRICS:
+        cat = m.category if m.category != last else ""
+        last = m.category
+        cells = [_cell_md(stats["cells"][sc][m.key]) for sc in scen]
+        out.append(f"| {cat} | {m.label} ({m.direction}) | " + " | ".join(cells) + " |")
+    return out
+
+
+def summary_md(stats: dict[str, Any]) -> list[str]:
+    out: list[str] = []
+    methods = stats["methods"]
+    for sc in stats["scenarios"]:
+        out += [f"### Scenario {sc}", "",
+                "| Metric | " + " | ".join(display(m) for m in methods) + " |",
+                "|---|" + "---|" * len(methods)]
+        for metric in METRICS:
+            summ = stats["summary"][sc][metric.key]
+            cells = []
+            for m in methods:
+                s = summ[m]
+                if not s["n"]:
+                    cells.append("–")
+                elif metric.key == "success":
+                    k = round(s["mean"] * s["n"])
+                    cells.append(f"{k}/{s['n']} ({100 * s['mean']:.0f} %)")
+                else:
+                    cells.append(f"{_num(s['median'])} [{_num(s['q1'])}, {_num(s['q3'])}]<br>"
+                                 f"{_num(s['mean'])} ± {_num(s['sd'])}")
+            out.append(f"| {metric.label} | " + " | ".join(cells) + " |")
+        out.append("")
+    return out
+
+
+def tests_md(stats: dict[str, Any]) -> list[str]:
+    methods = stats["methods"]
+    out = ["| Scenario | Metric | n seeds | omnibus test, p | Shapiro-Wilk p (" +
+           ", ".join(display(m) for m in methods) + ") | mean rank (" +
+           ", ".join(display(m) for m in methods) + ") |",
+           "|---|---|---|---|---|---|"]
+    for sc in stats["scenarios"]:
+        for metric in METRICS:
+            c = stats["cells"][sc][metric.key]
+            if c["class"] == "undefined" and not c.get("n_blocks"):
+                out.append(f"| {sc} | {metric.label} | – | {c.get('reason', '')} | – | – |")
+                continue
+            t = c.get("test") or {}
+            test = f"{t.get('name', '–')}, {_p(t.get('p'))}" if t else c.get("reason", "–")
+            sh = ", ".join(_p((c.get("shapiro", {}).get(m) or {}).get("p")) for m in methods)
+            mr = c.get("mean_ranks") or {}
+            ranks = ", ".join(_num(mr.get(m), 2) for m in methods) if mr else "–"
+            out.append(f"| {sc} | {metric.label} | {c.get('n_blocks', 0)} | {test} | {sh} | {ranks} |")
+    return out
+
+
+def comparison_md(cmp: dict[str, Any]) -> list[str]:
+    out = ["| Metric | Scenario | Ours | Paper (Table I) | class agrees | ranking agrees |",
+           "|---|---|---|---|---|---|"]
+    label = {m.key: m.label for m in METRICS}
+    for c in cmp["cells"]:
+        ours = f"{MARK[c['ours_class']]} {c['ours_class']}" + (f": {c['ours_ranking']}" if c["ours_ranking"] else "")
+        paper = f"{MARK[c['paper_class']]} {c['paper_class']}" + (f": {c['paper_ranking']}" if c["paper_ranking"] else "")
+        out.append(f"| {label[c['metric']]} | {c['scenario']} | {ours} | {paper} | "
+                   f"{'yes' if c['class_agrees'] else 'no'} | {'yes' if c['ranking_agrees'] else 'no'} |")
+    return out
+
+
+def _tex_escape(s: str) -> str:
+    return (s.replace("\\", r"\textbackslash{}").replace("&", r"\&").replace("%", r"\%")
+            .replace("_", r"\_").replace("#", r"\#").replace("^", r"\^{}"))
+
+
+def _tex_ranking(ranking: str) -> str:
+    parts = []
+    for group in ranking.split(", "):
+        names = group.split("/")
+        text = "/".join(_tex_escape(n) for n in names)
+        if "SAATT" in names and "Ablation" in names:
+            text = r"\textbf{" + text + "}"
+        parts.append(text)
+    return ", ".join(parts)
+
+
+def table_tex(stats: dict[str, Any], caption: str) -> str:
+    scen = stats["scenarios"]
+    lines = [
+        "% Table I style results; needs \\usepackage{booktabs} and \\usepackage[table]{xcolor}.",
+        "\\providecolor{lightgray}{RGB}{225,225,225}",
+        "\\providecolor{lightgreen}{RGB}{200,240,200}",
+        "\\providecolor{lightred}{RGB}{245,200,200}",
+        "\\begin{table*}[ht]",
+        "\\centering",
+        f"\\caption{{{_tex_escape(caption)}}}",
+        "\\label{tab:result_ours}",
+        "\\begin{tabular}{ll" + "l" * len(scen) + "}",
+        "\\toprule",
+        "\\textbf{Category} & \\textbf{Metric} & " + " & ".join(f"\\textbf{{{_tex_escape(s)}}}" for s in scen) + " \\\\",
+        "\\midrule",
+    ]
+    last = None
+    for i, m in enumerate(METRICS):
+        if last is not None and m.category != last:
+            lines.append("\\midrule")
+        cat = f"\\textbf{{{_tex_escape(m.category)}}}" if m.category != last else ""
+        last = m.category
+        label = _tex_escape(m.label).replace("m/s\\^{}3", "m/s$^3$")
+        cells = []
+        for sc in scen:
+            c = stats["cells"][sc][m.key]
+            color = TEX_COLOR[c["class"]]
+            text = _tex_ranking(c["ranking"]) if c["class"] in ("green", "red") and c.get("ranking") else (
+                "undefined" if c["class"] == "undefined" else "")
+            cells.append(f"\\cellcolor{{{color}}} {text}".rstrip())
+        lines.append(f"{cat} & {label} ({m.direction}) & " + " & ".join(cells) + " \\\\")
+    lines += [
+        "\\bottomrule",
+        "\\end{tabular}",
+        "\\par\\smallskip{\\footnotesize Gray: no statistically significant difference (Friedman, or "
+        "Cochran's Q for success, $p \\ge 0.05$); green: SAATT ranked first; red: otherwise. Methods "
+        "separated by ``/'' are not significantly different (Conover post-hoc, Holm-adjusted). "
+        "SAATT/Ablation combinations in bold. ``undefined'': the metric does not exist in the scenario "
+        "or the data are constant.}",
+        "\\end{table*}",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def write_all(run_dir: Path) -> list[Path]:
+    """Recompute stats.json, report.md, table.tex and figures/ for ``run_dir``."""
+    run_dir = Path(run_dir)
+    store = RunStore(run_dir)
+    rows = store.read_rows()
+    if not rows:
+        raise ConfigError(f"{run_dir}/episodes.csv holds no episodes")
+    run_json = store.read_run_json()
+    cfg = (run_json or {}).get("config", {})
+    present_m = {r["method"] for r in rows}
+    present_s = {r["scenario"] for r in rows}
+    methods = [m for m in cfg.get("methods", []) if m in present_m] or None
+    scen_names = [s["name"] if isinstance(s, dict) else s for s in cfg.get("scenarios", [])]
+    scenarios = [s for s in scen_names if s in present_s] or None
+    stats = analyze(rows, methods, scenarios)
+    cmp = compare(stats)
+    stats["paper_table_i"] = {"cells": PAPER_TABLE_I, "agreement": cmp}
+    written = []
+    write_json(run_dir / "stats.json", stats)
+    written.append(run_dir / "stats.json")
+
+    backend = cfg.get("backend", "?")
+    title = f"Evaluation report: suite {(run_json or {}).get('suite', '?')} on the {backend} world"
+    errored = [r for r in rows if str(r.get("failure_reason", "")).startswith(ERROR_PREFIX)]
+    failed = [r for r in rows if r.get("failure_reason") and r not in errored]
+    md = [f"# {title}", ""]
+    md += _config_lines(run_json, rows) + [""]
+    md += ["## Table I (this run)", "",
+           "Rankings best first; methods joined by \"/\" are not significantly different. "
+           f"{MARK['gray']} no significant difference across methods (Friedman, or Cochran's Q "
+           f"for success, p >= {stats['alpha']}), {MARK['green']} SAATT ranked first, "
+           f"{MARK['red']} otherwise, {MARK['undefined']} undefined. Post-hoc: Conover for "
+           f"unreplicated blocked data, p adjusted by **{stats['p_adjust']}**. "
+           f"Ranking rule: {stats['ranking_rule']}.", ""]
+    md += table_i_md(stats) + [""]
+    md += ["## Beside the paper's Table I", "",
+           f"**{cmp['class_agree']} of {cmp['n_cells']} cells agree** in class "
+           f"(gray / green / red; our undefined cells count as gray, as the paper draws them); "
+           f"**{cmp['ranking_agree']} of {cmp['n_cells']}** also agree in the full ranking.", ""]
+    md += comparison_md(cmp) + [""]
+    md += ["## Per method: median [IQR] and mean ± sd", ""]
+    md += summary_md(stats)
+    md += ["## Tests", "", "Shapiro-Wilk per method (p < 0.05: not normal), omnibus test per cell "
+           "over the seeds where every method has a value.", ""]
+    md += tests_md(stats) + [""]
+    if errored or failed:
+        md += ["## Episodes with a failure reason", ""]
+        if errored:
+            md.append(f"{len(errored)} episode(s) raised an exception and are left out of the statistics:")
+            md += [f"- {r['scenario']} {r['method']} seed {r['seed']}: {r['failure_reason']}" for r in errored[:50]]
+        if failed:
+            md.append(f"{len(failed)} episode(s) ended early by the world (kept, success = 0):")
+            md += [f"- {r['scenario']} {r['method']} seed {r['seed']}: {r['failure_reason']}" for r in failed[:50]]
+        md.append("")
+
+    from saatt_mj.eval.figures import write_figures
+
+    figs = write_figures(run_dir, rows, stats, run_json)
+    md += ["## Figures", ""]
+    md += [f"![{p.stem}](figures/{p.name})" for p in figs if p.suffix == ".png"] + [""]
+    atomic_write_text(run_dir / "report.md", "\n".join(md))
+    caption = f"Performance comparison across scenarios ({backend} world, this run)."
+    atomic_write_text(run_dir / "table.tex", table_tex(stats, caption))
+    written += [run_dir / "report.md", run_dir / "table.tex"] + figs
+    return written
