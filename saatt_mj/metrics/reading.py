@@ -24,7 +24,7 @@ def reading_scores(
 ) -> dict[str, float]:
     """Score the chosen hypotheses of one episode's decision rows."""
     truth_groups = {tuple(sorted(g)) for g in true_groups}
-    n_dec = correct = 0
+    seen = n_dec = correct = 0
     named_total = named_true = 0
     true_total = true_named = 0
     needless = 0
@@ -33,6 +33,7 @@ def reading_scores(
         plan = d.get("plan") or {}
         if "chosen_intents" not in plan:
             continue
+        seen += 1
         intents = {int(k): v for k, v in plan["chosen_intents"].items()}
         groups = {tuple(sorted(int(i) for i in g)) for g in plan.get("chosen_groups", [])}
         if true_intents:
@@ -53,5 +54,5 @@ def reading_scores(
         "intent_accuracy": correct / n_dec if n_dec else math.nan,
         "group_precision": named_true / named_total if named_total else math.nan,
         "group_recall": true_named / true_total if true_total else math.nan,
-        "needless_detours": float(needless) if n_dec or named_total else math.nan,
+        "needless_detours": float(needless) if seen else math.nan,
     }
