@@ -232,8 +232,16 @@ def _friedman(x: np.ndarray, methods: list[str]) -> tuple[dict[str, Any], dict |
             return test, None
         import scikit_posthocs as sp
 
-        df = sp.posthoc_conover_friedman(x, p_adjust=P_ADJUST)
-    arr = np.asarray(df, float)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            df = sp.posthoc_conover_friedman(x, p_adjust=P_ADJUST)
+    arr = np.array(df, dtype=float, copy=True)
+    # Zero residual rank variance (every seed ranks the methods alike) makes Conover's t
+    # 0/0 for pairs with equal mean ranks: those pairs are not different (p = 1).
+    mean_ranks = _within_block_ranks(x, False).mean(axis=0)
+    for i in range(k):
+        for j in range(k):
+            if not math.isfinite(arr[i, j]):
+                arr[i, j] = 1.0 if abs(mean_ranks[i] - mean_ranks[j]) < 1e-12 else 0.0
     pm = {a: {b: float(arr[i, j]) if i != j else 1.0 for j, b in enumerate(methods)}
           for i, a in enumerate(methods)}
     return test, pm

@@ -1,0 +1,68 @@
+"""Report, LaTeX table and figures from a small real run (2D world, heuristic SAATT)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from saatt_mj.eval.cli import main
+from saatt_mj.eval.runner import run_suite
+from saatt_mj.eval.stats import METRICS
+from saatt_mj.eval.suite import load_suite, resolve
+
+FIGURES = (
+    [f"radar_{s}" for s in "ABC"] + ["overlay", "rationale_C"] + [f"box_{m.key}" for m in METRICS]
+)
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("report") / "run"
+    cfg = resolve(load_suite("quick"), backend="2d", methods="saatt,astar", seeds="0-2",
+                  hypotheses="heuristic", record=False)
+    outcome = run_suite(cfg, out, workers=0, progress=False)
+    assert outcome.done == 18 and not outcome.errors
+    assert main(["--report-only", str(out)]) == 0
+    return out
+
+
+def test_every_figure_written_and_non_empty(run_dir):
+    for stem in FIGURES:
+        for ext in ("png", "pdf"):
+            path = run_dir / "figures" / f"{stem}.{ext}"
+            assert path.is_file(), path
+            assert path.stat().st_size > 1000, path
+    assert not list((run_dir / "figures").glob(".*"))
+
+
+def test_report_and_table(run_dir):
+    md = (run_dir / "report.md").read_text()
+    assert "## Table I (this run)" in md and "Beside the paper's Table I" in md
+    assert "cells agree" in md and "holm" in md
+    assert "median [IQR]" in md and "±" in md
+    for m in METRICS:
+        assert m.label in md
+    tex = (run_dir / "table.tex").read_text()
+    assert "\\toprule" in tex and "\\midrule" in tex and "\\bottomrule" in tex
+    assert "\\cellcolor{lightgray}" in tex
+    assert tex.count("\\\\") >= len(METRICS) + 1
+
+
+def test_stats_json(run_dir):
+    stats = json.loads((run_dir / "stats.json").read_text())
+    assert stats["p_adjust"] == "holm" and stats["scenarios"] == ["A", "B", "C"]
+    assert stats["methods"] == ["saatt", "astar"]
+    a = stats["cells"]["A"]
+    assert a["collision_count"]["class"] == "undefined"
+    assert a["bubble_intrusion_steps"]["class"] == "undefined"
+    assert stats["cells"]["C"]["bubble_intrusion_steps"]["class"] == "undefined"
+    agreement = stats["paper_table_i"]["agreement"]
+    assert agreement["n_cells"] == 24 and 0 <= agreement["class_agree"] <= 24
+
+
+def test_rationale_uses_llm_refreshes(run_dir):
+    lines = (run_dir / "decisions" / "C_saatt_0.jsonl").read_text().splitlines()
+    decisions = [json.loads(x) for x in lines]
+    assert any(d["llm_called"] for d in decisions)
