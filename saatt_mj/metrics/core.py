@@ -48,7 +48,8 @@ def compute_metrics(
     xy = np.stack([traj.x, traj.y], axis=1)
     goal = np.asarray(layout.goal, float)
     reached = np.linalg.norm(xy - goal, axis=1) < env.goal_tolerance_m
-    success = bool(reached.any()) and len(traj.t) - 1 < env.max_steps + 1
+    # The episode runs at most max_steps steps, so any recorded step is within the limit.
+    success = bool(reached[: env.max_steps + 1].any())
 
     ped_xy = np.asarray(traj.ped_xy, float)
     if ped_xy.ndim == 3 and ped_xy.shape[1] > 0:

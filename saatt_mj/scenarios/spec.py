@@ -226,7 +226,7 @@ class ScenarioSpec:
             available = abs(meet[0] - x_start_limit)
             walk = min(speed * t_meet, available)
             x0 = meet[0] - direction * walk
-            delay = t_meet - walk / speed
+            delay = max(0.0, t_meet - walk / speed)
             return [
                 PedestrianScript(
                     next_id, (_pt((x0, meet[1])), _pt((x_end, meet[1]))), speed, delay, radius, None, behaviour
