@@ -1,0 +1,407 @@
+"""The composer task of one layout: room, wheelchair, scripted pedestrians.
+
+The constructor only wires entities together; the episode state (pose of the chair,
+pedestrian script time, random caster angles) is set in ``initialize_episode`` from
+the layout and the environment's ``random_state``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+from dm_control import composer, mjcf
+from dm_env import specs
+
+from saatt_mj.errors import ConfigError
+from saatt_mj.physics import constants as C
+from saatt_mj.physics.entities import Pedestrian, Room, Wheelchair
+from saatt_mj.physics.options import PhysicsOptions
+from saatt_mj.types import Layout
+
+CONTROL_TIMESTEP_S = 0.1
+ENABLED_WHEELCHAIR_OBSERVABLES: tuple[str, ...] = ("state",)
+ENABLED_PEDESTRIAN_OBSERVABLES: tuple[str, ...] = ("pose",)
+
+
+def layout_structure(layout: Layout) -> tuple:
+    """What must match for two layouts to share one compiled model."""
+    return (
+        float(layout.room_width_m),
+        float(layout.room_height_m),
+        tuple(round(float(p.radius_m), 6) for p in layout.pedestrians),
+    )
+
+
+def _yaw_from(script, vel: np.ndarray) -> float:
+    """``PedestrianScript.yaw_at`` given the script velocity already computed at that t."""
+    if math.hypot(vel[0], vel[1]) > 1e-6:
+        return math.atan2(vel[1], vel[0])
+    if script.facing_rad is not None:
+        return script.facing_rad
+    if len(script.waypoints) > 1:
+        d = np.subtract(script.waypoints[1], script.waypoints[0])
+        return math.atan2(d[1], d[0])
+    return 0.0
+
+
+def yaw_quat(theta_rad: float) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) of a rotation by ``theta_rad`` about world z."""
+    return np.array([math.cos(theta_rad / 2), 0.0, 0.0, math.sin(theta_rad / 2)])
+
+
+class SocialNavTask(composer.Task):
+    """Drive the wheelchair from the layout's start towards its goal among scripted people.
+
+    Action: (left, right) wheel-speed targets (rad/s). Reward: 1 inside the goal
+    tolerance, else 0. The episode never ends by itself unless ``terminate_at_goal``;
+    :class:`saatt_mj.physics.MujocoWorld` decides when an evaluation episode ends.
+    """
+
+    def __init__(
+        self,
+        layout: Layout,
+        options: PhysicsOptions | None = None,
+        control_timestep_s: float = CONTROL_TIMESTEP_S,
+        goal_tolerance_m: float = 0.5,
+        terminate_at_goal: bool = False,
+    ) -> None:
+        self._options = options or PhysicsOptions()
+        self._structure = layout_structure(layout)
+        self._layout = layout
+        self._goal_tolerance_m = float(goal_tolerance_m)
+        self._terminate_at_goal = bool(terminate_at_goal)
+
+        self._arena = Room(layout.room_width_m, layout.room_height_m)
+        self._arena.mjcf_model.option.integrator = self._options.integrator
+        self._wheelchair = Wheelchair(self._options)
+        self._arena.add_free_entity(self._wheelchair)
+        self._pedestrians: list[Pedestrian] = []
+        for i, script in enumerate(layout.pedestrians):
+            ped = Pedestrian(
+                name=f"pedestrian_{i}",
+                radius_m=script.radius_m,
+                push_force_limit_n=self._options.pedestrian_push_limit_n,
+            )
+            self._arena.attach(ped)
+            self._pedestrians.append(ped)
+        try:
+            self.set_timesteps(control_timestep_s, self._options.timestep_s)
+        except ValueError as exc:
+            raise ConfigError(
+                f"timestep_s {self._options.timestep_s!r} does not divide the control step "
+                f"{control_timestep_s!r} s: {exc}"
+            ) from exc
+        for name in ENABLED_WHEELCHAIR_OBSERVABLES:
+            self._wheelchair.observables.get_observable(name).enabled = True
+        for ped in self._pedestrians:
+            for name in ENABLED_PEDESTRIAN_OBSERVABLES:
+                ped.observables.get_observable(name).enabled = True
+
+        self._control_step = 0
+        self._fused = bool(self._options.fused_substeps)
+        self._n_sub = int(round(control_timestep_s / self._options.timestep_s))
+        self._watch = False
+        self._ref_site_id = -1
+        self._ped_qpos_adr = np.zeros((0, 3), dtype=int)
+        self._ped_qvel_adr = np.zeros((0, 3), dtype=int)
+        self._ped_radii = np.array([p.radius_m for p in layout.pedestrians], dtype=float)
+        self._bumper_radius_m = 0.0
+        self._free_dof_adr = 0
+        self._script_cache: dict[int, np.ndarray] = {}
+        self._wc_ctrl_idx = np.zeros(2, dtype=int)
+        self._ped_ctrl_idx = np.zeros((0, 2), dtype=int)
+        n_ped = len(self._pedestrians)
+        self._ped_touched = np.zeros(n_ped, dtype=bool)  # contact during this control step
+        self._on_script = np.ones(n_ped, dtype=bool)  # exactly on the script (kinematic)
+        self._bumper_id = -1
+        self._ped_geom_ids = np.zeros(0, dtype=int)
+        self._wall_geom_ids = np.zeros(0, dtype=int)
+        self._force = np.zeros(6)
+        self.step_ped_contact = False
+        self.step_wall_contact = False
+        self.step_peak_force_n = 0.0
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def root_entity(self) -> Room:
+        return self._arena
+
+    @property
+    def wheelchair(self) -> Wheelchair:
+        return self._wheelchair
+
+    @property
+    def pedestrians(self) -> tuple[Pedestrian, ...]:
+        return tuple(self._pedestrians)
+
+    @property
+    def layout(self) -> Layout:
+        return self._layout
+
+    @property
+    def options(self) -> PhysicsOptions:
+        return self._options
+
+    @property
+    def control_step(self) -> int:
+        """Control steps taken since the episode began."""
+        return self._control_step
+
+    def set_layout(self, layout: Layout) -> None:
+        """Use another layout with the same structure (room size, pedestrian count/radii)."""
+        if layout_structure(layout) != self._structure:
+            raise ConfigError(
+                f"layout {layout.scenario}/{layout.seed} has structure {layout_structure(layout)}, "
+                f"the compiled task has {self._structure}; build a new task"
+            )
+        self._layout = layout
+
+    # ------------------------------------------------------------------ hooks
+    @property
+    def physics_steps_per_control_step(self) -> int:
+        """Substeps composer runs itself: 1 when fused (the task runs the rest in C)."""
+        if self._fused:
+            return 1
+        return super().physics_steps_per_control_step
+
+    @property
+    def mujoco_steps_per_control_step(self) -> int:
+        """MuJoCo steps per control step (control_timestep / physics_timestep)."""
+        return self._n_sub
+
+    def action_spec(self, physics) -> specs.BoundedArray:
+        """(left, right) wheel-speed targets in rad/s; pedestrians are driven by the task."""
+        bound = physics.bind(self._wheelchair.actuators)
+        names = [a.full_identifier for a in self._wheelchair.actuators]
+        return specs.BoundedArray(
+            shape=(len(names),),
+            dtype=np.float64,
+            minimum=np.array(bound.ctrlrange[:, 0], dtype=np.float64),
+            maximum=np.array(bound.ctrlrange[:, 1], dtype=np.float64),
+            name="\t".join(names),
+        )
+
+    def after_compile(self, physics, random_state) -> None:
+        self._bumper_id = int(physics.bind(self._wheelchair.bumper).element_id)
+        self._bumper_radius_m = float(physics.model.geom_size[self._bumper_id][0])
+        self._ref_site_id = int(physics.bind(self._wheelchair.ref_site).element_id)
+        self._ped_qpos_adr = np.array(
+            [physics.bind(p.joints).qposadr for p in self._pedestrians], dtype=int
+        ).reshape(-1, 3)
+        self._ped_qvel_adr = np.array(
+            [physics.bind(p.joints).dofadr for p in self._pedestrians], dtype=int
+        ).reshape(-1, 3)
+        self._wc_ctrl_idx = np.array(
+            np.ravel(physics.bind(self._wheelchair.actuators).element_id), dtype=int
+        )
+        self._ped_ctrl_idx = np.array(
+            [np.ravel(physics.bind(p.actuators).element_id) for p in self._pedestrians], dtype=int
+        ).reshape(-1, 2)
+        freejoint = mjcf.get_frame_freejoint(self._wheelchair.mjcf_model)
+        self._free_dof_adr = int(np.ravel(physics.bind(freejoint).dofadr)[0])
+        self._ped_geom_ids = np.array(
+            [int(physics.bind(p.collision_geom).element_id) for p in self._pedestrians], dtype=int
+        )
+        walls = [self._arena.mjcf_model.find("geom", n) for n in C.ROOM_WALLS]
+        self._wall_geom_ids = np.array([int(physics.bind(w).element_id) for w in walls], dtype=int)
+
+    def initialize_episode(self, physics, random_state) -> None:
+        opts = self._options
+        x, y, theta = self._layout.start
+        quat = yaw_quat(float(theta))
+        self._wheelchair.set_pose(physics, position=[x, y, 0.0], quaternion=quat)
+        jitter = random_state.uniform(-1.0, 1.0, size=len(self._wheelchair.caster_swivels))
+        physics.bind(self._wheelchair.caster_swivels).qpos = jitter * opts.caster_jitter_rad
+        for ped, script in zip(self._pedestrians, self._layout.pedestrians, strict=True):
+            p, _ = script.state_at(0.0)
+            ped.set_state(physics, np.array([p[0], p[1], script.yaw_at(0.0)]), np.zeros(3))
+        n_settle = int(round(opts.settle_s / physics.model.opt.timestep))
+        if n_settle > 0:
+            # Let the tyres take the load, then put the chair back exactly on its start.
+            physics.data.ctrl[:] = 0.0
+            physics.forward()
+            physics.step(n_settle)
+            pos, settled_quat = self._wheelchair.get_pose(physics)
+            self._wheelchair.set_pose(
+                physics, position=[x, y, float(pos[2])], quaternion=np.asarray(settled_quat)
+            )
+            physics.data.qvel[:] = 0.0
+            physics.data.act[:] = 0.0
+            physics.data.qacc_warmstart[:] = 0.0
+            physics.data.time = 0.0
+        self._control_step = 0
+        self._script_cache.clear()
+        self._ped_touched[:] = False
+        self._on_script[:] = True
+        self._set_pedestrians(physics)
+        self.step_ped_contact = False
+        self.step_wall_contact = False
+        self.step_peak_force_n = 0.0
+
+    def before_step(self, physics, action, random_state) -> None:
+        physics.data.ctrl[self._wc_ctrl_idx] = action
+        self._set_pedestrians(physics)
+        self._ped_touched[:] = False
+        self.step_ped_contact = False
+        self.step_wall_contact = False
+        self.step_peak_force_n = 0.0
+        self._watch = self._near_pedestrian(physics)
+        if self._fused and self._n_sub > 1:
+            # Composer runs one substep; run the other n - 1 here, in one C call unless
+            # a pedestrian is close enough that contact must be checked every step.
+            if self._watch:
+                for _ in range(self._n_sub - 1):
+                    physics.step()
+                    self._scan_contacts(physics)
+            else:
+                physics.step(self._n_sub - 1)
+
+    def after_substep(self, physics, random_state) -> None:
+        if self._watch:
+            self._scan_contacts(physics)
+
+    def after_step(self, physics, random_state) -> None:
+        self._control_step += 1
+        self._scan_contacts(physics)
+        if self._pedestrians:
+            target = self.script_poses(self._control_step)[:, :2]
+            err = np.hypot(*(physics.data.qpos[self._ped_qpos_adr[:, :2]] - target).T)
+            self._on_script = (~self._ped_touched) & (err < self._options.pedestrian_snap_m)
+
+    def measured_pedestrian(self, physics, index: int) -> tuple[float, float, float, float]:
+        """Physical (x, y, vx, vy) of pedestrian ``index`` (m, m/s)."""
+        qa, va = self._ped_qpos_adr[index], self._ped_qvel_adr[index]
+        q, v = physics.data.qpos, physics.data.qvel
+        return float(q[qa[0]]), float(q[qa[1]]), float(v[va[0]]), float(v[va[1]])
+
+    @property
+    def on_script(self) -> np.ndarray:
+        """Per pedestrian: exactly on its script now (True) or pushed off it (False)."""
+        return self._on_script.copy()
+
+    def get_reward(self, physics) -> float:
+        return 1.0 if self.distance_to_goal(physics) < self._goal_tolerance_m else 0.0
+
+    def should_terminate_episode(self, physics) -> bool:
+        return self._terminate_at_goal and self.distance_to_goal(physics) < self._goal_tolerance_m
+
+    # ------------------------------------------------------------------ helpers
+    def distance_to_goal(self, physics) -> float:
+        xy = physics.data.site_xpos[self._ref_site_id]
+        return float(math.hypot(xy[0] - self._layout.goal[0], xy[1] - self._layout.goal[1]))
+
+    def pedestrian_time_s(self) -> float:
+        return self._control_step * self.control_timestep
+
+    def script_poses(self, step: int) -> np.ndarray:
+        """Scripted (x, y, yaw) of every pedestrian at control step ``step``, shape (N, 3).
+
+        Same values as ``PedestrianScript.state_at`` / ``yaw_at`` (the 2D world's).
+        """
+        cached = self._script_cache.get(step)
+        if cached is None:
+            t = step * self.control_timestep
+            rows = []
+            for script in self._layout.pedestrians:
+                p, vel = script.state_at(t)
+                rows.append((p[0], p[1], _yaw_from(script, vel)))
+            cached = np.array(rows, dtype=float).reshape(-1, 3)
+            if len(self._script_cache) > 4:
+                self._script_cache.clear()
+            self._script_cache[step] = cached
+        return cached
+
+    def _set_pedestrians(self, physics) -> None:
+        """Drive every pedestrian along its script for the control step [t_k, t_k+1].
+
+        On the script: pose at t_k and the velocity that reaches t_k+1 exactly, walking
+        drive at that velocity (no force). Pushed off it: the body keeps its physical
+        state and the drive walks it back (velocity error / ``pedestrian_return_s``).
+        The yaw joint follows the script in both cases.
+        """
+        if not self._pedestrians:
+            return
+        dt = self.control_timestep
+        k = self._control_step
+        pose0, pose1 = self.script_poses(k), self.script_poses(k + 1)
+        vel = (pose1 - pose0) / dt
+        vel[:, 2] = (np.mod(pose1[:, 2] - pose0[:, 2] + np.pi, 2 * np.pi) - np.pi) / dt
+        qpos, qvel, ctrl = physics.data.qpos, physics.data.qvel, physics.data.ctrl
+        changed = False
+        for j in range(len(self._pedestrians)):
+            qa, va = self._ped_qpos_adr[j], self._ped_qvel_adr[j]
+            if self._on_script[j]:
+                target_q, target_v = pose0[j], vel[j]
+                ctrl[self._ped_ctrl_idx[j]] = vel[j, :2]
+            else:
+                target_q = np.array([qpos[qa[0]], qpos[qa[1]], pose0[j, 2]])
+                target_v = np.array([qvel[va[0]], qvel[va[1]], vel[j, 2]])
+                back = vel[j, :2] + (pose0[j, :2] - target_q[:2]) / self._options.pedestrian_return_s
+                ctrl[self._ped_ctrl_idx[j]] = np.clip(back, -3.0, 3.0)
+            if np.any(np.abs(qpos[qa] - target_q) > 1e-9) or np.any(np.abs(qvel[va] - target_v) > 1e-12):
+                qpos[qa] = target_q
+                qvel[va] = target_v
+                changed = True
+        if changed:  # position/velocity-dependent quantities must see the new state
+            mujoco.mj_step1(physics.model.ptr, physics.data.ptr)
+
+    def _near_pedestrian(self, physics) -> bool:
+        if not self._pedestrians:
+            return False
+        xy = physics.data.site_xpos[self._ref_site_id, :2]
+        ped_xy = physics.data.qpos[self._ped_qpos_adr[:, :2]]
+        dist = np.hypot(ped_xy[:, 0] - xy[0], ped_xy[:, 1] - xy[1])
+        reach = self._bumper_radius_m + self._ped_radii + self._options.watch_margin_m
+        reach = reach + 2.0 * self.control_timestep * 2.0  # both may close in at 2 m/s
+        return bool(np.any(dist < reach) or not self._on_script.all())
+
+    def _scan_contacts(self, physics) -> None:
+        data = physics.data.ptr
+        n = data.ncon
+        if n == 0:
+            return
+        geoms = data.contact.geom[:n]
+        involves_bumper = (geoms[:, 0] == self._bumper_id) | (geoms[:, 1] == self._bumper_id)
+        if not involves_bumper.any():
+            return
+        other = np.where(geoms[:, 0] == self._bumper_id, geoms[:, 1], geoms[:, 0])
+        if self._wall_geom_ids.size and np.isin(other[involves_bumper], self._wall_geom_ids).any():
+            self.step_wall_contact = True
+        if not self._ped_geom_ids.size:
+            return
+        model = physics.model.ptr
+        for gid in self._ped_geom_ids:
+            idx = np.flatnonzero(involves_bumper & (other == gid))
+            if idx.size == 0:
+                continue
+            total = np.zeros(3)
+            for i in idx:
+                mujoco.mj_contactForce(model, data, int(i), self._force)
+                total += self._force[:3]
+            self.step_ped_contact = True
+            self._ped_touched[np.flatnonzero(self._ped_geom_ids == gid)] = True
+            self.step_peak_force_n = max(self.step_peak_force_n, float(np.linalg.norm(total)))
+
+    def failure_reason(self, physics) -> str | None:
+        """Why the physics state is unusable (NaN, MuJoCo warnings, tipped over), or None."""
+        data = physics.data
+        if not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()):
+            return f"physics diverged: non-finite state at t = {data.time:.3f} s"
+        counts = np.asarray(data.warning.number)
+        if counts.any():
+            names = [n for n, c in zip(mujoco.mjtWarning.__members__, counts, strict=False) if c > 0]
+            return f"MuJoCo warning(s) {names} at t = {data.time:.3f} s"
+        up_z = float(physics.data.site_xmat[self._ref_site_id, 8])
+        if up_z < math.cos(math.radians(self._options.tip_limit_deg)):
+            tilt = math.degrees(math.acos(max(-1.0, min(1.0, up_z))))
+            return (
+                f"wheelchair tipped over: chassis tilted {tilt:.0f} deg "
+                f"(limit {self._options.tip_limit_deg:.0f} deg) at t = {data.time:.3f} s"
+            )
+        lin = data.qvel[self._free_dof_adr : self._free_dof_adr + 3]
+        speed = math.sqrt(float(lin @ lin))
+        if speed > 20.0:
+            return f"physics diverged: chassis speed {speed:.1f} m/s at t = {data.time:.3f} s"
+        return None

@@ -1,0 +1,303 @@
+"""``MujocoWorld``: the ``World`` protocol on the MuJoCo physics (dm_control composer) world."""
+
+from __future__ import annotations
+
+import math
+import zlib
+
+import numpy as np
+from dm_control import composer
+
+from saatt_mj.errors import SimulationError
+from saatt_mj.params import Params
+from saatt_mj.physics import constants as C
+from saatt_mj.physics.adapter import DiffDriveAdapter
+from saatt_mj.physics.entities import STATE_SLICES
+from saatt_mj.physics.options import PhysicsOptions
+from saatt_mj.physics.task import SocialNavTask, layout_structure
+from saatt_mj.types import Command, Layout, Observation, PedestrianState, WheelchairState
+
+_STATE_KEY = "wheelchair/state"
+
+
+def physics_seed(layout_seed: int) -> int:
+    """The seed of the environment's ``random_state`` for an episode seed (32 bit)."""
+    seq = np.random.SeedSequence([int(layout_seed), zlib.crc32(b"physics")])
+    return int(seq.generate_state(1)[0])
+
+
+def quat_yaw(quat: np.ndarray) -> float:
+    """Yaw (rad) of a (w, x, y, z) quaternion."""
+    w, x, y, z = (float(q) for q in quat)
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def quat_matrix(quat: np.ndarray) -> np.ndarray:
+    """3x3 rotation matrix of a unit (w, x, y, z) quaternion."""
+    w, x, y, z = (float(q) for q in quat)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def make_environment(
+    layout: Layout, options: PhysicsOptions | None = None, seed: int | None = None, **task_kwargs
+) -> composer.Environment:
+    """A dm_control composer environment of ``layout`` (observations without buffer dim)."""
+    task = SocialNavTask(layout, options, **task_kwargs)
+    return composer.Environment(
+        task,
+        random_state=seed,
+        strip_singleton_obs_buffer_dim=True,
+        recompile_mjcf_every_episode=False,
+        raise_exception_on_physics_error=True,
+    )
+
+
+class MujocoWorld:
+    """The physics world: a rigid-body power wheelchair driven through its wheel motors.
+
+    ``reset(layout)`` builds (or reuses, when the room and pedestrian count match) a
+    composer environment; ``step(Command)`` turns (a, omega) into wheel-speed targets
+    and advances 0.1 s. The observed wheelchair state is measured (chassis frame
+    sensors, seat gyro); pedestrians follow their scripts exactly as in the 2D world.
+    A diverged simulation raises :class:`SimulationError` from ``step`` and is kept
+    as :meth:`failure_reason`; a tipped-over chair ends the episode the same way.
+    """
+
+    name = "mujoco"
+
+    def __init__(self, params: Params | None = None, options: PhysicsOptions | None = None) -> None:
+        self.params = params or Params()
+        self.options = options or PhysicsOptions()
+        self._env: composer.Environment | None = None
+        self._structure: tuple | None = None
+        self._adapter: DiffDriveAdapter | None = None
+        self._layout: Layout | None = None
+        self._step = 0
+        self._failure: str | None = None
+        self._last_obs: Observation | None = None
+        self._reset_accumulators()
+
+    # ------------------------------------------------------------------ access
+    @property
+    def env(self) -> composer.Environment:
+        """The current composer environment (after ``reset``)."""
+        if self._env is None:
+            raise SimulationError("MujocoWorld: call reset(layout) first")
+        return self._env
+
+    @property
+    def task(self) -> SocialNavTask:
+        return self.env.task
+
+    @property
+    def physics(self):
+        """The live ``mjcf.Physics`` (a weak proxy; do not keep it across resets)."""
+        return self.env.physics
+
+    # ------------------------------------------------------------------ protocol
+    def reset(self, layout: Layout) -> Observation:
+        self._layout = layout
+        self._step = 0
+        self._failure = None
+        self._reset_accumulators()
+        env = self._env_for(layout)
+        env.random_state.seed(physics_seed(layout.seed))
+        try:
+            timestep = env.reset()
+        except Exception as exc:  # noqa: BLE001 - a broken physics must not crash the run
+            self._fail(f"reset failed: {type(exc).__name__}: {exc}")
+            obs = self._fallback_observation()
+            self._last_obs = obs
+            return obs
+        self._adapter.reset()
+        obs = self._observe(timestep.observation)
+        reason = self.task.failure_reason(env.physics)
+        if reason:
+            self._fail(f"at reset: {reason}")
+        self._last_obs = obs
+        return obs
+
+    def step(self, command: Command) -> Observation:
+        if self._layout is None or self._adapter is None:
+            raise SimulationError("MujocoWorld: call reset(layout) before step()")
+        if self._failure:
+            raise SimulationError(self._failure)
+        wheels = self._adapter(command)
+        try:
+            timestep = self._env.step(wheels)
+        except Exception as exc:  # noqa: BLE001 - PhysicsError, mujoco.FatalError, ...
+            self._fail(f"physics step {self._step + 1} failed: {type(exc).__name__}: {exc}")
+            raise SimulationError(self._failure) from exc
+        self._step += 1
+        physics = self._env.physics
+        reason = self.task.failure_reason(physics)
+        state = np.asarray(timestep.observation[_STATE_KEY])
+        if reason and not np.isfinite(state).all():
+            self._fail(reason)
+            raise SimulationError(reason)
+        obs = self._observe(timestep.observation)
+        self._record_step(obs)
+        if reason:
+            self._fail(reason)
+        self._last_obs = obs
+        return obs
+
+    def failure_reason(self) -> str | None:
+        return self._failure
+
+    def episode_extras(self) -> dict[str, float]:
+        """Physics-only columns of episodes.csv for the episode so far (units in names)."""
+        n = self._step
+        acc = np.array(self._seat_acc) if self._seat_acc else np.zeros((0, 3))
+        mag = np.linalg.norm(acc, axis=1) if len(acc) else np.zeros(0)
+        dt = self.params.env.dt_s
+        jerk = np.linalg.norm(np.diff(acc, axis=0), axis=1) / dt if len(acc) > 1 else np.zeros(0)
+        cmd = np.array(self._cmd) if self._cmd else np.zeros((0, 2))
+        ach = np.array(self._ach) if self._ach else np.zeros((0, 2))
+        nan = float("nan")
+        return {
+            "contact_steps": float(self._contact_steps),
+            "peak_contact_force_n": float(self._peak_force),
+            "seat_peak_accel": float(mag.max()) if mag.size else nan,
+            "seat_mean_jerk": float(jerk.mean()) if jerk.size else nan,
+            "tracking_rmse_v": float(np.sqrt(np.mean((cmd[:, 0] - ach[:, 0]) ** 2))) if n else nan,
+            "tracking_rmse_omega": float(np.sqrt(np.mean((cmd[:, 1] - ach[:, 1]) ** 2))) if n else nan,
+            "wall_contact_steps": float(self._wall_steps),
+        }
+
+    def close(self) -> None:
+        if self._env is not None:
+            try:
+                self._env.close()
+            finally:
+                self._env = None
+                self._structure = None
+
+    # ------------------------------------------------------------------ internals
+    def _env_for(self, layout: Layout) -> composer.Environment:
+        structure = layout_structure(layout)
+        if self._env is not None and structure == self._structure:
+            self._env.task.set_layout(layout)
+            return self._env
+        self.close()
+        env = make_environment(
+            layout,
+            self.options,
+            control_timestep_s=self.params.env.dt_s,
+            goal_tolerance_m=self.params.env.goal_tolerance_m,
+        )
+        wc = env.task.wheelchair
+        self._adapter = DiffDriveAdapter(
+            wheel_radius_m=wc.wheel_radius_m,
+            track_m=wc.track_m,
+            dt_s=self.params.env.dt_s,
+            v_max_mps=self.params.env.v_max_mps,
+            omega_max_radps=self.params.env.omega_max_radps,
+            max_wheel_speed_radps=wc.max_wheel_speed_radps(env.physics),
+        )
+        self._env, self._structure = env, structure
+        return env
+
+    def _fail(self, reason: str) -> None:
+        self._failure = reason
+        # A broken physics is rebuilt at the next reset so it cannot poison other episodes.
+        self._structure = ("broken",)
+
+    def _reset_accumulators(self) -> None:
+        self._contact_steps = 0
+        self._wall_steps = 0
+        self._peak_force = 0.0
+        self._seat_acc: list[np.ndarray] = []
+        self._cmd: list[tuple[float, float]] = []
+        self._ach: list[tuple[float, float]] = []
+
+    def _record_step(self, obs: Observation) -> None:
+        task = self.task
+        self._contact_steps += int(task.step_ped_contact)
+        self._wall_steps += int(task.step_wall_contact)
+        self._peak_force = max(self._peak_force, task.step_peak_force_n)
+        self._cmd.append((self._adapter.v_cmd, self._adapter.omega_cmd))
+        self._ach.append((obs.wheelchair.v, obs.wheelchair.omega))
+
+    def _observe(self, observation: dict[str, np.ndarray]) -> Observation:
+        layout = self._layout
+        state = np.asarray(observation[_STATE_KEY], dtype=float)
+        pos = state[STATE_SLICES["chassis_pos"]]
+        quat = state[STATE_SLICES["chassis_quat"]]
+        vel = state[STATE_SLICES["chassis_vel"]]
+        gyro = state[STATE_SLICES["seat_gyro"]]
+        accel = state[STATE_SLICES["seat_accel"]]
+        # Seat frame = chassis frame (rigidly mounted); gravity removed in the world frame.
+        gravity = np.asarray(self._env.physics.model.opt.gravity, dtype=float)
+        self._seat_acc.append(quat_matrix(quat) @ accel + gravity)
+        t_s = self._step * self.params.env.dt_s
+        peds = []
+        task, physics = self._env.task, self._env.physics
+        on_script = task.on_script
+        for j, script in enumerate(layout.pedestrians):
+            if on_script[j]:  # exactly the 2D world's pedestrian
+                p, v = script.state_at(t_s)
+                x, y, vx, vy = float(p[0]), float(p[1]), float(v[0]), float(v[1])
+            else:  # pushed off the script by contact: the measured body
+                x, y, vx, vy = task.measured_pedestrian(physics, j)
+            peds.append(
+                PedestrianState(
+                    id=script.id,
+                    x=x,
+                    y=y,
+                    vx=vx,
+                    vy=vy,
+                    radius_m=script.radius_m,
+                    yaw=script.yaw_at(t_s),
+                )
+            )
+        return Observation(
+            step=self._step,
+            t_s=t_s,
+            wheelchair=WheelchairState(
+                x=float(pos[0]),
+                y=float(pos[1]),
+                theta=quat_yaw(quat),
+                v=float(vel[0]),
+                omega=float(gyro[2]),
+            ),
+            pedestrians=tuple(peds),
+            goal=layout.goal,
+            room_width_m=layout.room_width_m,
+            room_height_m=layout.room_height_m,
+        )
+
+    def _fallback_observation(self) -> Observation:
+        """The layout's start state, for a reset whose physics could not be built."""
+        layout = self._layout
+        x, y, theta = layout.start
+        peds = tuple(
+            PedestrianState(
+                id=s.id,
+                x=float(s.state_at(0.0)[0][0]),
+                y=float(s.state_at(0.0)[0][1]),
+                vx=0.0,
+                vy=0.0,
+                radius_m=s.radius_m,
+                yaw=s.yaw_at(0.0),
+            )
+            for s in layout.pedestrians
+        )
+        return Observation(
+            step=0,
+            t_s=0.0,
+            wheelchair=WheelchairState(float(x), float(y), float(theta), 0.0, 0.0),
+            pedestrians=peds,
+            goal=layout.goal,
+            room_width_m=layout.room_width_m,
+            room_height_m=layout.room_height_m,
+        )
+
+
+__all__ = ["MujocoWorld", "make_environment", "physics_seed", "quat_yaw", "C"]
