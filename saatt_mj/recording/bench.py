@@ -1,0 +1,95 @@
+"""Recording overhead: episode wall time with an :class:`EpisodeRecorder` / without.
+
+``measure()`` runs a few 2D episodes of SAATT (heuristic hypotheses, so no model is
+needed) with and without recording, interleaved and repeated, and compares the medians.
+Rerun's one-time start-up cost in a process (importing its encoders, about 0.2-0.5 s) is
+paid once by a warm-up episode before timing and reported on its own as
+``recording_first_write_s``. ``python -m saatt_mj.recording.bench`` prints the JSON.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from saatt_mj.eval.episode import run_episode
+from saatt_mj.params import Params
+from saatt_mj.recording.recorder import EpisodeRecorder, recording_path
+
+
+def _make_method(name: str, params: Params) -> Any:
+    from saatt_mj.nav import make_method
+
+    if name == "saatt":
+        from saatt_mj.hypotheses import make_source
+
+        return make_method(name, params, make_source("heuristic"))
+    return make_method(name, params)
+
+
+def measure(
+    scenarios: tuple[str, ...] = ("B", "C"),
+    seeds: tuple[int, ...] = (0,),
+    method: str = "saatt",
+    repeats: int = 5,
+    params: Params | None = None,
+) -> dict[str, Any]:
+    """Wall time of 2D episodes with recording / without (medians over ``repeats``).
+
+    Returns a dict whose headline field is ``recording_overhead_ratio``.
+    """
+    from saatt_mj import scenarios as scen
+    from saatt_mj.world2d import World2D
+
+    params = params or Params()
+    layouts = [scen.load(s).sample(seed) for s in scenarios for seed in seeds]
+
+    def episode(layout: Any, rec_path: Path | None) -> float:
+        observer = EpisodeRecorder(rec_path, "2d", params) if rec_path is not None else None
+        t0 = time.perf_counter()
+        run_episode(World2D(params.env), _make_method(method, params), layout, params, observer)
+        return time.perf_counter() - t0
+
+    with tempfile.TemporaryDirectory(prefix="saatt_rec_bench_") as tmp:
+        out = Path(tmp)
+        warm = out / "warmup.rrd"
+        t0 = time.perf_counter()
+        episode(layouts[0], warm)
+        first = time.perf_counter() - t0
+        episode(layouts[0], None)  # warm the method's own caches as well
+        with_s: list[list[float]] = [[] for _ in layouts]
+        without_s: list[list[float]] = [[] for _ in layouts]
+        sizes: list[int] = []
+        for rep in range(repeats):
+            for i, layout in enumerate(layouts):
+                path = recording_path(out, layout.scenario, method, layout.seed)
+                order = (True, False) if (rep + i) % 2 == 0 else (False, True)
+                for record in order:
+                    if record:
+                        with_s[i].append(episode(layout, path))
+                    else:
+                        without_s[i].append(episode(layout, None))
+                if rep == 0:
+                    sizes.append(path.stat().st_size)
+        med_with = [statistics.median(v) for v in with_s]
+        med_without = [statistics.median(v) for v in without_s]
+    ratio = sum(med_with) / sum(med_without)
+    return {
+        "recording_overhead_ratio": round(ratio, 3),
+        "recording_episode_wall_s_with": round(sum(med_with) / len(layouts), 4),
+        "recording_episode_wall_s_without": round(sum(med_without) / len(layouts), 4),
+        "recording_ms_per_episode": round(1000 * (sum(med_with) - sum(med_without)) / len(layouts), 2),
+        "recording_first_write_s": round(first - sum(med_without) / len(layouts), 3),
+        "recording_bytes_per_episode": int(statistics.mean(sizes)) if sizes else 0,
+        "recording_bench_episodes": [f"{lay.scenario}_{method}_{lay.seed}" for lay in layouts],
+        "recording_bench_repeats": repeats,
+        "recording_bench_backend": "2d",
+    }
+
+
+if __name__ == "__main__":
+    print(json.dumps(measure(), indent=2))
