@@ -20,8 +20,14 @@ FIGURES = (
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("report") / "run"
-    cfg = resolve(load_suite("quick"), backend="2d", methods="saatt,astar", seeds="0-2",
-                  hypotheses="heuristic", record=False)
+    cfg = resolve(
+        load_suite("quick"),
+        backend="2d",
+        methods="saatt,astar",
+        seeds="0-2",
+        hypotheses="heuristic",
+        record=False,
+    )
     outcome = run_suite(cfg, out, workers=0, progress=False)
     assert outcome.done == 18 and not outcome.errors
     assert main(["--report-only", str(out)]) == 0

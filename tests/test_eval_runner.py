@@ -21,15 +21,32 @@ from saatt_mj.eval.suite import load_suite, resolve
 
 REPO = Path(__file__).resolve().parents[1]
 CHECK_RUN = Path("/work/shared/tools/check_run.py")
-ARGS = ["--backend", "2d", "--scenarios", "B,C", "--methods", "astar,sfm", "--seeds", "0-5",
-        "--no-record", "--no-report", "--no-progress"]
+ARGS = [
+    "--backend",
+    "2d",
+    "--scenarios",
+    "B,C",
+    "--methods",
+    "astar,sfm",
+    "--seeds",
+    "0-5",
+    "--no-record",
+    "--no-report",
+    "--no-progress",
+]
 N_EPISODES = 2 * 2 * 6
 
 
 def _cli(out: Path, *extra: str, **kw) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "saatt_mj.eval", *ARGS, "--out", str(out), *extra],
-                            cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True, **kw)
+    return subprocess.Popen(
+        [sys.executable, "-m", "saatt_mj.eval", *ARGS, "--out", str(out), *extra],
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        **kw,
+    )
 
 
 def _rows(out: Path) -> dict[tuple[str, str, str], dict[str, str]]:
@@ -78,8 +95,12 @@ def test_uninterrupted_run_is_complete(reference):
     assert meta["status"] == "complete" and meta["config_hash"]
     assert meta["versions"]["numpy"] and meta["config"]["backend"] == "2d"
     if CHECK_RUN.exists():
-        res = subprocess.run([sys.executable, str(CHECK_RUN), str(reference), str(N_EPISODES)],
-                             capture_output=True, text=True, timeout=120)
+        res = subprocess.run(
+            [sys.executable, str(CHECK_RUN), str(reference), str(N_EPISODES)],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
         assert res.returncode == 0, res.stdout
 
 
@@ -121,15 +142,34 @@ def test_sigkill_then_resume_matches_uninterrupted(tmp_path, reference):
 
 
 def test_resume_with_changed_config_is_refused(reference, tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "saatt_mj.eval", *ARGS, "--out", str(reference),
-                           "--resume", "--seeds", "0-6"], cwd=REPO, capture_output=True,
-                          text=True, timeout=120)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "saatt_mj.eval",
+            *ARGS,
+            "--out",
+            str(reference),
+            "--resume",
+            "--seeds",
+            "0-6",
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2
     assert "--resume refused" in proc.stderr and "different configuration" in proc.stderr
     assert "seeds" in proc.stderr
     # without --resume an existing run is never overwritten
-    proc = subprocess.run([sys.executable, "-m", "saatt_mj.eval", *ARGS, "--out", str(reference)],
-                          cwd=REPO, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "saatt_mj.eval", *ARGS, "--out", str(reference)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2 and "already holds a run" in proc.stderr
     assert len(_rows(reference)) == N_EPISODES
 
@@ -148,15 +188,24 @@ class _Boom:
         if self.seed == 1 and obs.step == 5:
             raise RuntimeError("boom\nsecond line")
         cmd = Command(a=0.5, omega=0.0)
-        return cmd, Decision(step=obs.step, method=self.name, command=cmd, waypoint=obs.goal, v_ref=1.0)
+        return cmd, Decision(
+            step=obs.step, method=self.name, command=cmd, waypoint=obs.goal, v_ref=1.0
+        )
 
 
 def test_crashing_episode_is_a_row_not_a_dead_run(tmp_path, monkeypatch):
     import saatt_mj.nav as nav
 
     monkeypatch.setattr(nav, "make_method", lambda name, params, hypotheses=None: _Boom())
-    cfg = resolve(load_suite("paper"), backend="2d", scenarios="C", methods="astar",
-                  seeds="0-2", hypotheses="heuristic", record=False)
+    cfg = resolve(
+        load_suite("paper"),
+        backend="2d",
+        scenarios="C",
+        methods="astar",
+        seeds="0-2",
+        hypotheses="heuristic",
+        record=False,
+    )
     out = tmp_path / "run"
     outcome = run_suite(cfg, out, workers=0, progress=False)
     assert outcome.done == 3 and len(outcome.errors) == 1

@@ -68,8 +68,14 @@ def test_two_tied_two_apart_gives_slash_grouping():
     rng = np.random.default_rng(4)
     base = _base()
     tied = base + rng.normal(0, 0.1, (30, 1))
-    data = np.hstack([tied, base + 6 + rng.normal(0, 0.1, (30, 1)),
-                      base + 3 + rng.normal(0, 0.1, (30, 1)), tied.copy()])
+    data = np.hstack(
+        [
+            tied,
+            base + 6 + rng.normal(0, 0.1, (30, 1)),
+            base + 3 + rng.normal(0, 0.1, (30, 1)),
+            tied.copy(),
+        ]
+    )
     cell = analyze_cell(data, M, TT)
     assert cell["class"] == "green"
     assert [set(g) for g in cell["groups"]] == [{"saatt", "ablation"}, {"sfm"}, {"astar"}]
@@ -81,8 +87,14 @@ def test_tied_pair_behind_others_is_red():
     rng = np.random.default_rng(5)
     base = _base()
     tied = base + 5 + rng.normal(0, 0.1, (30, 1))
-    data = np.hstack([tied, base + rng.normal(0, 0.1, (30, 1)), tied.copy(),
-                      base + 2 + rng.normal(0, 0.1, (30, 1))])
+    data = np.hstack(
+        [
+            tied,
+            base + rng.normal(0, 0.1, (30, 1)),
+            tied.copy(),
+            base + 2 + rng.normal(0, 0.1, (30, 1)),
+        ]
+    )
     cell = analyze_cell(data, M, TT)
     assert cell["class"] == "red"
     assert [set(g) for g in cell["groups"]] == [{"astar"}, {"ablation"}, {"saatt", "sfm"}]
@@ -125,13 +137,22 @@ def _rows(scenario: str, values: dict[str, np.ndarray], peds: bool, group: bool)
     rows = []
     for m, v in values.items():
         for s, x in enumerate(v):
-            rows.append({
-                "scenario": scenario, "method": m, "seed": str(s), "success": "1.0",
-                "collision_count": "0.0", "min_ped_distance": str(x) if peds else "nan",
-                "bubble_intrusion_steps": str(x) if group else "nan", "travel_time": str(x),
-                "path_length": str(x), "mean_angular_velocity": str(x), "mean_jerk": str(x),
-                "failure_reason": "",
-            })
+            rows.append(
+                {
+                    "scenario": scenario,
+                    "method": m,
+                    "seed": str(s),
+                    "success": "1.0",
+                    "collision_count": "0.0",
+                    "min_ped_distance": str(x) if peds else "nan",
+                    "bubble_intrusion_steps": str(x) if group else "nan",
+                    "travel_time": str(x),
+                    "path_length": str(x),
+                    "mean_angular_velocity": str(x),
+                    "mean_jerk": str(x),
+                    "failure_reason": "",
+                }
+            )
     return rows
 
 

@@ -27,10 +27,17 @@ def test_shipped_suites():
     assert len(cfg.episodes()) == 360
 
 
-@pytest.mark.parametrize("text,expected", [
-    ("0-29", tuple(range(30))), ("0,3,5", (0, 3, 5)), ("0-2,10", (0, 1, 2, 10)),
-    ([4, 1], (1, 4)), (7, (7,)), ("3,3", (3,)),
-])
+@pytest.mark.parametrize(
+    "text,expected",
+    [
+        ("0-29", tuple(range(30))),
+        ("0,3,5", (0, 3, 5)),
+        ("0-2,10", (0, 1, 2, 10)),
+        ([4, 1], (1, 4)),
+        (7, (7,)),
+        ("3,3", (3,)),
+    ],
+)
 def test_parse_seeds(text, expected):
     assert parse_seeds(text) == expected
 
@@ -51,19 +58,22 @@ def _suite(tmp_path: Path, body: str) -> Path:
     return p
 
 
-@pytest.mark.parametrize("body,field", [
-    ('name = "x"\nmethods = ["saatt", "dwa"]\n', "methods"),
-    ('name = "x"\nbackend = "bullet"\n', "backend"),
-    ('name = "x"\nseeds = "0-x"\n', "seeds"),
-    ('name = "x"\nhypotheses = "oracle"\n', "hypotheses"),
-    ('name = "x"\nrecord = "yes"\n', "record"),
-    ('name = "x"\nworkers = 3\n', "workers"),
-    ('description = "no name"\n', "name"),
-    ('name = "x"\n[params]\nrollout = {horizon = 3}\n', "horizon"),
-    ('name = "x"\n[params.rollout]\nhorizon_steps = "long"\n', "horizon_steps"),
-    ('name = "x"\nscenarios = "A,,B"\nmethods = 3\n', "methods"),
-    ('name = "x"\nseeds = [0, 1\n', "TOML"),
-])
+@pytest.mark.parametrize(
+    "body,field",
+    [
+        ('name = "x"\nmethods = ["saatt", "dwa"]\n', "methods"),
+        ('name = "x"\nbackend = "bullet"\n', "backend"),
+        ('name = "x"\nseeds = "0-x"\n', "seeds"),
+        ('name = "x"\nhypotheses = "oracle"\n', "hypotheses"),
+        ('name = "x"\nrecord = "yes"\n', "record"),
+        ('name = "x"\nworkers = 3\n', "workers"),
+        ('description = "no name"\n', "name"),
+        ('name = "x"\n[params]\nrollout = {horizon = 3}\n', "horizon"),
+        ('name = "x"\n[params.rollout]\nhorizon_steps = "long"\n', "horizon_steps"),
+        ('name = "x"\nscenarios = "A,,B"\nmethods = 3\n', "methods"),
+        ('name = "x"\nseeds = [0, 1\n', "TOML"),
+    ],
+)
 def test_malformed_suite_names_the_field(tmp_path, body, field):
     with pytest.raises(ConfigError) as err:
         load_suite(_suite(tmp_path, body))
@@ -80,28 +90,58 @@ def test_unknown_scenario_in_suite(tmp_path):
 def test_overrides_and_params_file(tmp_path):
     pf = tmp_path / "p.toml"
     pf.write_text("[rollout]\nhorizon_steps = 20\n")
-    cfg = resolve(load_suite("paper"), backend="2d", methods="astar,sfm", seeds="0,3",
-                  scenarios="C", hypotheses="heuristic", params_file=str(pf))
+    cfg = resolve(
+        load_suite("paper"),
+        backend="2d",
+        methods="astar,sfm",
+        seeds="0,3",
+        scenarios="C",
+        hypotheses="heuristic",
+        params_file=str(pf),
+    )
     assert cfg.backend == "2d" and cfg.methods == ["astar", "sfm"] and cfg.seeds == (0, 3)
     assert cfg.params.rollout.horizon_steps == 20
-    assert cfg.episodes() == [("C", "astar", 0), ("C", "sfm", 0), ("C", "astar", 3), ("C", "sfm", 3)]
-    base = resolve(load_suite("paper"), backend="2d", methods="astar,sfm", seeds="0,3",
-                   scenarios="C", hypotheses="heuristic")
+    assert cfg.episodes() == [
+        ("C", "astar", 0),
+        ("C", "sfm", 0),
+        ("C", "astar", 3),
+        ("C", "sfm", 3),
+    ]
+    base = resolve(
+        load_suite("paper"),
+        backend="2d",
+        methods="astar,sfm",
+        seeds="0,3",
+        scenarios="C",
+        hypotheses="heuristic",
+    )
     assert cfg.config_hash() != base.config_hash()
     # --llm only matters when SAATT runs on the LLM; --workers/--no-record never enter the hash
-    assert base.config_hash() == resolve(load_suite("paper"), backend="2d", methods="astar,sfm",
-                                         seeds="0,3", scenarios="C", hypotheses="llm",
-                                         record=False).config_hash()
+    assert (
+        base.config_hash()
+        == resolve(
+            load_suite("paper"),
+            backend="2d",
+            methods="astar,sfm",
+            seeds="0,3",
+            scenarios="C",
+            hypotheses="llm",
+            record=False,
+        ).config_hash()
+    )
 
 
-@pytest.mark.parametrize("args,needle", [
-    (["--methods", "saatt,dwa"], "unknown method 'dwa'"),
-    (["--backend", "bullet"], "--backend"),
-    (["--scenarios", "A,Z"], "unknown scenario 'Z'"),
-    (["--seeds", "x"], "--seeds"),
-    (["--suite", "nosuch"], "unknown suite"),
-    (["--hypotheses", "oracle"], "--hypotheses"),
-])
+@pytest.mark.parametrize(
+    "args,needle",
+    [
+        (["--methods", "saatt,dwa"], "unknown method 'dwa'"),
+        (["--backend", "bullet"], "--backend"),
+        (["--scenarios", "A,Z"], "unknown scenario 'Z'"),
+        (["--seeds", "x"], "--seeds"),
+        (["--suite", "nosuch"], "unknown suite"),
+        (["--hypotheses", "oracle"], "--hypotheses"),
+    ],
+)
 def test_cli_bad_input_exit_code_2(args, needle, capsys, tmp_path):
     rc = main(args + ["--out", str(tmp_path / "run")])
     assert rc == 2
@@ -110,12 +150,30 @@ def test_cli_bad_input_exit_code_2(args, needle, capsys, tmp_path):
 
 
 def test_help_explains_every_flag():
-    out = subprocess.run([sys.executable, "-m", "saatt_mj.eval", "--help"], capture_output=True,
-                         text=True, cwd=REPO, timeout=60)
+    out = subprocess.run(
+        [sys.executable, "-m", "saatt_mj.eval", "--help"],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=60,
+    )
     assert out.returncode == 0
-    for flag in ("--suite", "--backend", "--scenarios", "--methods", "--seeds", "--hypotheses",
-                 "--llm", "--llm-cache", "--workers", "--out", "--resume", "--no-record",
-                 "--params", "--report-only"):
+    for flag in (
+        "--suite",
+        "--backend",
+        "--scenarios",
+        "--methods",
+        "--seeds",
+        "--hypotheses",
+        "--llm",
+        "--llm-cache",
+        "--workers",
+        "--out",
+        "--resume",
+        "--no-record",
+        "--params",
+        "--report-only",
+    ):
         assert flag in out.stdout
 
 

@@ -35,28 +35,58 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--suite", default="paper", metavar="NAME|PATH",
-                   help="suite name in eval/ (paper, quick) or a suite TOML file (default: paper)")
-    p.add_argument("--backend", metavar="NAME", help="world: mujoco (physics) or 2d (the paper's kinematic world)")
-    p.add_argument("--scenarios", metavar="LIST",
-                   help="comma list of scenario names from tasks/ (A,B,C) and/or scenario TOML paths")
+    p.add_argument(
+        "--suite",
+        default="paper",
+        metavar="NAME|PATH",
+        help="suite name in eval/ (paper, quick) or a suite TOML file (default: paper)",
+    )
+    p.add_argument(
+        "--backend",
+        metavar="NAME",
+        help="world: mujoco (physics) or 2d (the paper's kinematic world)",
+    )
+    p.add_argument(
+        "--scenarios",
+        metavar="LIST",
+        help="comma list of scenario names from tasks/ (A,B,C) and/or scenario TOML paths",
+    )
     p.add_argument("--methods", metavar="LIST", help="comma list of saatt, astar, sfm, ablation")
     p.add_argument("--seeds", metavar="SPEC", help="seeds: 0-29, 0,3,5 or 0-4,10")
-    p.add_argument("--hypotheses", metavar="SOURCE", help="SAATT's hypothesis source: llm or heuristic")
-    p.add_argument("--llm", metavar="PATH", help="LLM weights for --hypotheses llm (default: the source's own)")
+    p.add_argument(
+        "--hypotheses", metavar="SOURCE", help="SAATT's hypothesis source: llm or heuristic"
+    )
+    p.add_argument(
+        "--llm", metavar="PATH", help="LLM weights for --hypotheses llm (default: the source's own)"
+    )
     p.add_argument("--llm-cache", metavar="DIR", help="cache folder for the LLM source")
-    p.add_argument("--params", metavar="FILE.toml",
-                   help="parameter overrides, nested tables as in saatt_mj.params (e.g. [rollout] horizon_steps = 20)")
-    p.add_argument("--workers", type=int, metavar="N",
-                   help="parallel worker processes (default: the core count; 0: run in this process)")
+    p.add_argument(
+        "--params",
+        metavar="FILE.toml",
+        help="parameter overrides, nested tables as in saatt_mj.params (e.g. [rollout] horizon_steps = 20)",
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        help="parallel worker processes (default: the core count; 0: run in this process)",
+    )
     p.add_argument("--out", metavar="DIR", help="run directory (default: runs/<suite>)")
-    p.add_argument("--resume", action="store_true",
-                   help="finish an interrupted run in --out (refused if its configuration differs)")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="finish an interrupted run in --out (refused if its configuration differs)",
+    )
     p.add_argument("--no-record", action="store_true", help="do not write rerun recordings")
-    p.add_argument("--no-report", action="store_true", help="run episodes only; skip stats, report and figures")
+    p.add_argument(
+        "--no-report", action="store_true", help="run episodes only; skip stats, report and figures"
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
-    p.add_argument("--report-only", metavar="DIR",
-                   help="recompute stats.json, report.md, table.tex and figures of an existing run")
+    p.add_argument(
+        "--report-only",
+        metavar="DIR",
+        help="recompute stats.json, report.md, table.tex and figures of an existing run",
+    )
     return p
 
 
@@ -94,8 +124,9 @@ def main(argv: list[str] | None = None) -> int:
 
     t0 = time.perf_counter()
     try:
-        outcome = run_suite(cfg, out, workers=args.workers, resume=args.resume,
-                            progress=not args.no_progress)
+        outcome = run_suite(
+            cfg, out, workers=args.workers, resume=args.resume, progress=not args.no_progress
+        )
     except WorkerInitError as exc:
         print(f"error: a worker could not start: {exc}", file=sys.stderr)
         if exc.tb and not exc.is_config:
@@ -108,8 +139,10 @@ def main(argv: list[str] | None = None) -> int:
         msg += f"; {len(outcome.errors)} episode(s) raised, see failure_reason in episodes.csv"
     print(msg, file=sys.stderr)
     if outcome.interrupted:
-        print(f"interrupted: finish with  python -m saatt_mj.eval --out {out} --resume  (same flags)",
-              file=sys.stderr)
+        print(
+            f"interrupted: finish with  python -m saatt_mj.eval --out {out} --resume  (same flags)",
+            file=sys.stderr,
+        )
         return 130
     if args.no_report:
         return 0

@@ -25,9 +25,13 @@ from saatt_mj.eval.store import ERROR_PREFIX, as_float, episode_name
 
 COLORS = {"saatt": "#2ca02c", "astar": "#d62728", "sfm": "#1f77b4", "ablation": "#ff7f0e"}
 SHORT = {
-    "collision_count": "Collisions", "min_ped_distance": "Min ped dist",
-    "bubble_intrusion_steps": "Bubble steps", "travel_time": "Travel time",
-    "path_length": "Path length", "success": "Success", "mean_angular_velocity": "Mean |omega|",
+    "collision_count": "Collisions",
+    "min_ped_distance": "Min ped dist",
+    "bubble_intrusion_steps": "Bubble steps",
+    "travel_time": "Travel time",
+    "path_length": "Path length",
+    "success": "Success",
+    "mean_angular_velocity": "Mean |omega|",
     "mean_jerk": "Mean jerk",
 }
 
@@ -58,8 +62,9 @@ def _color(m: str) -> str:
 
 
 # ---------------------------------------------------------------------------- radar
-def radar_values(summary: dict[str, dict[str, dict[str, Any]]], methods: list[str],
-                 metrics: list[str]) -> dict[str, list[float]]:
+def radar_values(
+    summary: dict[str, dict[str, dict[str, Any]]], methods: list[str], metrics: list[str]
+) -> dict[str, list[float]]:
     """Min-max scaled means per method (outer = better), in ``metrics`` order."""
     out: dict[str, list[float]] = {m: [] for m in methods}
     for key in metrics:
@@ -83,10 +88,13 @@ def radar(stats: dict[str, Any], scenario: str, fig_dir: Path) -> list[Path]:
     methods = stats["methods"]
     summ = stats["summary"][scenario]
     cells = stats["cells"][scenario]
-    metrics = [m.key for m in METRICS
-               if cells[m.key]["reason"] not in ("no pedestrians in this scenario",
-                                                   "no social group in this scenario")
-               and any(summ[m.key][x]["n"] for x in methods)]
+    metrics = [
+        m.key
+        for m in METRICS
+        if cells[m.key]["reason"]
+        not in ("no pedestrians in this scenario", "no social group in this scenario")
+        and any(summ[m.key][x]["n"] for x in methods)
+    ]
     fig = plt.figure(figsize=(5.2, 5.2))
     ax = fig.add_subplot(111, polar=True)
     if len(metrics) >= 3:
@@ -118,10 +126,16 @@ def load_npz(run_dir: Path, scenario: str, method: str, seed: int) -> dict[str, 
         return {k: d[k] for k in d.files}
 
 
-def representative_seed(rows: list[dict[str, Any]], scenario: str, methods: list[str]) -> int | None:
+def representative_seed(
+    rows: list[dict[str, Any]], scenario: str, methods: list[str]
+) -> int | None:
     """The seed whose travel time and path length lie closest to each method's median."""
-    ok = [r for r in rows if r["scenario"] == scenario
-          and not str(r.get("failure_reason", "")).startswith(ERROR_PREFIX)]
+    ok = [
+        r
+        for r in rows
+        if r["scenario"] == scenario
+        and not str(r.get("failure_reason", "")).startswith(ERROR_PREFIX)
+    ]
     by = {(r["method"], int(r["seed"])): r for r in ok}
     seeds = sorted({int(r["seed"]) for r in ok if all((m, int(r["seed"])) in by for m in methods)})
     if not seeds:
@@ -140,7 +154,9 @@ def _layout(run_json: dict[str, Any] | None, scenario: str, seed: int) -> Any | 
     try:
         from saatt_mj import scenarios
 
-        src = ((run_json or {}).get("config", {}).get("scenario_sources", {}) or {}).get(scenario, scenario)
+        src = ((run_json or {}).get("config", {}).get("scenario_sources", {}) or {}).get(
+            scenario, scenario
+        )
         return scenarios.load(src).sample(seed)
     except Exception:
         return None
@@ -150,10 +166,15 @@ def _draw_scene(ax: Any, layout: Any, traj_any: dict[str, np.ndarray] | None, pa
     from matplotlib.patches import Circle, Rectangle
 
     if layout is not None:
-        ax.add_patch(Rectangle((0, 0), layout.room_width_m, layout.room_height_m, fill=False,
-                               lw=1.5, color="k"))
+        ax.add_patch(
+            Rectangle(
+                (0, 0), layout.room_width_m, layout.room_height_m, fill=False, lw=1.5, color="k"
+            )
+        )
         ax.plot(*layout.start[:2], marker="o", color="k", ms=7, zorder=5)
-        ax.annotate("start", layout.start[:2], textcoords="offset points", xytext=(6, -10), fontsize=7)
+        ax.annotate(
+            "start", layout.start[:2], textcoords="offset points", xytext=(6, -10), fontsize=7
+        )
         ax.add_patch(Circle(layout.goal, 0.5, fill=False, ls="--", color="k"))
         ax.plot(*layout.goal, marker="*", color="gold", mec="k", ms=13, zorder=5)
         ax.annotate("goal", layout.goal, textcoords="offset points", xytext=(6, 4), fontsize=7)
@@ -165,8 +186,9 @@ def _draw_scene(ax: Any, layout: Any, traj_any: dict[str, np.ndarray] | None, pa
             ids = [p.id for p in layout.pedestrians]
             for g in layout.groups:
                 pos = np.array([layout.pedestrians[ids.index(i)].state_at(0.0)[0] for i in g])
-                c, r = bubble_of_group(pos, params.env.r_ped_m, params.planner.m_personal_m,
-                                       params.planner.m_group_m)
+                c, r = bubble_of_group(
+                    pos, params.env.r_ped_m, params.planner.m_personal_m, params.planner.m_group_m
+                )
                 ax.add_patch(Circle(c, r, color="purple", alpha=0.12, lw=0))
                 ax.add_patch(Circle(c, r, fill=False, color="purple", ls=":", lw=1))
     if traj_any is not None and traj_any["ped_xy"].ndim == 3:
@@ -178,8 +200,12 @@ def _draw_scene(ax: Any, layout: Any, traj_any: dict[str, np.ndarray] | None, pa
             ax.add_patch(Circle(path[0], r_ped, color="0.6", alpha=0.6))
             ax.add_patch(Circle(path[-1], r_ped, fill=False, color="0.3"))
             if np.linalg.norm(path[-1] - path[0]) > 0.2:
-                ax.annotate("", path[-1], path[max(0, len(path) - 6)],
-                            arrowprops={"arrowstyle": "->", "color": "0.3"})
+                ax.annotate(
+                    "",
+                    path[-1],
+                    path[max(0, len(path) - 6)],
+                    arrowprops={"arrowstyle": "->", "color": "0.3"},
+                )
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
@@ -196,12 +222,19 @@ def _params(run_json: dict[str, Any] | None) -> Any:
         return Params()
 
 
-def overlay(run_dir: Path, rows: list[dict[str, Any]], stats: dict[str, Any],
-            run_json: dict[str, Any] | None, fig_dir: Path) -> list[Path]:
+def overlay(
+    run_dir: Path,
+    rows: list[dict[str, Any]],
+    stats: dict[str, Any],
+    run_json: dict[str, Any] | None,
+    fig_dir: Path,
+) -> list[Path]:
     plt = _plt()
     methods, scen = stats["methods"], stats["scenarios"]
     params = _params(run_json)
-    fig, axes = plt.subplots(1, max(1, len(scen)), figsize=(5.0 * max(1, len(scen)), 6.6), squeeze=False)
+    fig, axes = plt.subplots(
+        1, max(1, len(scen)), figsize=(5.0 * max(1, len(scen)), 6.6), squeeze=False
+    )
     by = {(r["scenario"], r["method"], int(r["seed"])): r for r in rows}
     for ax, sc in zip(axes[0], scen, strict=False):
         seed = representative_seed(rows, sc, methods)
@@ -217,10 +250,14 @@ def overlay(run_dir: Path, rows: list[dict[str, Any]], stats: dict[str, Any],
             if t is None:
                 continue
             r = by.get((sc, m, seed), {})
-            label = (f"{display(m)}: coll {as_float(r.get('collision_count')):.0f}, "
-                     f"{as_float(r.get('travel_time')):.1f} s, {as_float(r.get('path_length')):.2f} m")
+            label = (
+                f"{display(m)}: coll {as_float(r.get('collision_count')):.0f}, "
+                f"{as_float(r.get('travel_time')):.1f} s, {as_float(r.get('path_length')):.2f} m"
+            )
             ax.plot(t["x"], t["y"], color=_color(m), lw=2, label=label)
-        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=1, frameon=False)
+        ax.legend(
+            fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=1, frameon=False
+        )
         ax.set_title(f"Scenario {sc}, seed {seed}", fontsize=10)
     fig.suptitle("Trajectories of all methods for a representative seed", fontsize=11)
     return _save(fig, fig_dir, "overlay")
@@ -252,8 +289,14 @@ def _chosen_text(d: dict[str, Any]) -> tuple[str, str]:
     return intents, h.get("rationale") or d.get("rationale", "") or ""
 
 
-def rationale(run_dir: Path, rows: list[dict[str, Any]], stats: dict[str, Any],
-              run_json: dict[str, Any] | None, fig_dir: Path, scenario: str = "C") -> list[Path]:
+def rationale(
+    run_dir: Path,
+    rows: list[dict[str, Any]],
+    stats: dict[str, Any],
+    run_json: dict[str, Any] | None,
+    fig_dir: Path,
+    scenario: str = "C",
+) -> list[Path]:
     plt = _plt()
     params = _params(run_json)
     method = "saatt"
@@ -284,14 +327,27 @@ def rationale(run_dir: Path, rows: list[dict[str, Any]], stats: dict[str, Any],
             if traj["ped_xy"].ndim == 3 and traj["ped_xy"].shape[1]:
                 for p in traj["ped_xy"][k]:
                     ax.plot(*p, "x", color="0.2", ms=5)
-                    ax.annotate(str(i), p, textcoords="offset points", xytext=(2, 4), fontsize=6,
-                                color="0.3")
+                    ax.annotate(
+                        str(i),
+                        p,
+                        textcoords="offset points",
+                        xytext=(2, 4),
+                        fontsize=6,
+                        color="0.3",
+                    )
             if intents:
                 short = intents.replace("constant_velocity", "const. vel.")
-                ax.annotate(short, (x, y), textcoords="offset points",
-                            xytext=(10 if i % 2 else -10, 0), ha="left" if i % 2 else "right",
-                            va="center", fontsize=6.5, color="darkgreen",
-                            bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "0.7", "alpha": 0.8})
+                ax.annotate(
+                    short,
+                    (x, y),
+                    textcoords="offset points",
+                    xytext=(10 if i % 2 else -10, 0),
+                    ha="left" if i % 2 else "right",
+                    va="center",
+                    fontsize=6.5,
+                    color="darkgreen",
+                    bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "0.7", "alpha": 0.8},
+                )
             head = f"{i}. t = {k * dt:.1f} s" + (f"  [{intents}]" if intents else "")
             if d.get("llm") and isinstance(d["llm"], dict) and d["llm"].get("fallback"):
                 head += " (fallback)"
@@ -317,21 +373,36 @@ def boxes(rows: list[dict[str, Any]], stats: dict[str, Any], fig_dir: Path) -> l
     out: list[Path] = []
     ok = [r for r in rows if not str(r.get("failure_reason", "")).startswith(ERROR_PREFIX)]
     for metric in METRICS:
-        fig, axes = plt.subplots(1, max(1, len(scen)), figsize=(3.6 * max(1, len(scen)), 3.6), squeeze=False)
+        fig, axes = plt.subplots(
+            1, max(1, len(scen)), figsize=(3.6 * max(1, len(scen)), 3.6), squeeze=False
+        )
         for ax, sc in zip(axes[0], scen, strict=False):
             data = []
             for m in methods:
-                v = np.array([as_float(r.get(metric.key)) for r in ok
-                              if r["scenario"] == sc and r["method"] == m])
+                v = np.array(
+                    [
+                        as_float(r.get(metric.key))
+                        for r in ok
+                        if r["scenario"] == sc and r["method"] == m
+                    ]
+                )
                 data.append(v[np.isfinite(v)])
             cell = stats["cells"][sc][metric.key]
             if not any(len(d) for d in data):
-                ax.text(0.5, 0.5, cell.get("reason") or "no data", ha="center", va="center",
-                        transform=ax.transAxes, fontsize=8)
+                ax.text(
+                    0.5,
+                    0.5,
+                    cell.get("reason") or "no data",
+                    ha="center",
+                    va="center",
+                    transform=ax.transAxes,
+                    fontsize=8,
+                )
                 ax.set_xticks([])
             else:
-                bp = ax.boxplot([d if len(d) else [np.nan] for d in data], patch_artist=True,
-                                widths=0.6)
+                bp = ax.boxplot(
+                    [d if len(d) else [np.nan] for d in data], patch_artist=True, widths=0.6
+                )
                 for patch, m in zip(bp["boxes"], methods, strict=True):
                     patch.set_facecolor(_color(m))
                     patch.set_alpha(0.5)
@@ -349,8 +420,12 @@ def boxes(rows: list[dict[str, Any]], stats: dict[str, Any], fig_dir: Path) -> l
     return out
 
 
-def write_figures(run_dir: Path, rows: list[dict[str, Any]], stats: dict[str, Any],
-                  run_json: dict[str, Any] | None) -> list[Path]:
+def write_figures(
+    run_dir: Path,
+    rows: list[dict[str, Any]],
+    stats: dict[str, Any],
+    run_json: dict[str, Any] | None,
+) -> list[Path]:
     """Every figure into ``run_dir/figures``; returns the files written."""
     fig_dir = run_dir / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
@@ -360,8 +435,11 @@ def write_figures(run_dir: Path, rows: list[dict[str, Any]], stats: dict[str, An
     out += overlay(run_dir, rows, stats, run_json, fig_dir)
     rat = "C" if "C" in stats["scenarios"] else None
     if rat is None:
-        peds = [sc for sc in stats["scenarios"]
-                if stats["cells"][sc]["min_ped_distance"]["class"] != "undefined"]
+        peds = [
+            sc
+            for sc in stats["scenarios"]
+            if stats["cells"][sc]["min_ped_distance"]["class"] != "undefined"
+        ]
         rat = peds[-1] if peds else (stats["scenarios"][-1] if stats["scenarios"] else None)
     if rat is not None:
         out += rationale(run_dir, rows, stats, run_json, fig_dir, rat)

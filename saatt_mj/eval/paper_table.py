@@ -76,14 +76,23 @@ def compare(stats: dict[str, Any]) -> dict[str, Any]:
             class_ok = comparable_class(ocls) == pcls
             rank_ok = class_ok and (
                 pcls == "gray"
-                or (ours.get("ranking") is not None
-                    and parse_ranking(ours["ranking"]) == parse_ranking(prank))
+                or (
+                    ours.get("ranking") is not None
+                    and parse_ranking(ours["ranking"]) == parse_ranking(prank)
+                )
             )
-            cells.append({
-                "metric": metric.key, "scenario": sc, "ours_class": ocls,
-                "ours_ranking": ours.get("ranking") or "", "paper_class": pcls,
-                "paper_ranking": prank, "class_agrees": class_ok, "ranking_agrees": rank_ok,
-            })
+            cells.append(
+                {
+                    "metric": metric.key,
+                    "scenario": sc,
+                    "ours_class": ocls,
+                    "ours_ranking": ours.get("ranking") or "",
+                    "paper_class": pcls,
+                    "paper_ranking": prank,
+                    "class_agrees": class_ok,
+                    "ranking_agrees": rank_ok,
+                }
+            )
     return {
         "cells": cells,
         "n_cells": len(cells),

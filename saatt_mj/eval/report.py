@@ -13,7 +13,12 @@ from saatt_mj.eval.stats import METRICS, analyze, display
 from saatt_mj.eval.store import ERROR_PREFIX, RunStore, as_float, atomic_write_text, write_json
 
 MARK = {"green": "🟩", "red": "🟥", "gray": "⬜", "undefined": "▫️"}
-TEX_COLOR = {"green": "lightgreen", "red": "lightred", "gray": "lightgray", "undefined": "lightgray"}
+TEX_COLOR = {
+    "green": "lightgreen",
+    "red": "lightred",
+    "gray": "lightgray",
+    "undefined": "lightgray",
+}
 
 
 def _cell_md(cell: dict[str, Any]) -> str:
@@ -62,8 +67,7 @@ def _config_lines(run_json: dict[str, Any] | None, rows: list[dict[str, Any]]) -
 
 def table_i_md(stats: dict[str, Any]) -> list[str]:
     scen = stats["scenarios"]
-    out = ["| Category | Metric | " + " | ".join(scen) + " |",
-           "|---|---|" + "---|" * len(scen)]
+    out = ["| Category | Metric | " + " | ".join(scen) + " |", "|---|---|" + "---|" * len(scen)]
     last = None
     for m in METRICS:
         cat = m.category if m.category != last else ""
@@ -77,9 +81,12 @@ def summary_md(stats: dict[str, Any]) -> list[str]:
     out: list[str] = []
     methods = stats["methods"]
     for sc in stats["scenarios"]:
-        out += [f"### Scenario {sc}", "",
-                "| Metric | " + " | ".join(display(m) for m in methods) + " |",
-                "|---|" + "---|" * len(methods)]
+        out += [
+            f"### Scenario {sc}",
+            "",
+            "| Metric | " + " | ".join(display(m) for m in methods) + " |",
+            "|---|" + "---|" * len(methods),
+        ]
         for metric in METRICS:
             summ = stats["summary"][sc][metric.key]
             cells = []
@@ -91,8 +98,10 @@ def summary_md(stats: dict[str, Any]) -> list[str]:
                     k = round(s["mean"] * s["n"])
                     cells.append(f"{k}/{s['n']} ({100 * s['mean']:.0f} %)")
                 else:
-                    cells.append(f"{_num(s['median'])} [{_num(s['q1'])}, {_num(s['q3'])}]<br>"
-                                 f"{_num(s['mean'])} ± {_num(s['sd'])}")
+                    cells.append(
+                        f"{_num(s['median'])} [{_num(s['q1'])}, {_num(s['q3'])}]<br>"
+                        f"{_num(s['mean'])} ± {_num(s['sd'])}"
+                    )
             out.append(f"| {metric.label} | " + " | ".join(cells) + " |")
         out.append("")
     return out
@@ -100,10 +109,14 @@ def summary_md(stats: dict[str, Any]) -> list[str]:
 
 def tests_md(stats: dict[str, Any]) -> list[str]:
     methods = stats["methods"]
-    out = ["| Scenario | Metric | n seeds | omnibus test, p | Shapiro-Wilk p (" +
-           ", ".join(display(m) for m in methods) + ") | mean rank (" +
-           ", ".join(display(m) for m in methods) + ") |",
-           "|---|---|---|---|---|---|"]
+    out = [
+        "| Scenario | Metric | n seeds | omnibus test, p | Shapiro-Wilk p ("
+        + ", ".join(display(m) for m in methods)
+        + ") | mean rank ("
+        + ", ".join(display(m) for m in methods)
+        + ") |",
+        "|---|---|---|---|---|---|",
+    ]
     for sc in stats["scenarios"]:
         for metric in METRICS:
             c = stats["cells"][sc][metric.key]
@@ -115,25 +128,41 @@ def tests_md(stats: dict[str, Any]) -> list[str]:
             sh = ", ".join(_p((c.get("shapiro", {}).get(m) or {}).get("p")) for m in methods)
             mr = c.get("mean_ranks") or {}
             ranks = ", ".join(_num(mr.get(m), 2) for m in methods) if mr else "–"
-            out.append(f"| {sc} | {metric.label} | {c.get('n_blocks', 0)} | {test} | {sh} | {ranks} |")
+            out.append(
+                f"| {sc} | {metric.label} | {c.get('n_blocks', 0)} | {test} | {sh} | {ranks} |"
+            )
     return out
 
 
 def comparison_md(cmp: dict[str, Any]) -> list[str]:
-    out = ["| Metric | Scenario | Ours | Paper (Table I) | class agrees | ranking agrees |",
-           "|---|---|---|---|---|---|"]
+    out = [
+        "| Metric | Scenario | Ours | Paper (Table I) | class agrees | ranking agrees |",
+        "|---|---|---|---|---|---|",
+    ]
     label = {m.key: m.label for m in METRICS}
     for c in cmp["cells"]:
-        ours = f"{MARK[c['ours_class']]} {c['ours_class']}" + (f": {c['ours_ranking']}" if c["ours_ranking"] else "")
-        paper = f"{MARK[c['paper_class']]} {c['paper_class']}" + (f": {c['paper_ranking']}" if c["paper_ranking"] else "")
-        out.append(f"| {label[c['metric']]} | {c['scenario']} | {ours} | {paper} | "
-                   f"{'yes' if c['class_agrees'] else 'no'} | {'yes' if c['ranking_agrees'] else 'no'} |")
+        ours = f"{MARK[c['ours_class']]} {c['ours_class']}" + (
+            f": {c['ours_ranking']}" if c["ours_ranking"] else ""
+        )
+        paper = f"{MARK[c['paper_class']]} {c['paper_class']}" + (
+            f": {c['paper_ranking']}" if c["paper_ranking"] else ""
+        )
+        out.append(
+            f"| {label[c['metric']]} | {c['scenario']} | {ours} | {paper} | "
+            f"{'yes' if c['class_agrees'] else 'no'} | {'yes' if c['ranking_agrees'] else 'no'} |"
+        )
     return out
 
 
 def _tex_escape(s: str) -> str:
-    return (s.replace("\\", r"\textbackslash{}").replace("&", r"\&").replace("%", r"\%")
-            .replace("_", r"\_").replace("#", r"\#").replace("^", r"\^{}"))
+    return (
+        s.replace("\\", r"\textbackslash{}")
+        .replace("&", r"\&")
+        .replace("%", r"\%")
+        .replace("_", r"\_")
+        .replace("#", r"\#")
+        .replace("^", r"\^{}")
+    )
 
 
 def _tex_ranking(ranking: str) -> str:
@@ -160,11 +189,13 @@ def table_tex(stats: dict[str, Any], caption: str) -> str:
         "\\label{tab:result_ours}",
         "\\begin{tabular}{ll" + "l" * len(scen) + "}",
         "\\toprule",
-        "\\textbf{Category} & \\textbf{Metric} & " + " & ".join(f"\\textbf{{{_tex_escape(s)}}}" for s in scen) + " \\\\",
+        "\\textbf{Category} & \\textbf{Metric} & "
+        + " & ".join(f"\\textbf{{{_tex_escape(s)}}}" for s in scen)
+        + " \\\\",
         "\\midrule",
     ]
     last = None
-    for i, m in enumerate(METRICS):
+    for m in METRICS:
         if last is not None and m.category != last:
             lines.append("\\midrule")
         cat = f"\\textbf{{{_tex_escape(m.category)}}}" if m.category != last else ""
@@ -174,8 +205,11 @@ def table_tex(stats: dict[str, Any], caption: str) -> str:
         for sc in scen:
             c = stats["cells"][sc][m.key]
             color = TEX_COLOR[c["class"]]
-            text = _tex_ranking(c["ranking"]) if c["class"] in ("green", "red") and c.get("ranking") else (
-                "undefined" if c["class"] == "undefined" else "")
+            text = (
+                _tex_ranking(c["ranking"])
+                if c["class"] in ("green", "red") and c.get("ranking")
+                else ("undefined" if c["class"] == "undefined" else "")
+            )
             cells.append(f"\\cellcolor{{{color}}} {text}".rstrip())
         lines.append(f"{cat} & {label} ({m.direction}) & " + " & ".join(cells) + " \\\\")
     lines += [
@@ -219,32 +253,53 @@ def write_all(run_dir: Path) -> list[Path]:
     failed = [r for r in rows if r.get("failure_reason") and r not in errored]
     md = [f"# {title}", ""]
     md += _config_lines(run_json, rows) + [""]
-    md += ["## Table I (this run)", "",
-           "Rankings best first; methods joined by \"/\" are not significantly different. "
-           f"{MARK['gray']} no significant difference across methods (Friedman, or Cochran's Q "
-           f"for success, p >= {stats['alpha']}), {MARK['green']} SAATT ranked first, "
-           f"{MARK['red']} otherwise, {MARK['undefined']} undefined. Post-hoc: Conover for "
-           f"unreplicated blocked data, p adjusted by **{stats['p_adjust']}**. "
-           f"Ranking rule: {stats['ranking_rule']}.", ""]
+    md += [
+        "## Table I (this run)",
+        "",
+        'Rankings best first; methods joined by "/" are not significantly different. '
+        f"{MARK['gray']} no significant difference across methods (Friedman, or Cochran's Q "
+        f"for success, p >= {stats['alpha']}), {MARK['green']} SAATT ranked first, "
+        f"{MARK['red']} otherwise, {MARK['undefined']} undefined. Post-hoc: Conover for "
+        f"unreplicated blocked data, p adjusted by **{stats['p_adjust']}**. "
+        f"Ranking rule: {stats['ranking_rule']}.",
+        "",
+    ]
     md += table_i_md(stats) + [""]
-    md += ["## Beside the paper's Table I", "",
-           f"**{cmp['class_agree']} of {cmp['n_cells']} cells agree** in class "
-           f"(gray / green / red; our undefined cells count as gray, as the paper draws them); "
-           f"**{cmp['ranking_agree']} of {cmp['n_cells']}** also agree in the full ranking.", ""]
+    md += [
+        "## Beside the paper's Table I",
+        "",
+        f"**{cmp['class_agree']} of {cmp['n_cells']} cells agree** in class "
+        f"(gray / green / red; our undefined cells count as gray, as the paper draws them); "
+        f"**{cmp['ranking_agree']} of {cmp['n_cells']}** also agree in the full ranking.",
+        "",
+    ]
     md += comparison_md(cmp) + [""]
     md += ["## Per method: median [IQR] and mean ± sd", ""]
     md += summary_md(stats)
-    md += ["## Tests", "", "Shapiro-Wilk per method (p < 0.05: not normal), omnibus test per cell "
-           "over the seeds where every method has a value.", ""]
+    md += [
+        "## Tests",
+        "",
+        "Shapiro-Wilk per method (p < 0.05: not normal), omnibus test per cell "
+        "over the seeds where every method has a value.",
+        "",
+    ]
     md += tests_md(stats) + [""]
     if errored or failed:
         md += ["## Episodes with a failure reason", ""]
         if errored:
-            md.append(f"{len(errored)} episode(s) raised an exception and are left out of the statistics:")
-            md += [f"- {r['scenario']} {r['method']} seed {r['seed']}: {r['failure_reason']}" for r in errored[:50]]
+            md.append(
+                f"{len(errored)} episode(s) raised an exception and are left out of the statistics:"
+            )
+            md += [
+                f"- {r['scenario']} {r['method']} seed {r['seed']}: {r['failure_reason']}"
+                for r in errored[:50]
+            ]
         if failed:
             md.append(f"{len(failed)} episode(s) ended early by the world (kept, success = 0):")
-            md += [f"- {r['scenario']} {r['method']} seed {r['seed']}: {r['failure_reason']}" for r in failed[:50]]
+            md += [
+                f"- {r['scenario']} {r['method']} seed {r['seed']}: {r['failure_reason']}"
+                for r in failed[:50]
+            ]
         md.append("")
 
     from saatt_mj.eval.figures import write_figures

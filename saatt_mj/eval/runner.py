@@ -27,8 +27,17 @@ from saatt_mj.eval.store import ERROR_PREFIX, RunStore, episode_name, write_json
 from saatt_mj.eval.suite import RunConfig
 
 _VERSIONED = (
-    "saatt_mj", "numpy", "scipy", "mujoco", "dm-control", "torch", "transformers",
-    "rerun-sdk", "scikit-posthocs", "statsmodels", "matplotlib",
+    "saatt_mj",
+    "numpy",
+    "scipy",
+    "mujoco",
+    "dm-control",
+    "torch",
+    "transformers",
+    "rerun-sdk",
+    "scikit-posthocs",
+    "statsmodels",
+    "matplotlib",
 )
 
 
@@ -74,16 +83,33 @@ class _Collector:
             try:
                 getattr(obs, hook)(*args)
             except Exception as exc:  # a broken recorder must not break the episode
-                print(f"warning: recorder {hook} failed ({exc!r}); recording dropped", file=sys.stderr)
+                print(
+                    f"warning: recorder {hook} failed ({exc!r}); recording dropped", file=sys.stderr
+                )
                 self.inner.remove(obs)
 
 
-def _make_recorder(path: Path, backend: str) -> Any | None:
+def _make_recorder(path: Path, backend: str, params: Any) -> Any | None:
+    """``saatt_mj.recording.EpisodeRecorder`` for one episode (None if not installed)."""
     try:
         from saatt_mj.recording import EpisodeRecorder  # type: ignore[attr-defined]
     except ImportError:
         return None
-    return EpisodeRecorder(path, backend)
+    try:  # the run writes layout.rbl once itself
+        return EpisodeRecorder(path, backend, params, write_layout=False)
+    except TypeError:
+        return EpisodeRecorder(path, backend)
+
+
+def _save_layout(rec_dir: Path, params: Any) -> None:
+    try:
+        from saatt_mj.recording import save_layout  # type: ignore[attr-defined]
+    except ImportError:
+        return
+    try:
+        save_layout(rec_dir, params.env.room_width_m, params.env.room_height_m)
+    except Exception as exc:  # the viewer's layout is a convenience
+        print(f"warning: could not write {rec_dir}/layout.rbl: {exc!r}", file=sys.stderr)
 
 
 def recorder_available() -> bool:
@@ -92,6 +118,30 @@ def recorder_available() -> bool:
     except ImportError:
         return False
     return True
+
+
+def start_trajectory(layout: Any) -> Any:
+    """A one-step trajectory at the layout's start (an episode that never stepped)."""
+    import numpy as np
+
+    from saatt_mj.types import Trajectory
+
+    sx, sy, sth = layout.start
+    peds = np.array([p.state_at(0.0)[0] for p in layout.pedestrians], float).reshape(
+        1, len(layout.pedestrians), 2
+    )
+    z = np.zeros(1)
+    return Trajectory(
+        t=z.copy(),
+        x=np.array([sx]),
+        y=np.array([sy]),
+        theta=np.array([sth]),
+        v=z.copy(),
+        omega=z.copy(),
+        ped_xy=peds,
+        cmd_a=np.full(1, np.nan),
+        cmd_omega=np.full(1, np.nan),
+    )
 
 
 class WorkerContext:
@@ -139,7 +189,7 @@ class WorkerContext:
         if self.rec_tmp is not None:
             rec_path = self.rec_tmp / f"{name}.rrd"
             try:
-                rec = _make_recorder(rec_path, self.backend)
+                rec = _make_recorder(rec_path, self.backend, self.params)
             except Exception as exc:
                 print(f"warning: no recording for {name}: {exc!r}", file=sys.stderr)
                 rec = None
@@ -169,29 +219,31 @@ class WorkerContext:
                 except Exception:
                     pass
         rec_file = str(rec_path) if rec_path is not None and inner and rec_path.exists() else None
-        return {"task": task, "row": row, "arrays": arrays, "decisions": decisions,
-                "recording": rec_file, "model_id": self.model_id}
+        return {
+            "task": task,
+            "row": row,
+            "arrays": arrays,
+            "decisions": decisions,
+            "recording": rec_file,
+            "model_id": self.model_id,
+        }
 
     def _crashed(
-        self, layout: Any, method_name: str, collector: _Collector, exc: BaseException, started: float
+        self,
+        layout: Any,
+        method_name: str,
+        collector: _Collector,
+        exc: BaseException,
+        started: float,
     ) -> tuple[dict[str, Any], dict[str, Any], list[dict[str, Any]]]:
-        import numpy as np
-
         from saatt_mj.eval.episode import EpisodeResult, trajectory_from
         from saatt_mj.metrics import compute_metrics
-        from saatt_mj.types import Trajectory
 
         env = self.params.env
         if collector.observations:
             traj = trajectory_from(collector.observations, collector.commands, env.dt_s)
         else:
-            sx, sy, sth = layout.start
-            peds = np.array([[p.state_at(0.0)[0] for p in layout.pedestrians]]).reshape(
-                1, len(layout.pedestrians), 2
-            )
-            z = np.zeros(1)
-            traj = Trajectory(t=z.copy(), x=np.array([sx]), y=np.array([sy]),
-                              theta=np.array([sth]), v=z.copy(), omega=z.copy(), ped_xy=peds)
+            traj = start_trajectory(layout)
         try:
             metrics = compute_metrics(traj, layout, env, self.params.planner)
         except Exception:
@@ -201,9 +253,14 @@ class WorkerContext:
         where = f" at {Path(tb[-1].filename).name}:{tb[-1].lineno}" if tb else ""
         reason = f"{ERROR_PREFIX} {type(exc).__name__}: {exc}{where}"
         row = {
-            "scenario": layout.scenario, "method": method_name, "seed": layout.seed, **metrics,
-            "steps": len(traj.t) - 1, "llm_calls": sum(bool(d.llm_called) for d in collector.decisions),
-            "failure_reason": reason, "wall_time_s": round(time.perf_counter() - started, 3),
+            "scenario": layout.scenario,
+            "method": method_name,
+            "seed": layout.seed,
+            **metrics,
+            "steps": len(traj.t) - 1,
+            "llm_calls": sum(bool(d.llm_called) for d in collector.decisions),
+            "failure_reason": reason,
+            "wall_time_s": round(time.perf_counter() - started, 3),
         }
         decisions = []
         for d in collector.decisions:
@@ -212,9 +269,17 @@ class WorkerContext:
             except Exception:
                 pass
         try:
-            collector.on_end(EpisodeResult(layout=layout, method=method_name, backend=self.backend,
-                                           trajectory=traj, decisions=collector.decisions,
-                                           metrics=metrics, failure_reason=reason))
+            collector.on_end(
+                EpisodeResult(
+                    layout=layout,
+                    method=method_name,
+                    backend=self.backend,
+                    trajectory=traj,
+                    decisions=collector.decisions,
+                    metrics=metrics,
+                    failure_reason=reason,
+                )
+            )
         except Exception:
             pass
         return row, traj.arrays(), decisions
@@ -244,8 +309,14 @@ def _worker_main(init: dict[str, Any], conn: Connection) -> None:
     try:
         ctx = WorkerContext(init)
     except BaseException as exc:  # noqa: BLE001 - reported to the parent
-        conn.send(("init_error", isinstance(exc, (SaattError, ImportError)),
-                   f"{type(exc).__name__}: {exc}", traceback.format_exc()))
+        conn.send(
+            (
+                "init_error",
+                isinstance(exc, (SaattError, ImportError)),
+                f"{type(exc).__name__}: {exc}",
+                traceback.format_exc(),
+            )
+        )
         return
     conn.send(("ready", ctx.model_id))
     parent = mp.parent_process()
@@ -295,9 +366,17 @@ class _Progress:
         self.per_total = {m: len(cfg.seeds) * len(cfg.scenario_names) for m in cfg.methods}
         self.per_done = {m: sum(1 for k in done if k[1] == m) for m in cfg.methods}
         total = sum(self.per_total.values())
-        self.bar = tqdm(total=total, initial=len(done), file=sys.stderr, unit="ep",
-                        desc=f"{cfg.suite} [{cfg.backend}]", disable=not enabled,
-                        dynamic_ncols=True, smoothing=0.1, mininterval=0.5)
+        self.bar = tqdm(
+            total=total,
+            initial=len(done),
+            file=sys.stderr,
+            unit="ep",
+            desc=f"{cfg.suite} [{cfg.backend}]",
+            disable=not enabled,
+            dynamic_ncols=True,
+            smoothing=0.1,
+            mininterval=0.5,
+        )
         self._postfix()
 
     def _postfix(self) -> None:
@@ -316,7 +395,7 @@ class _Progress:
 
 
 def _now() -> str:
-    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
 
 
 def _config_diff(old: dict[str, Any], new: dict[str, Any], prefix: str = "") -> list[str]:
@@ -338,19 +417,27 @@ def _config_diff(old: dict[str, Any], new: dict[str, Any], prefix: str = "") -> 
 def _check_resume(store: RunStore, cfg: RunConfig, resume: bool) -> dict[str, Any] | None:
     old = store.read_run_json()
     has_rows = bool(store.read_rows())
+    if not has_rows:
+        return None  # nothing finished there (e.g. a run that failed to start): start afresh
     if not resume:
-        if has_rows or old is not None:
+        if has_rows:
             raise ConfigError(
                 f"{store.root} already holds a run; pass --resume to finish it, or choose another --out"
             )
         return None
     if old is None:
         if has_rows:
-            raise ConfigError(f"--resume: {store.root} has episodes.csv but no run.json; cannot check its configuration")
+            raise ConfigError(
+                f"--resume: {store.root} has episodes.csv but no run.json; cannot check its configuration"
+            )
         return None
     if old.get("config_hash") != cfg.config_hash():
         diff = _config_diff(old.get("identity", {}), cfg.identity())
-        detail = "; ".join(diff[:8]) + ("; ..." if len(diff) > 8 else "") if diff else "unknown difference"
+        detail = (
+            "; ".join(diff[:8]) + ("; ..." if len(diff) > 8 else "")
+            if diff
+            else "unknown difference"
+        )
         raise ConfigError(
             f"--resume refused: {store.root} was made with a different configuration "
             f"(hash {old.get('config_hash')} vs {cfg.config_hash()}): {detail}. "
@@ -388,11 +475,14 @@ def run_suite(
     n_workers = min(n_workers, max(1, len(todo))) if n_workers > 0 else 0
     record = cfg.record and recorder_available()
     if cfg.record and not record:
-        print("note: saatt_mj.recording.EpisodeRecorder not available; no recordings written",
-              file=sys.stderr)
+        print(
+            "note: saatt_mj.recording.EpisodeRecorder not available; no recordings written",
+            file=sys.stderr,
+        )
     rec_tmp = out / "recordings" / ".partial"
     if record:
         rec_tmp.mkdir(parents=True, exist_ok=True)
+        _save_layout(out / "recordings", cfg.params)
     meta: dict[str, Any] = {
         "suite": cfg.suite,
         "config": cfg.to_dict(),
@@ -415,8 +505,11 @@ def run_suite(
         meta["model_id"] = cfg.hypotheses
     write_json(store.run_json, meta)
     init = {
-        "params": cfg.params, "backend": cfg.backend, "scenarios": cfg.scenarios,
-        "methods": cfg.methods, "hypotheses": cfg.hypotheses,
+        "params": cfg.params,
+        "backend": cfg.backend,
+        "scenarios": cfg.scenarios,
+        "methods": cfg.methods,
+        "hypotheses": cfg.hypotheses,
         "source_options": cfg.source_options(),
         "rec_tmp": str(rec_tmp) if record else None,
     }
@@ -428,7 +521,9 @@ def run_suite(
     def finish(payload: dict[str, Any]) -> None:
         sc, m, s = payload["task"]
         name = episode_name(sc, m, s)
-        store.write_episode_files(name, payload["arrays"], payload["decisions"], payload.get("recording"))
+        store.write_episode_files(
+            name, payload["arrays"], payload["decisions"], payload.get("recording")
+        )
         row = {"suite": cfg.suite, "backend": cfg.backend, **payload["row"]}
         store.append_row(row)
         outcome.done += 1
@@ -449,8 +544,10 @@ def run_suite(
         if stop["flag"]:
             raise KeyboardInterrupt
         stop["flag"] = True
-        print("\ninterrupt: stopping after writing finished episodes (Ctrl-C again to force)",
-              file=sys.stderr)
+        print(
+            "\ninterrupt: stopping after writing finished episodes (Ctrl-C again to force)",
+            file=sys.stderr,
+        )
 
     in_main = _is_main_thread()
     if in_main:
@@ -505,12 +602,20 @@ def _is_main_thread() -> bool:
 
 def _thread_env(n_workers: int) -> dict[str, str]:
     per = str(max(1, default_workers() // max(1, n_workers)))
-    return {k: per for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
-            if k not in os.environ}
+    return {
+        k: per
+        for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+        if k not in os.environ
+    }
 
 
-def _run_parallel(init: dict[str, Any], todo: list[tuple[str, str, int]], n_workers: int,
-                  finish: Any, stop: dict[str, bool]) -> None:
+def _run_parallel(
+    init: dict[str, Any],
+    todo: list[tuple[str, str, int]],
+    n_workers: int,
+    finish: Any,
+    stop: dict[str, bool],
+) -> None:
     ctx = mp.get_context("spawn")
     pending = list(reversed(todo))
     workers: list[_Worker] = []
@@ -619,28 +724,35 @@ def _worker_died(w: _Worker, finish: Any, init: dict[str, Any]) -> None:
     task, w.task = w.task, None
     sc, m, s = task
     from saatt_mj import scenarios
-    from saatt_mj.eval.episode import trajectory_from  # noqa: F401 - same module family
     from saatt_mj.metrics import compute_metrics
-    from saatt_mj.types import Trajectory
-
-    import numpy as np
 
     spec = next((x for x in (scenarios.load(a) for a in init["scenarios"]) if x.name == sc), None)
-    layout = spec.sample(s) if spec is not None else None
-    if layout is None:
+    if spec is None:
         return
-    sx, sy, sth = layout.start
-    peds = np.array([[p.state_at(0.0)[0] for p in layout.pedestrians]]).reshape(1, len(layout.pedestrians), 2)
-    z = np.zeros(1)
-    traj = Trajectory(t=z.copy(), x=np.array([sx]), y=np.array([sy]), theta=np.array([sth]),
-                      v=z.copy(), omega=z.copy(), ped_xy=peds)
+    layout = spec.sample(s)
+    traj = start_trajectory(layout)
     metrics = compute_metrics(traj, layout, init["params"].env, init["params"].planner)
     metrics["success"] = 0.0
-    row = {"scenario": sc, "method": m, "seed": s, **metrics, "steps": 0, "llm_calls": 0,
-           "failure_reason": f"{ERROR_PREFIX} worker process died (exit code {w.proc.exitcode})",
-           "wall_time_s": math.nan}
-    finish({"task": task, "row": row, "arrays": traj.arrays(), "decisions": [], "recording": None,
-            "model_id": None})
+    row = {
+        "scenario": sc,
+        "method": m,
+        "seed": s,
+        **metrics,
+        "steps": 0,
+        "llm_calls": 0,
+        "failure_reason": f"{ERROR_PREFIX} worker process died (exit code {w.proc.exitcode})",
+        "wall_time_s": math.nan,
+    }
+    finish(
+        {
+            "task": task,
+            "row": row,
+            "arrays": traj.arrays(),
+            "decisions": [],
+            "recording": None,
+            "model_id": None,
+        }
+    )
 
 
 class WorkerInitError(SaattError):

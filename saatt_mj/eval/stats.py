@@ -79,7 +79,9 @@ def ranking_text(groups: list[list[str]]) -> str:
 
 def parse_ranking(text: str) -> list[frozenset[str]]:
     """``"SAATT, Ablation/SFM, A*"`` -> list of sets of display names (for comparison)."""
-    return [frozenset(p.strip() for p in part.split("/")) for part in text.split(",") if part.strip()]
+    return [
+        frozenset(p.strip() for p in part.split("/")) for part in text.split(",") if part.strip()
+    ]
 
 
 def _f(x: Any) -> float | None:
@@ -95,12 +97,27 @@ def summary(values: np.ndarray) -> dict[str, Any]:
     v = np.asarray(values, float)
     v = v[np.isfinite(v)]
     if len(v) == 0:
-        return {"n": 0, "median": None, "q1": None, "q3": None, "mean": None, "sd": None,
-                "min": None, "max": None}
+        return {
+            "n": 0,
+            "median": None,
+            "q1": None,
+            "q3": None,
+            "mean": None,
+            "sd": None,
+            "min": None,
+            "max": None,
+        }
     q1, med, q3 = np.percentile(v, [25, 50, 75])
-    return {"n": int(len(v)), "median": float(med), "q1": float(q1), "q3": float(q3),
-            "mean": float(v.mean()), "sd": float(v.std(ddof=1)) if len(v) > 1 else 0.0,
-            "min": float(v.min()), "max": float(v.max())}
+    return {
+        "n": int(len(v)),
+        "median": float(med),
+        "q1": float(q1),
+        "q3": float(q3),
+        "mean": float(v.mean()),
+        "sd": float(v.std(ddof=1)) if len(v) > 1 else 0.0,
+        "min": float(v.min()),
+        "max": float(v.max()),
+    }
 
 
 def _within_block_ranks(data: np.ndarray, higher_is_better: bool) -> np.ndarray:
@@ -155,9 +172,16 @@ def analyze_cell(
     complete = np.all(np.isfinite(data), axis=1)
     x = data[complete]
     cell: dict[str, Any] = {
-        "metric": metric.key, "direction": metric.direction, "n_blocks": int(len(x)),
-        "n_dropped_blocks": int((~complete).sum()), "class": "undefined", "reason": "",
-        "ranking": None, "groups": None, "test": None, "posthoc": None,
+        "metric": metric.key,
+        "direction": metric.direction,
+        "n_blocks": int(len(x)),
+        "n_dropped_blocks": int((~complete).sum()),
+        "class": "undefined",
+        "reason": "",
+        "ranking": None,
+        "groups": None,
+        "test": None,
+        "posthoc": None,
         "shapiro": {m: _shapiro(x[:, j]) for j, m in enumerate(methods)},
         "mean_ranks": None,
     }
@@ -198,8 +222,11 @@ def analyze_cell(
         return cell
     if pmat is None:
         pmat = {a: {b: (1.0 if a == b else 0.0) for b in methods} for a in methods}
-    cell["posthoc"] = {"p_adjusted": pmat, "p_adjust": P_ADJUST,
-                       "name": test.get("posthoc", POSTHOC)}
+    cell["posthoc"] = {
+        "p_adjusted": pmat,
+        "p_adjust": P_ADJUST,
+        "name": test.get("posthoc", POSTHOC),
+    }
     groups = group_methods(ordered, pmat, alpha)
     cell["groups"] = groups
     cell["ranking"] = ranking_text(groups)
@@ -221,10 +248,20 @@ def _friedman(x: np.ndarray, methods: list[str]) -> tuple[dict[str, Any], dict |
                 p = _f(res.pvalue)
             except ValueError:
                 p = None
-            pm = None if p is None else {methods[0]: {methods[0]: 1.0, methods[1]: p},
-                                         methods[1]: {methods[0]: p, methods[1]: 1.0}}
-            return {"name": "wilcoxon", "statistic": _f(getattr(res, "statistic", None)) if p is not None else None,
-                    "p": p, "posthoc": "the Wilcoxon test itself"}, pm
+            pm = (
+                None
+                if p is None
+                else {
+                    methods[0]: {methods[0]: 1.0, methods[1]: p},
+                    methods[1]: {methods[0]: p, methods[1]: 1.0},
+                }
+            )
+            return {
+                "name": "wilcoxon",
+                "statistic": _f(getattr(res, "statistic", None)) if p is not None else None,
+                "p": p,
+                "posthoc": "the Wilcoxon test itself",
+            }, pm
         res = friedmanchisquare(*[x[:, j] for j in range(k)])
         p = _f(res.pvalue)
         test = {"name": "friedman", "statistic": _f(res.statistic), "p": p}
@@ -242,8 +279,10 @@ def _friedman(x: np.ndarray, methods: list[str]) -> tuple[dict[str, Any], dict |
         for j in range(k):
             if not math.isfinite(arr[i, j]):
                 arr[i, j] = 1.0 if abs(mean_ranks[i] - mean_ranks[j]) < 1e-12 else 0.0
-    pm = {a: {b: float(arr[i, j]) if i != j else 1.0 for j, b in enumerate(methods)}
-          for i, a in enumerate(methods)}
+    pm = {
+        a: {b: float(arr[i, j]) if i != j else 1.0 for j, b in enumerate(methods)}
+        for i, a in enumerate(methods)
+    }
     return test, pm
 
 
@@ -257,16 +296,23 @@ def _cochran(x: np.ndarray, methods: list[str]) -> tuple[dict[str, Any], dict | 
         warnings.simplefilter("ignore")
         res = cochrans_q(xb)
     p = _f(res.pvalue)
-    test = {"name": "cochran_q", "statistic": _f(res.statistic), "p": p, "df": int(res.df),
-            "posthoc": "exact McNemar, Holm-adjusted"}
+    test = {
+        "name": "cochran_q",
+        "statistic": _f(res.statistic),
+        "p": p,
+        "df": int(res.df),
+        "posthoc": "exact McNemar, Holm-adjusted",
+    }
     if p is None or p >= ALPHA:
         return test, None
     pairs, raw = [], []
     for i in range(k):
         for j in range(i + 1, k):
             a, b = xb[:, i], xb[:, j]
-            table = [[int(np.sum((a == 1) & (b == 1))), int(np.sum((a == 1) & (b == 0)))],
-                     [int(np.sum((a == 0) & (b == 1))), int(np.sum((a == 0) & (b == 0)))]]
+            table = [
+                [int(np.sum((a == 1) & (b == 1))), int(np.sum((a == 1) & (b == 0)))],
+                [int(np.sum((a == 0) & (b == 1))), int(np.sum((a == 0) & (b == 0)))],
+            ]
             raw.append(float(mcnemar(table, exact=True).pvalue))
             pairs.append((i, j))
     adj = multipletests(raw, method=P_ADJUST)[1]
@@ -282,8 +328,9 @@ def _order_methods(present: list[str]) -> list[str]:
     return known + [m for m in present if m not in known]
 
 
-def analyze(rows: list[dict[str, Any]], methods: list[str] | None = None,
-            scenarios: list[str] | None = None) -> dict[str, Any]:
+def analyze(
+    rows: list[dict[str, Any]], methods: list[str] | None = None, scenarios: list[str] | None = None
+) -> dict[str, Any]:
     """Every (scenario, metric) cell of a run's rows -> the stats.json object."""
     ok_rows = [r for r in rows if not str(r.get("failure_reason", "")).startswith(ERROR_PREFIX)]
     errored = [r for r in rows if str(r.get("failure_reason", "")).startswith(ERROR_PREFIX)]
@@ -294,15 +341,22 @@ def analyze(rows: list[dict[str, Any]], methods: list[str] | None = None,
         "omnibus": "Friedman (blocks = seeds); Cochran's Q for success",
         "posthoc": POSTHOC,
         "p_adjust": P_ADJUST,
-        "ranking_rule": ("order by mean within-seed rank (best first); a method joins the current "
-                         "group if not significantly different from every member, else opens a new one"),
+        "ranking_rule": (
+            "order by mean within-seed rank (best first); a method joins the current "
+            "group if not significantly different from every member, else opens a new one"
+        ),
         "methods": methods,
         "display": {m: display(m) for m in methods},
         "scenarios": scenarios,
         "n_rows": len(rows),
         "errored_episodes": [
-            {"scenario": r["scenario"], "method": r["method"], "seed": r["seed"],
-             "failure_reason": r.get("failure_reason", "")} for r in errored
+            {
+                "scenario": r["scenario"],
+                "method": r["method"],
+                "seed": r["seed"],
+                "failure_reason": r.get("failure_reason", ""),
+            }
+            for r in errored
         ],
         "cells": {},
         "summary": {},
@@ -335,6 +389,17 @@ def analyze(rows: list[dict[str, Any]], methods: list[str] | None = None,
 
 
 def _undefined(metric: MetricInfo, reason: str) -> dict[str, Any]:
-    return {"metric": metric.key, "direction": metric.direction, "class": "undefined",
-            "reason": reason, "ranking": None, "groups": None, "test": None, "posthoc": None,
-            "shapiro": {}, "mean_ranks": None, "n_blocks": 0, "n_dropped_blocks": 0}
+    return {
+        "metric": metric.key,
+        "direction": metric.direction,
+        "class": "undefined",
+        "reason": reason,
+        "ranking": None,
+        "groups": None,
+        "test": None,
+        "posthoc": None,
+        "shapiro": {},
+        "mean_ranks": None,
+        "n_blocks": 0,
+        "n_dropped_blocks": 0,
+    }

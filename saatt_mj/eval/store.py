@@ -19,9 +19,19 @@ from typing import Any
 import numpy as np
 
 REQUIRED_COLUMNS: tuple[str, ...] = (
-    "suite", "backend", "scenario", "method", "seed", "success", "collision_count",
-    "min_ped_distance", "bubble_intrusion_steps", "travel_time", "path_length",
-    "mean_angular_velocity", "mean_jerk",
+    "suite",
+    "backend",
+    "scenario",
+    "method",
+    "seed",
+    "success",
+    "collision_count",
+    "min_ped_distance",
+    "bubble_intrusion_steps",
+    "travel_time",
+    "path_length",
+    "mean_angular_velocity",
+    "mean_jerk",
 )
 # Columns every row of this runner has after the metrics (EpisodeResult.row()).
 STANDARD_TAIL: tuple[str, ...] = ("steps", "llm_calls", "failure_reason", "wall_time_s")
@@ -194,7 +204,12 @@ class RunStore:
         w = csv.writer(buf, lineterminator="\n")
         w.writerow(self.header)
         for r in rows:
-            w.writerow([r.get(c, "") if isinstance(r.get(c, ""), str) else format_value(r.get(c)) for c in self.header])
+            w.writerow(
+                [
+                    r.get(c, "") if isinstance(r.get(c, ""), str) else format_value(r.get(c))
+                    for c in self.header
+                ]
+            )
         self.close()
         atomic_write_text(self.csv_path, buf.getvalue())
         fsync_dir(self.root)
@@ -209,7 +224,9 @@ class RunStore:
         if self._fh is None:
             self._fh = open(self.csv_path, "a", newline="")
         buf = io.StringIO()
-        csv.writer(buf, lineterminator="\n").writerow([format_value(row.get(c)) for c in self.header])
+        csv.writer(buf, lineterminator="\n").writerow(
+            [format_value(row.get(c)) for c in self.header]
+        )
         self._fh.write(buf.getvalue())
         self._fh.flush()
         os.fsync(self._fh.fileno())

@@ -40,8 +40,18 @@ METHODS: tuple[str, ...] = ("saatt", "astar", "sfm", "ablation")
 SOURCES: tuple[str, ...] = ("llm", "heuristic")
 
 _SUITE_KEYS = {
-    "name", "description", "backend", "scenarios", "methods", "seeds", "hypotheses",
-    "llm", "llm_cache", "record", "params", "params_file",
+    "name",
+    "description",
+    "backend",
+    "scenarios",
+    "methods",
+    "seeds",
+    "hypotheses",
+    "llm",
+    "llm_cache",
+    "record",
+    "params",
+    "params_file",
 }
 _DEFAULTS: dict[str, Any] = {
     "description": "",
@@ -211,7 +221,9 @@ def load_suite(name_or_path: str | Path) -> Suite:
     where = f"suite {path.name}"
     unknown = sorted(set(raw) - _SUITE_KEYS)
     if unknown:
-        raise ConfigError(f"{where}: unknown field(s) {unknown}; valid fields: {sorted(_SUITE_KEYS)}")
+        raise ConfigError(
+            f"{where}: unknown field(s) {unknown}; valid fields: {sorted(_SUITE_KEYS)}"
+        )
     if "name" not in raw:
         raise ConfigError(f"{where}: field 'name' is missing")
     if not isinstance(raw["name"], str) or not re.fullmatch(r"[A-Za-z0-9_.-]+", raw["name"]):
@@ -313,9 +325,7 @@ class RunConfig:
 
     def episodes(self) -> list[tuple[str, str, int]]:
         """(scenario, method, seed) of every episode, seed-major so pairs finish together."""
-        return [
-            (sc, m, s) for s in self.seeds for sc in self.scenario_names for m in self.methods
-        ]
+        return [(sc, m, s) for s in self.seeds for sc in self.scenario_names for m in self.methods]
 
     def identity(self) -> dict[str, Any]:
         """The part of the configuration that determines results (hashed for --resume)."""
@@ -374,14 +384,24 @@ def resolve(
         items = [str(Path(s).resolve()) if s.endswith(".toml") else s for s in items]
     else:
         items = list(suite.scenarios)
-    meth = _name_list(methods, "--methods", METHODS, "method") if methods is not None else list(suite.methods)
+    meth = (
+        _name_list(methods, "--methods", METHODS, "method")
+        if methods is not None
+        else list(suite.methods)
+    )
     sd = parse_seeds(seeds, "--seeds") if seeds is not None else suite.seeds
-    hyp = _choice(hypotheses, "--hypotheses", SOURCES) if hypotheses is not None else suite.hypotheses
+    hyp = (
+        _choice(hypotheses, "--hypotheses", SOURCES) if hypotheses is not None else suite.hypotheses
+    )
     overrides = suite.params
     if params_file is not None:
         overrides = merge_overrides(overrides, load_params_file(params_file))
     params = params_from_dict(overrides)
-    origin = "--scenarios" if scenarios is not None else f"suite {Path(suite.source).name}: field 'scenarios'"
+    origin = (
+        "--scenarios"
+        if scenarios is not None
+        else f"suite {Path(suite.source).name}: field 'scenarios'"
+    )
     names: list[str] = []
     hashes: dict[str, str] = {}
     for item in items:
