@@ -267,6 +267,13 @@ _MJ_ATTR_CHAINS: tuple[tuple[str, ...], ...] = (
 )
 
 
+_CONTACT_ATTRS: tuple[tuple[str | None, str], ...] = (
+    (None, "contact_force_n"),
+    (None, "step_peak_force_n"),
+    ("task", "step_peak_force_n"),
+)
+
+
 def find_mujoco(world: Any) -> tuple[Any, Any] | None:
     """The world's ``(mujoco.MjModel, mujoco.MjData)``, or None for a non-MuJoCo world.
 
@@ -280,7 +287,10 @@ def find_mujoco(world: Any) -> tuple[Any, Any] | None:
     for chain in _MJ_ATTR_CHAINS:
         obj = world
         for attr in chain:
-            obj = getattr(obj, attr, None)
+            try:
+                obj = getattr(obj, attr, None)
+            except Exception:  # noqa: BLE001 - a property may refuse before reset
+                obj = None
             if obj is None:
                 break
         if obj is None:
@@ -294,10 +304,14 @@ def find_mujoco(world: Any) -> tuple[Any, Any] | None:
     return None
 
 
-def _name(model: Any, objtype: Any, idx: int, fallback: str) -> str:
+def _name(model: Any, objtype: Any, idx: int, fallback: str, short: bool = False) -> str:
+    """An entity-path part for a MuJoCo element; ``short`` drops a composer prefix
+    (``wheelchair/seat`` -> ``seat``)."""
     import mujoco
 
-    name = mujoco.mj_id2name(model, objtype, idx)
+    name = mujoco.mj_id2name(model, objtype, idx) or ""
+    if short:
+        name = name.rsplit("/", 1)[-1]
     return rr.escape_entity_path_part(name) if name else fallback
 
 
@@ -345,6 +359,15 @@ def _geom_spec(model: Any, g: int, entity: str, pos: np.ndarray, quat_wxyz: np.n
     )
 
 
+def _subtree(model: Any, body: int) -> set[int]:
+    """``body`` and all its descendants (MuJoCo numbers children after their parents)."""
+    out = {body}
+    for b in range(body + 1, model.nbody):
+        if int(model.body_parentid[b]) in out:
+            out.add(b)
+    return out
+
+
 def _visible_geoms(model: Any, body_ids: set[int]) -> list[int]:
     """Geoms of ``body_ids`` in the groups MuJoCo's viewer shows (0-2), else all of them."""
     geoms = [g for g in range(model.ngeom) if int(model.geom_bodyid[g]) in body_ids]
@@ -359,36 +382,47 @@ class _MujocoTracker:
         import mujoco
 
         self.model, self.data = model, data
-        roots = [b for b in range(1, model.nbody) if int(model.body_parentid[b]) == 0]
-        names = {b: (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) or "").lower() for b in roots}
-        free = set(roots)
+        parent = [int(model.body_parentid[b]) for b in range(model.nbody)]
+        depth = [0] * model.nbody
+        for b in range(1, model.nbody):
+            depth[b] = depth[parent[b]] + 1
+        names = {b: (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) or "").lower() for b in range(model.nbody)}
+        claimed: set[int] = {0}
 
         def pick(xy: np.ndarray, prefer: str, tol: float) -> int | None:
-            cands = sorted(free, key=lambda b: float(np.linalg.norm(data.xpos[b, :2] - xy)))
-            named = [b for b in cands if prefer in names[b]]
-            for b in named + cands:
-                if float(np.linalg.norm(data.xpos[b, :2] - xy)) <= tol:
-                    free.discard(b)
-                    return b
-            return None
+            # the shallowest unclaimed body at the observed position (a composer
+            # attachment frame, or the moving body below a static one), by name if possible
+            cands = []
+            for b in range(1, model.nbody):
+                dist = float(np.linalg.norm(data.xpos[b, :2] - xy))
+                if b not in claimed and dist <= tol:
+                    cands.append((prefer not in names[b], depth[b], dist, b))
+            if not cands:
+                return None
+            chosen = min(cands)[3]
+            claimed.update(_subtree(model, chosen))
+            return chosen
 
         self.bodies: dict[str, _TrackedBody] = {}
-        wc = pick(obs.wheelchair.xy, "wheelchair", 1.0)
+        wc = pick(obs.wheelchair.xy, "wheelchair", 0.5)
         if wc is not None:
             self.bodies[WHEELCHAIR] = self._track(WHEELCHAIR, wc)
         for p in obs.pedestrians:
-            b = pick(p.xy, "ped", 0.75)
+            b = pick(p.xy, "ped", 0.5)
             if b is not None:
                 ent = f"{PEDESTRIANS}/p{p.id}"
                 self.bodies[ent] = self._track(ent, b)
-        tracked_roots = {tb.root for tb in self.bodies.values()}
+        tracked_bodies: set[int] = set()
+        for tb in self.bodies.values():
+            tracked_bodies.update(_subtree(model, tb.root))
         self.wc_geoms: np.ndarray = np.zeros(model.ngeom, bool)
         if wc is not None:
-            self.wc_geoms[[g for g in range(model.ngeom) if int(model.body_rootid[model.geom_bodyid[g]]) == wc]] = True
+            wc_bodies = _subtree(model, wc)
+            self.wc_geoms[[g for g in range(model.ngeom) if int(model.geom_bodyid[g]) in wc_bodies]] = True
         plane = int(mujoco.mjtGeom.mjGEOM_PLANE)
         self.ignored_geoms = np.array([int(t) == plane for t in model.geom_type], bool)
-        # Static scenery: every geom whose root body is not tracked, at its pose now.
-        static_bodies = {b for b in range(model.nbody) if int(model.body_rootid[b]) not in tracked_roots}
+        # Static scenery: every geom of an untracked body, at its pose now.
+        static_bodies = set(range(model.nbody)) - tracked_bodies
         self.static_geoms: list[_GeomSpec] = []
         for g in _visible_geoms(model, static_bodies):
             spec = _geom_spec(
@@ -413,15 +447,14 @@ class _MujocoTracker:
 
         m = self.model
         tb = _TrackedBody(entity=entity, root=root)
-        subtree = [b for b in range(m.nbody) if int(m.body_rootid[b]) == root]
-        for b in subtree:
+        for b in sorted(_subtree(m, root)):
             if b == root:
                 parent = f"{entity}/mjcf"
             else:
-                parent = f"{entity}/mjcf/{_name(m, mujoco.mjtObj.mjOBJ_BODY, b, f'body{b}')}"
+                parent = f"{entity}/mjcf/{_name(m, mujoco.mjtObj.mjOBJ_BODY, b, f'body{b}', short=True)}_{b}"
                 tb.children.append((b, parent))
             for g in _visible_geoms(m, {b}):
-                gname = _name(m, mujoco.mjtObj.mjOBJ_GEOM, g, f"geom{g}")
+                gname = f"{_name(m, mujoco.mjtObj.mjOBJ_GEOM, g, 'geom', short=True)}_{g}"
                 spec = _geom_spec(m, g, f"{parent}/{gname}", m.geom_pos[g], m.geom_quat[g])
                 if spec is not None:
                     tb.geoms.append(spec)
@@ -434,13 +467,17 @@ class _MujocoTracker:
         self.contact.append(self._contact_force(world))
 
     def _contact_force(self, world: Any) -> float:
-        for attr in ("contact_force_n", "last_contact_force_n", "contact_force"):
-            value = getattr(world, attr, None)
-            if value is not None:
-                try:
+        """The world's own per-step contact force if it has one (MujocoWorld:
+        ``task.step_peak_force_n``, the peak wheelchair-pedestrian normal force during the
+        step), else the summed normal force of the wheelchair's non-floor contacts now."""
+        for owner, attr in _CONTACT_ATTRS:
+            try:
+                obj = world if owner is None else getattr(world, owner, None)
+                value = getattr(obj, attr, None) if obj is not None else None
+                if value is not None:
                     return float(value() if callable(value) else value)
-                except (TypeError, ValueError):
-                    break
+            except Exception:  # noqa: BLE001 - fall back to our own measurement
+                continue
         import mujoco
 
         d = self.data
