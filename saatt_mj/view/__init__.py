@@ -1,0 +1,175 @@
+"""Open recorded episodes in the rerun viewer with the run's default layout.
+
+``python -m saatt_mj.view PATH`` where PATH is a recording (``.rrd``) or a run directory
+(its episodes are ``DIR/recordings/*.rrd``; without ``--episode`` they are listed).
+``--web`` serves the web viewer on 127.0.0.1 only and prints its address.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from urllib.parse import quote
+
+from saatt_mj.errors import RecordingError
+from saatt_mj.recording.reader import format_listing, layout_for, list_episodes, resolve_episode
+
+HOST = "127.0.0.1"
+DEFAULT_GRPC_PORT = 9876
+DEFAULT_WEB_PORT = 9090
+
+__all__ = [
+    "HOST",
+    "ViewCommand",
+    "build_command",
+    "list_episodes",
+    "main",
+    "rerun_executable",
+    "web_url",
+]
+
+
+def rerun_executable() -> list[str]:
+    """The rerun CLI: the ``rerun`` script beside this Python (the venv's), else on PATH,
+    else ``python -m rerun``."""
+    beside = Path(sys.executable).with_name("rerun")
+    if beside.is_file():
+        return [str(beside)]
+    found = shutil.which("rerun")
+    if found:
+        return [found]
+    return [sys.executable, "-m", "rerun"]
+
+
+def free_port(preferred: int) -> int:
+    """``preferred`` if it is free on 127.0.0.1, else a free port chosen by the OS."""
+    for port in (preferred, 0):
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+            try:
+                s.bind((HOST, port))
+            except OSError:
+                continue
+            return int(s.getsockname()[1])
+    raise RecordingError(f"no free TCP port on {HOST}")
+
+
+def web_url(web_port: int, grpc_port: int) -> str:
+    """The address that opens the web viewer connected to our gRPC server."""
+    proxy = f"rerun+http://{HOST}:{grpc_port}/proxy"
+    return f"http://{HOST}:{web_port}/?url={quote(proxy, safe='')}"
+
+
+@dataclass(frozen=True)
+class ViewCommand:
+    """What ``view`` runs: the command line, the recording and layout, and the web address."""
+
+    argv: list[str]
+    recording: Path
+    layout: Path
+    url: str | None = None
+
+
+def ensure_layout(recording: Path) -> Path:
+    """The run's ``layout.rbl`` beside the recording, or a freshly written one in a
+    temporary folder when the recording was copied out of its run."""
+    found = layout_for(recording)
+    if found is not None:
+        return found
+    from saatt_mj.recording.recorder import save_layout
+
+    return save_layout(Path(tempfile.mkdtemp(prefix="saatt_layout_")))
+
+
+def build_command(
+    recording: Path,
+    layout: Path,
+    web: bool = False,
+    grpc_port: int | None = None,
+    web_port: int | None = None,
+) -> ViewCommand:
+    """The rerun command line that shows ``recording`` with ``layout``.
+
+    Every server rerun starts (the viewer's gRPC server, the web viewer's HTTP server) is
+    bound to 127.0.0.1: rerun itself would bind 0.0.0.0.
+    """
+    exe = rerun_executable()
+    files = [str(recording), str(layout)]
+    if web:
+        g = grpc_port if grpc_port is not None else free_port(DEFAULT_GRPC_PORT)
+        w = web_port if web_port is not None else free_port(DEFAULT_WEB_PORT)
+        argv = exe + ["--serve-web", "--bind", HOST, "--port", str(g), "--web-viewer-port", str(w), *files]
+        return ViewCommand(argv, recording, layout, web_url(w, g))
+    port = str(grpc_port) if grpc_port is not None else "auto"
+    argv = exe + ["--bind", HOST, "--port", port, *files]
+    return ViewCommand(argv, recording, layout)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m saatt_mj.view",
+        description="Open a recorded episode in the rerun viewer with the run's default layout.",
+    )
+    p.add_argument("path", type=Path, help="a recording (.rrd) or a run directory (DIR/recordings/*.rrd)")
+    p.add_argument("--episode", "-e", help="episode name (e.g. C_saatt_3) or index from the listing")
+    p.add_argument("--list", action="store_true", help="list the run's episodes and exit")
+    p.add_argument("--web", action="store_true", help=f"serve the web viewer on {HOST} and print its address")
+    p.add_argument("--port", type=int, default=None, help="gRPC port of rerun's server (default: 9876 or a free one)")
+    p.add_argument("--web-port", type=int, default=None, help="HTTP port of the web viewer (default: 9090 or a free one)")
+    p.add_argument("--print-command", action="store_true", help="print the rerun command instead of running it")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        path: Path = args.path
+        if path.is_dir() and (args.list or args.episode is None):
+            entries = list_episodes(path)
+            if args.list or len(entries) != 1:
+                print(format_listing(entries, path))
+                return 0 if entries else 1
+        elif args.list:
+            raise RecordingError(f"--list needs a run directory, but {path} is not a directory")
+        recording = resolve_episode(path, args.episode)
+        layout = ensure_layout(recording)
+        cmd = build_command(recording, layout, web=args.web, grpc_port=args.port, web_port=args.web_port)
+    except RecordingError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if args.print_command:
+        print(" ".join(cmd.argv))
+        if cmd.url:
+            print(cmd.url)
+        return 0
+    print(f"opening {cmd.recording} with layout {cmd.layout}", flush=True)
+    if cmd.url:
+        print(f"web viewer (127.0.0.1 only): {cmd.url}", flush=True)
+        print("press Ctrl-C to stop the server", flush=True)
+    try:
+        proc = subprocess.Popen(cmd.argv)
+    except OSError as exc:
+        print(f"error: could not start rerun ({cmd.argv[0]}): {exc}", file=sys.stderr)
+        return 2
+
+    def _stop(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, _stop)
+    try:
+        return proc.wait()
+    except KeyboardInterrupt:
+        proc.terminate()
+        try:
+            proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        return 0
+    finally:
+        signal.signal(signal.SIGTERM, previous)
