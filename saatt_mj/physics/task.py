@@ -251,12 +251,20 @@ class SocialNavTask(composer.Task):
         if self._fused and self._n_sub > 1:
             # Composer runs one substep; run the other n - 1 here, in one C call unless
             # a pedestrian is close enough that contact must be checked every step.
+            # Same stepping as dm_control's (legacy) Physics.step: mj_step1 has run on
+            # the current state, so each step is mj_step2 then mj_step1. New MuJoCo
+            # warnings are caught by failure_reason() after the control step.
+            model, data = physics.model.ptr, physics.data.ptr
             if self._watch:
                 for _ in range(self._n_sub - 1):
-                    physics.step()
+                    mujoco.mj_step2(model, data)
+                    mujoco.mj_step1(model, data)
                     self._scan_contacts(physics)
             else:
-                physics.step(self._n_sub - 1)
+                mujoco.mj_step2(model, data)
+                if self._n_sub > 2:
+                    mujoco.mj_step(model, data, self._n_sub - 2)
+                mujoco.mj_step1(model, data)
 
     def after_substep(self, physics, random_state) -> None:
         if self._watch:
@@ -266,9 +274,12 @@ class SocialNavTask(composer.Task):
         self._control_step += 1
         self._scan_contacts(physics)
         if self._pedestrians:
-            target = self.script_poses(self._control_step)[:, :2]
-            err = np.hypot(*(physics.data.qpos[self._ped_qpos_adr[:, :2]] - target).T)
-            self._on_script = (~self._ped_touched) & (err < self._options.pedestrian_snap_m)
+            target = self.script_poses(self._control_step)
+            qpos, snap = physics.data.qpos, self._options.pedestrian_snap_m
+            for j in range(len(self._pedestrians)):
+                qa = self._ped_qpos_adr[j]
+                err = math.hypot(qpos[qa[0]] - target[j, 0], qpos[qa[1]] - target[j, 1])
+                self._on_script[j] = (not self._ped_touched[j]) and err < snap
 
     def measured_pedestrian(self, physics, index: int) -> tuple[float, float, float, float]:
         """Physical (x, y, vx, vy) of pedestrian ``index`` (m, m/s)."""
@@ -348,16 +359,28 @@ class SocialNavTask(composer.Task):
             mujoco.mj_step1(physics.model.ptr, physics.data.ptr)
 
     def _near_pedestrian(self, physics) -> bool:
+        """Could the bumper touch a pedestrian during the coming control step?"""
         if not self._pedestrians:
             return False
-        xy = physics.data.site_xpos[self._ref_site_id, :2]
-        ped_xy = physics.data.qpos[self._ped_qpos_adr[:, :2]]
-        dist = np.hypot(ped_xy[:, 0] - xy[0], ped_xy[:, 1] - xy[1])
-        reach = self._bumper_radius_m + self._ped_radii + self._options.watch_margin_m
-        reach = reach + 2.0 * self.control_timestep * 2.0  # both may close in at 2 m/s
-        return bool(np.any(dist < reach) or not self._on_script.all())
+        if not self._on_script.all():
+            return True
+        data = physics.data
+        qpos, qvel = data.qpos, data.qvel
+        x, y = data.site_xpos[self._ref_site_id, :2]
+        f = self._free_dof_adr
+        chair_speed = math.hypot(qvel[f], qvel[f + 1])
+        dt = self.control_timestep
+        margin = self._bumper_radius_m + self._options.watch_margin_m
+        for j in range(len(self._pedestrians)):
+            qa, va = self._ped_qpos_adr[j], self._ped_qvel_adr[j]
+            dist = math.hypot(qpos[qa[0]] - x, qpos[qa[1]] - y)
+            closing = chair_speed + math.hypot(qvel[va[0]], qvel[va[1]]) + 0.5
+            if dist < margin + self._ped_radii[j] + closing * dt:
+                return True
+        return False
 
     def _scan_contacts(self, physics) -> None:
+        """Record bumper contacts (pedestrians: flag and force; walls: flag) of this instant."""
         data = physics.data.ptr
         n = data.ncon
         if n == 0:
