@@ -160,7 +160,7 @@ def tracking_figure(res: Any, backend: str, run_path: Path, fig_dir: Path) -> li
     methods = list(dict.fromkeys(r["method"] for r in rows))
     if not methods:
         return []
-    fig, axes = plt.subplots(len(methods), 3, figsize=(13, 2.3 * len(methods)), squeeze=False)
+    fig, axes = plt.subplots(len(methods), 3, figsize=(13, 2.4 * len(methods)), squeeze=False, layout="constrained")
     for row_ax, m in zip(axes, methods, strict=True):
         ep = _rep_episode(rows, m)
         if ep is None:
