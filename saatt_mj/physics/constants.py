@@ -74,6 +74,9 @@ PED_MOTOR_Y = "walk_y"
 PED_SITE = "centre"
 PED_SENSOR_POS = "position"
 
+# ------------------------------------------------------------------------------ task
+CONTACT_SENSOR_PREFIX = "bumper_contact_"  # + pedestrian index: bumper-person contact
+
 # ------------------------------------------------------------------------------ room
 ROOM_FLOOR_GEOM = "floor"
 ROOM_WALLS = ("wall_south", "wall_north", "wall_west", "wall_east")

@@ -25,9 +25,6 @@ class PhysicsOptions:
         settle_s: seconds the chair settles on its tyres before t = 0 (not recorded).
         tip_limit_deg: chassis tilt from upright beyond which the chair counts as
             tipped over (the episode ends with a failure_reason).
-        watch_margin_m: extra clearance (m, beyond what both can close in one control
-            step) below which wheelchair-pedestrian contact is checked at every
-            physics step rather than only at the end of the control step.
         pedestrian_push_limit_n: most force (N) a pedestrian's walking drive exerts
             per axis when something blocks them; None keeps the MJCF value (250 N).
         pedestrian_return_s: time constant (s) with which a pushed pedestrian walks
@@ -47,7 +44,6 @@ class PhysicsOptions:
     caster_jitter_rad: float = 0.0
     settle_s: float = 0.25
     tip_limit_deg: float = 45.0
-    watch_margin_m: float = 0.05
     pedestrian_push_limit_n: float | None = None
     pedestrian_return_s: float = 1.0
     pedestrian_snap_m: float = 0.02

@@ -14,7 +14,7 @@ import numpy as np
 from dm_control import composer, mjcf
 from dm_env import specs
 
-from saatt_mj.errors import ConfigError
+from saatt_mj.errors import ConfigError, SimulationError
 from saatt_mj.physics import constants as C
 from saatt_mj.physics.entities import Pedestrian, Room, Wheelchair
 from saatt_mj.physics.options import PhysicsOptions
@@ -93,6 +93,23 @@ class SocialNavTask(composer.Task):
                 f"timestep_s {self._options.timestep_s!r} does not divide the control step "
                 f"{control_timestep_s!r} s: {exc}"
             ) from exc
+        # Per-physics-step records kept by MuJoCo itself (sensor history buffers of one
+        # control step), read once per control step: no Python per physics step.
+        n_sub = int(round(control_timestep_s / self._options.timestep_s))
+        self._wheelchair.sensor(C.WC_SENSOR_SEAT_ACCEL).nsample = n_sub
+        self._contact_sensors = []
+        for i, ped in enumerate(self._pedestrians):
+            self._contact_sensors.append(
+                self._arena.mjcf_model.sensor.add(
+                    "contact",
+                    name=f"{C.CONTACT_SENSOR_PREFIX}{i}",
+                    geom1=self._wheelchair.bumper,
+                    geom2=ped.collision_geom,
+                    data="found force",
+                    reduce="netforce",
+                    nsample=n_sub,
+                )
+            )
         for name in ENABLED_WHEELCHAIR_OBSERVABLES:
             self._wheelchair.observables.get_observable(name).enabled = True
         for ped in self._pedestrians:
@@ -101,8 +118,9 @@ class SocialNavTask(composer.Task):
 
         self._control_step = 0
         self._fused = bool(self._options.fused_substeps)
-        self._n_sub = int(round(control_timestep_s / self._options.timestep_s))
-        self._watch = False
+        self._n_sub = n_sub
+        self._contact_hist: list[tuple[int, int]] = []  # (start, n) of (n, 4) samples
+        self._accel_hist = (0, 0)  # (start, n) of (n, 3) samples
         self._ref_site_id = -1
         self._ped_qpos_adr = np.zeros((0, 3), dtype=int)
         self._ped_qvel_adr = np.zeros((0, 3), dtype=int)
@@ -118,7 +136,6 @@ class SocialNavTask(composer.Task):
         self._bumper_id = -1
         self._ped_geom_ids = np.zeros(0, dtype=int)
         self._wall_geom_ids = np.zeros(0, dtype=int)
-        self._force = np.zeros(6)
         self.step_ped_contact = False
         self.step_wall_contact = False
         self.step_peak_force_n = 0.0
@@ -199,6 +216,10 @@ class SocialNavTask(composer.Task):
         self._ped_ctrl_idx = np.array(
             [np.ravel(physics.bind(p.actuators).element_id) for p in self._pedestrians], dtype=int
         ).reshape(-1, 2)
+        self._contact_hist = [self._history_slot(physics, el, 4) for el in self._contact_sensors]
+        self._accel_hist = self._history_slot(
+            physics, self._wheelchair.sensor(C.WC_SENSOR_SEAT_ACCEL), 3
+        )
         freejoint = mjcf.get_frame_freejoint(self._wheelchair.mjcf_model)
         self._free_dof_adr = int(np.ravel(physics.bind(freejoint).dofadr)[0])
         self._ped_geom_ids = np.array(
@@ -206,6 +227,24 @@ class SocialNavTask(composer.Task):
         )
         walls = [self._arena.mjcf_model.find("geom", n) for n in C.ROOM_WALLS]
         self._wall_geom_ids = np.array([int(physics.bind(w).element_id) for w in walls], dtype=int)
+
+    @staticmethod
+    def _history_slot(physics, sensor, dim: int) -> tuple[int, int]:
+        """Where a sensor's samples lie in ``data.history``: (start, nsample).
+
+        MuJoCo's per-sensor history block is [user slot, cursor, nsample times,
+        nsample x dim values]; tests check this against ``mujoco.mj_readSensor``.
+        """
+        sid = int(physics.bind(sensor).element_id)
+        model = physics.model.ptr
+        adr, n = int(model.sensor_historyadr[sid]), int(model.sensor_history[sid, 0])
+        if adr < 0 or n <= 0 or int(model.sensor_dim[sid]) != dim:
+            raise SimulationError(f"sensor {sensor.full_identifier!r} has no history buffer")
+        return adr + 2 + n, n
+
+    def _history(self, physics, slot: tuple[int, int], dim: int) -> np.ndarray:
+        start, n = slot
+        return physics.data.ptr.history[start : start + n * dim].reshape(n, dim)
 
     def initialize_episode(self, physics, random_state) -> None:
         opts = self._options
@@ -231,6 +270,7 @@ class SocialNavTask(composer.Task):
             physics.data.act[:] = 0.0
             physics.data.qacc_warmstart[:] = 0.0
             physics.data.time = 0.0
+            physics.data.ptr.history[:] = 0.0
         self._control_step = 0
         self._script_cache.clear()
         self._ped_touched[:] = False
@@ -243,36 +283,32 @@ class SocialNavTask(composer.Task):
     def before_step(self, physics, action, random_state) -> None:
         physics.data.ctrl[self._wc_ctrl_idx] = action
         self._set_pedestrians(physics)
-        self._ped_touched[:] = False
-        self.step_ped_contact = False
-        self.step_wall_contact = False
-        self.step_peak_force_n = 0.0
-        self._watch = self._near_pedestrian(physics)
         if self._fused and self._n_sub > 1:
-            # Composer runs one substep; run the other n - 1 here, in one C call unless
-            # a pedestrian is close enough that contact must be checked every step.
-            # Same stepping as dm_control's (legacy) Physics.step: mj_step1 has run on
-            # the current state, so each step is mj_step2 then mj_step1. New MuJoCo
+            # Composer runs one substep; run the other n - 1 here in C. Same stepping as
+            # dm_control's (legacy) Physics.step: mj_step1 has run on the current state,
+            # so finish it with mj_step2, take full steps, end with mj_step1. New MuJoCo
             # warnings are caught by failure_reason() after the control step.
             model, data = physics.model.ptr, physics.data.ptr
-            if self._watch:
-                for _ in range(self._n_sub - 1):
-                    mujoco.mj_step2(model, data)
-                    mujoco.mj_step1(model, data)
-                    self._scan_contacts(physics)
-            else:
-                mujoco.mj_step2(model, data)
-                if self._n_sub > 2:
-                    mujoco.mj_step(model, data, self._n_sub - 2)
-                mujoco.mj_step1(model, data)
-
-    def after_substep(self, physics, random_state) -> None:
-        if self._watch:
-            self._scan_contacts(physics)
+            mujoco.mj_step2(model, data)
+            if self._n_sub > 2:
+                mujoco.mj_step(model, data, self._n_sub - 2)
+            mujoco.mj_step1(model, data)
 
     def after_step(self, physics, random_state) -> None:
         self._control_step += 1
-        self._scan_contacts(physics)
+        self.step_ped_contact = False
+        self.step_wall_contact = False
+        self.step_peak_force_n = 0.0
+        self._ped_touched[:] = False
+        for j, slot in enumerate(self._contact_hist):
+            samples = self._history(physics, slot, 4)
+            found = samples[:, 0] > 0.0
+            if found.any():
+                self._ped_touched[j] = True
+                self.step_ped_contact = True
+                force = np.sqrt(np.sum(samples[found, 1:4] ** 2, axis=1))
+                self.step_peak_force_n = max(self.step_peak_force_n, float(force.max()))
+        self._scan_wall_contacts(physics)
         if self._pedestrians:
             target = self.script_poses(self._control_step)
             qpos, snap = physics.data.qpos, self._options.pedestrian_snap_m
@@ -286,6 +322,10 @@ class SocialNavTask(composer.Task):
         qa, va = self._ped_qpos_adr[index], self._ped_qvel_adr[index]
         q, v = physics.data.qpos, physics.data.qvel
         return float(q[qa[0]]), float(q[qa[1]]), float(v[va[0]]), float(v[va[1]])
+
+    def seat_specific_force_mean(self, physics) -> np.ndarray:
+        """Seat accelerometer (m/s^2, seat frame) averaged over the last control step."""
+        return self._history(physics, self._accel_hist, 3).mean(axis=0)
 
     @property
     def on_script(self) -> np.ndarray:
@@ -358,54 +398,17 @@ class SocialNavTask(composer.Task):
         if changed:  # position/velocity-dependent quantities must see the new state
             mujoco.mj_step1(physics.model.ptr, physics.data.ptr)
 
-    def _near_pedestrian(self, physics) -> bool:
-        """Could the bumper touch a pedestrian during the coming control step?"""
-        if not self._pedestrians:
-            return False
-        if not self._on_script.all():
-            return True
-        data = physics.data
-        qpos, qvel = data.qpos, data.qvel
-        x, y = data.site_xpos[self._ref_site_id, :2]
-        f = self._free_dof_adr
-        chair_speed = math.hypot(qvel[f], qvel[f + 1])
-        dt = self.control_timestep
-        margin = self._bumper_radius_m + self._options.watch_margin_m
-        for j in range(len(self._pedestrians)):
-            qa, va = self._ped_qpos_adr[j], self._ped_qvel_adr[j]
-            dist = math.hypot(qpos[qa[0]] - x, qpos[qa[1]] - y)
-            closing = chair_speed + math.hypot(qvel[va[0]], qvel[va[1]]) + 0.5
-            if dist < margin + self._ped_radii[j] + closing * dt:
-                return True
-        return False
-
-    def _scan_contacts(self, physics) -> None:
-        """Record bumper contacts (pedestrians: flag and force; walls: flag) of this instant."""
+    def _scan_wall_contacts(self, physics) -> None:
+        """Flag a bumper-wall contact at the end of the control step."""
         data = physics.data.ptr
         n = data.ncon
-        if n == 0:
+        if n == 0 or not self._wall_geom_ids.size:
             return
         geoms = data.contact.geom[:n]
-        involves_bumper = (geoms[:, 0] == self._bumper_id) | (geoms[:, 1] == self._bumper_id)
-        if not involves_bumper.any():
-            return
-        other = np.where(geoms[:, 0] == self._bumper_id, geoms[:, 1], geoms[:, 0])
-        if self._wall_geom_ids.size and np.isin(other[involves_bumper], self._wall_geom_ids).any():
-            self.step_wall_contact = True
-        if not self._ped_geom_ids.size:
-            return
-        model = physics.model.ptr
-        for gid in self._ped_geom_ids:
-            idx = np.flatnonzero(involves_bumper & (other == gid))
-            if idx.size == 0:
-                continue
-            total = np.zeros(3)
-            for i in idx:
-                mujoco.mj_contactForce(model, data, int(i), self._force)
-                total += self._force[:3]
-            self.step_ped_contact = True
-            self._ped_touched[np.flatnonzero(self._ped_geom_ids == gid)] = True
-            self.step_peak_force_n = max(self.step_peak_force_n, float(np.linalg.norm(total)))
+        at_bumper = (geoms[:, 0] == self._bumper_id) | (geoms[:, 1] == self._bumper_id)
+        if at_bumper.any():
+            other = np.where(geoms[:, 0] == self._bumper_id, geoms[:, 1], geoms[:, 0])[at_bumper]
+            self.step_wall_contact = bool(np.isin(other, self._wall_geom_ids).any())
 
     def failure_reason(self, physics) -> str | None:
         """Why the physics state is unusable (NaN, MuJoCo warnings, tipped over), or None."""

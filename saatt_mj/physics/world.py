@@ -233,9 +233,13 @@ class MujocoWorld:
         vel = state[STATE_SLICES["chassis_vel"]]
         gyro = state[STATE_SLICES["seat_gyro"]]
         accel = state[STATE_SLICES["seat_accel"]]
-        # Seat frame = chassis frame (rigidly mounted); gravity removed in the world frame.
-        gravity = np.asarray(self._env.physics.model.opt.gravity, dtype=float)
-        self._seat_acc.append(quat_matrix(quat) @ accel + gravity)
+        # The seat IMU samples every physics step; its mean over the control step (a
+        # 10 Hz anti-aliased reading) is rotated to the world frame (seat frame =
+        # chassis frame, rigidly mounted) and gravity removed. At reset: the reading.
+        physics = self._env.physics
+        gravity = np.asarray(physics.model.opt.gravity, dtype=float)
+        specific = self._env.task.seat_specific_force_mean(physics) if self._step > 0 else accel
+        self._seat_acc.append(quat_matrix(quat) @ specific + gravity)
         t_s = self._step * self.params.env.dt_s
         peds = []
         task, physics = self._env.task, self._env.physics
