@@ -1,0 +1,497 @@
+"""Constrained sampling of k answers in one batched decode, on a causal LM.
+
+How one call runs (each point is a latency lever, see docs/llm.md):
+
+* The fixed prompt prefix (system prompt + few-shot turns) is prefilled once per
+  process; every call starts from a copy of that KV cache and prefills only the scene.
+* The structure comes from lm-format-enforcer: a ``JsonSchemaParser`` for the answer
+  schema (no whitespace, fixed key order) drives a ``TokenEnforcer`` that gives the
+  allowed tokens at every position. Wherever the parser allows exactly one character
+  the text is forced: forced characters are tokenised and fed to the model in the same
+  forward pass as the next sampled token, so the JSON skeleton costs no decode steps.
+  Only the free parts are decoded: the intent and ``with`` values and the rationale.
+* The k samples share one batch, and samples that agree share one row: a row stands
+  for ``count`` samples; at a free token it draws ``count`` tokens (ancestral sampling)
+  and splits into one row per distinct token. Once every intent and group of a row is
+  decided, its samples are the same hypothesis, so the row writes one rationale for
+  all of them (deduplication), which it ends after the first sentence.
+* Sampling uses a ``torch.Generator`` seeded by the caller: the same seed gives the
+  same answers.
+
+Rows in a batch may be at different lengths; a forward pass right-pads each row's chunk
+and masks the padding out with the 2D attention mask, and positions are per row.
+"""
+
+from __future__ import annotations
+
+import copy
+import inspect
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import torch
+
+from saatt_mj.hypotheses.llm.loader import Backend
+
+WHITESPACE = " \t\n\r"
+SENTENCE_END = (".", "!", "?")
+RATIONALE_KEY = '"rationale":"'
+
+
+@dataclass
+class Sample:
+    """One distinct decoded answer and the number of the k samples that gave it."""
+
+    text: str
+    count: int
+    tokens: int
+    complete: bool
+
+
+@dataclass
+class EngineStats:
+    prompt_tokens: int = 0
+    prefix_tokens: int = 0
+    generated_tokens: int = 0
+    forward_calls: int = 0
+    max_batch: int = 0
+    prefill_s: float = 0.0
+    decode_s: float = 0.0
+    prefix_cache_hit: bool = False
+
+    def to_dict(self) -> dict[str, Any]:
+        return dict(self.__dict__)
+
+
+@dataclass
+class _Row:
+    tokens: list[int]  # generated tokens (after the prompt), forced and sampled
+    pending: list[int]  # tokens not yet fed to the model
+    count: int
+    next_pos: int
+    text: str = ""
+    rationale_start: int | None = None  # len(text) where the rationale began
+    rationale_tokens: int = 0
+    done: bool = False
+    complete: bool = False
+    parser: Any = None
+
+
+# ------------------------------------------------------------------ tokenizer data
+_TOKDATA: dict[int, Any] = {}
+_TOKDATA_LOCK = threading.Lock()
+
+
+class _TokenInfo:
+    """lm-format-enforcer tokenizer data plus per-token facts the engine needs."""
+
+    def __init__(self, tokenizer: Any, vocab_size: int) -> None:
+        from lmformatenforcer import TokenEnforcerTokenizerData
+
+        special = set(tokenizer.all_special_ids)
+        added = {int(i) for i in getattr(tokenizer, "added_tokens_decoder", {})}
+        n = min(vocab_size, len(tokenizer))
+        strs = tokenizer.batch_decode([[i] for i in range(n)], clean_up_tokenization_spaces=False)
+        regular = []
+        quote_start = torch.zeros(vocab_size, dtype=torch.bool)
+        for i, s in enumerate(strs):
+            if i in special or i in added or s == "":
+                continue
+            # byte-level BPE tokens decode on their own, except parts of a multi-byte char
+            regular.append((i, s, "\ufffd" not in s))
+            if s.startswith('"'):
+                quote_start[i] = True
+        self.strs = strs
+        self.quote_start = quote_start
+        self.regular_ids = torch.tensor([t[0] for t in regular], dtype=torch.long)
+        self.eos_ids = sorted(
+            {
+                i
+                for i in [tokenizer.eos_token_id, tokenizer.convert_tokens_to_ids("<|im_end|>")]
+                if isinstance(i, int) and i >= 0 and i != tokenizer.unk_token_id
+            }
+        )
+        self.vocab_size = vocab_size
+        self.data = TokenEnforcerTokenizerData(
+            regular,
+            lambda ids: tokenizer.decode(ids, clean_up_tokenization_spaces=False),
+            self.eos_ids[0] if self.eos_ids else 0,
+            False,
+            vocab_size,
+        )
+
+
+def token_info(tokenizer: Any, vocab_size: int) -> _TokenInfo:
+    key = (id(tokenizer), vocab_size)
+    with _TOKDATA_LOCK:
+        if key not in _TOKDATA:
+            _TOKDATA[key] = _TokenInfo(tokenizer, vocab_size)
+        return _TOKDATA[key]
+
+
+# --------------------------------------------------------------------- the model
+def _forward_kwarg_name(model: Any) -> str:
+    params = inspect.signature(model.forward).parameters
+    return "cache" if "cache" in params else "past_key_values"
+
+
+class _Runner:
+    """Batched forward passes of a decoder with a DynamicCache and per-row positions."""
+
+    def __init__(self, backend: Backend) -> None:
+        self.backend = backend
+        self.model = backend.model
+        self.decoder = self.model.get_decoder()
+        self.head = self.model.get_output_embeddings()
+        self.kw = _forward_kwarg_name(self.decoder)
+        cfg = self.model.config.get_text_config(decoder=True)
+        self.vocab_size = int(getattr(cfg, "vocab_size", len(backend.tokenizer)))
+        self.pad_id = 0
+
+    def new_cache(self) -> Any:
+        from transformers import DynamicCache
+
+        return DynamicCache(config=self.model.config)
+
+    def forward(
+        self, chunks: list[list[int]], start_pos: list[int], attn: torch.Tensor | None, cache: Any
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Feed each row its chunk; returns (logits at each row's last token, new mask)."""
+        b = len(chunks)
+        width = max(len(c) for c in chunks)
+        ids = torch.full((b, width), self.pad_id, dtype=torch.long)
+        new_mask = torch.zeros((b, width), dtype=torch.long)
+        pos = torch.zeros((b, width), dtype=torch.long)
+        for r, chunk in enumerate(chunks):
+            ids[r, : len(chunk)] = torch.tensor(chunk, dtype=torch.long)
+            new_mask[r, : len(chunk)] = 1
+            pos[r] = start_pos[r] + torch.arange(width)
+        mask = new_mask if attn is None else torch.cat([attn, new_mask], dim=1)
+        out = self.decoder(
+            input_ids=ids, attention_mask=mask, position_ids=pos, use_cache=True, **{self.kw: cache}
+        )
+        hidden = out.last_hidden_state
+        last = torch.tensor([len(c) - 1 for c in chunks])
+        h = hidden[torch.arange(b), last]
+        logits = self.head(h).float()
+        return logits, mask
+
+
+@dataclass
+class _PrefixEntry:
+    ids: list[int]
+    cache: Any
+    last_logits: torch.Tensor
+
+
+@dataclass
+class EngineState:
+    """Per-backend state kept between calls: the runner and the prefix KV cache."""
+
+    runner: _Runner
+    prefixes: dict[tuple[int, ...], _PrefixEntry] = field(default_factory=dict)
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+
+def engine_state(backend: Backend) -> EngineState:
+    st = backend.extra.get("engine")
+    if st is None:
+        st = EngineState(_Runner(backend))
+        backend.extra["engine"] = st
+    return st
+
+
+# ------------------------------------------------------------------- sampling
+def _draw(
+    logits: torch.Tensor, allowed: torch.Tensor | None, n: int, temperature: float, gen: torch.Generator
+) -> list[tuple[int, int]]:
+    """``n`` draws of a next token; returns [(token, how many draws)], token ascending."""
+    if allowed is not None:
+        masked = torch.full_like(logits, float("-inf"))
+        masked[allowed] = logits[allowed]
+        logits = masked
+    if temperature <= 0.0:
+        return [(int(torch.argmax(logits)), n)]
+    probs = torch.softmax(logits / temperature, dim=-1)
+    picks = torch.multinomial(probs, n, replacement=True, generator=gen)
+    toks, counts = torch.unique(picks, return_counts=True)
+    return [(int(t), int(c)) for t, c in zip(toks.tolist(), counts.tolist(), strict=True)]
+
+
+def _forced_walk(parser: Any) -> tuple[str, Any, bool]:
+    """Characters the parser forces from here; returns (text, parser, finished)."""
+    text = ""
+    while True:
+        allowed = [c for c in parser.get_allowed_characters() if c not in WHITESPACE]
+        if not allowed:
+            return text, parser, bool(parser.can_end())
+        if len(allowed) != 1 or parser.can_end():
+            return text, parser, False
+        text += allowed[0]
+        parser = parser.add_character(allowed[0])
+
+
+class SampleSettings:
+    """What a call decodes; part of the replay-cache key (see :meth:`key`)."""
+
+    def __init__(
+        self,
+        k: int,
+        temperature: float,
+        max_rationale_tokens: int = 24,
+        max_new_tokens: int = 160,
+        constrained: bool = True,
+        one_sentence: bool = True,
+    ) -> None:
+        self.k = int(k)
+        self.temperature = float(temperature)
+        self.max_rationale_tokens = int(max_rationale_tokens)
+        self.max_new_tokens = int(max_new_tokens)
+        self.constrained = bool(constrained)
+        self.one_sentence = bool(one_sentence)
+
+    def key(self) -> dict[str, Any]:
+        return dict(self.__dict__)
+
+
+def generate_answers(
+    backend: Backend,
+    prefix_messages: list[dict[str, str]],
+    user_text: str,
+    schema: dict[str, Any] | None,
+    settings: SampleSettings,
+    seed: int,
+) -> tuple[list[Sample], EngineStats, str]:
+    """Sample ``settings.k`` answers; returns (distinct samples, stats, prompt text)."""
+    st = engine_state(backend)
+    with st.lock, torch.inference_mode():
+        return _generate(st, backend, prefix_messages, user_text, schema, settings, seed)
+
+
+def _chat_ids(
+    tokenizer: Any, messages: list[dict[str, str]], add_generation_prompt: bool
+) -> tuple[str, list[int]]:
+    text = tokenizer.apply_chat_template(
+        messages, tokenize=False, add_generation_prompt=add_generation_prompt
+    )
+    return text, tokenizer.encode(text, add_special_tokens=False)
+
+
+def _generate(
+    st: EngineState,
+    backend: Backend,
+    prefix_messages: list[dict[str, str]],
+    user_text: str,
+    schema: dict[str, Any] | None,
+    settings: SampleSettings,
+    seed: int,
+) -> tuple[list[Sample], EngineStats, str]:
+    tok = backend.tokenizer
+    runner = st.runner
+    stats = EngineStats()
+    gen = torch.Generator().manual_seed(int(seed) & 0x7FFF_FFFF_FFFF_FFFF)
+
+    # Prompt = fixed prefix (cached) + scene suffix. The full chat text is tokenised once
+    # and split where the prefix ends (token boundaries agree: the prefix ends in "\n").
+    prefix_text, prefix_ids = _chat_ids(tok, prefix_messages, add_generation_prompt=False)
+    full_text, full_ids = _chat_ids(
+        tok, [*prefix_messages, {"role": "user", "content": user_text}], add_generation_prompt=True
+    )
+    if full_ids[: len(prefix_ids)] != prefix_ids:
+        prefix_ids = []
+    suffix_ids = full_ids[len(prefix_ids) :]
+
+    info = token_info(tok, runner.vocab_size)
+    enforcer = None
+    start_text = ""
+    parser0 = None
+    if schema is not None and settings.constrained:
+        from lmformatenforcer import CharacterLevelParserConfig, JsonSchemaParser, TokenEnforcer
+
+        enforcer = TokenEnforcer(info.data, JsonSchemaParser(schema))
+        # After TokenEnforcer set its default config: no whitespace, keys in schema order.
+        enforcer.root_parser.config = CharacterLevelParserConfig(
+            alphabet=info.data.tokenizer_alphabet,
+            max_consecutive_whitespaces=0,
+            force_json_field_order=True,
+        )
+        enforcer.get_allowed_tokens([])
+        start_text, parser0, _ = _forced_walk(enforcer.root_parser)
+    start_ids = tok.encode(start_text, add_special_tokens=False) if start_text else []
+    stats.prompt_tokens = len(full_ids) + len(start_ids)
+    stats.prefix_tokens = len(prefix_ids)
+
+    t0 = time.perf_counter()
+    key = tuple(prefix_ids)
+    entry = st.prefixes.get(key) if prefix_ids else None
+    if prefix_ids and entry is None:
+        cache = runner.new_cache()
+        logits, _ = runner.forward([prefix_ids], [0], None, cache)
+        stats.forward_calls += 1
+        entry = _PrefixEntry(prefix_ids, cache, logits)
+        st.prefixes.clear()
+        st.prefixes[key] = entry
+    else:
+        stats.prefix_cache_hit = entry is not None
+    if entry is not None:
+        cache = copy.deepcopy(entry.cache)
+        attn = torch.ones((1, len(prefix_ids)), dtype=torch.long)
+    else:
+        cache = runner.new_cache()
+        attn = None
+    first_chunk = suffix_ids + start_ids
+    logits, attn = runner.forward([first_chunk], [len(prefix_ids)], attn, cache)
+    stats.forward_calls += 1
+    stats.prefill_s = time.perf_counter() - t0
+
+    # Register the forced start with the enforcer, token by token.
+    tokens0: list[int] = []
+    if enforcer is not None:
+        for t in start_ids:
+            tokens0.append(t)
+            enforcer.get_allowed_tokens(tokens0)
+        parser0 = enforcer.prefix_states[tuple(tokens0)].parser
+    root = _Row(
+        tokens=tokens0,
+        pending=[],
+        count=settings.k,
+        next_pos=len(prefix_ids) + len(first_chunk),
+        text=start_text,
+        parser=parser0,
+    )
+    rows = [root]
+    finished: list[_Row] = []
+    row_logits = logits
+    not_quote = None
+    t1 = time.perf_counter()
+    steps = 0
+    while rows:
+        steps += 1
+        children: list[_Row] = []
+        parents: list[int] = []
+        for r_idx, row in enumerate(rows):
+            lg = row_logits[r_idx]
+            in_rationale = row.rationale_start is not None
+            if enforcer is not None:
+                allowed_list = enforcer.get_allowed_tokens(row.tokens).allowed_tokens
+                allowed = torch.tensor(allowed_list, dtype=torch.long)
+                if info.eos_ids:
+                    allowed = allowed[~torch.isin(allowed, torch.tensor(info.eos_ids))]
+                if in_rationale and len(row.text) == row.rationale_start:
+                    # no empty rationale: the first token may not close the string
+                    if not_quote is None:
+                        not_quote = ~info.quote_start
+                    allowed = allowed[not_quote[allowed]]
+                if allowed.numel() == 0:
+                    row.done = True
+                    finished.append(row)
+                    continue
+            else:
+                allowed = info.regular_ids if not info.eos_ids else torch.cat(
+                    [info.regular_ids, torch.tensor(info.eos_ids)]
+                )
+            draws = 1 if in_rationale else row.count
+            for tok_id, cnt in _draw(lg, allowed, draws, settings.temperature, gen):
+                child = _Row(
+                    tokens=[*row.tokens, tok_id],
+                    pending=[tok_id],
+                    count=cnt if not in_rationale else row.count,
+                    next_pos=row.next_pos,
+                    text=row.text,
+                    rationale_start=row.rationale_start,
+                    rationale_tokens=row.rationale_tokens + (1 if in_rationale else 0),
+                )
+                _advance(child, tok_id, enforcer, info, tok, settings)
+                if child.done:
+                    finished.append(child)
+                else:
+                    children.append(child)
+                    parents.append(r_idx)
+        if not children:
+            break
+        sel = torch.tensor(parents, dtype=torch.long)
+        if len(parents) != len(rows) or parents != list(range(len(rows))):
+            cache.batch_select_indices(sel)
+            attn = attn[sel]
+        stats.max_batch = max(stats.max_batch, len(children))
+        row_logits, attn = runner.forward(
+            [c.pending for c in children], [c.next_pos for c in children], attn, cache
+        )
+        stats.forward_calls += 1
+        for c in children:
+            c.next_pos += len(c.pending)
+            c.pending = []
+        rows = children
+    stats.decode_s = time.perf_counter() - t1
+
+    merged: dict[str, Sample] = {}
+    for row in finished:
+        text = row.text if enforcer is not None else tok.decode(row.tokens, skip_special_tokens=True)
+        if enforcer is not None and row.complete and not text.rstrip().endswith("}"):
+            text = text + "}"  # lm-format-enforcer ends the object at its last value
+        stats.generated_tokens += len(row.tokens)
+        if text in merged:
+            merged[text].count += row.count
+        else:
+            merged[text] = Sample(text, row.count, len(row.tokens), row.complete)
+    return list(merged.values()), stats, full_text
+
+
+def _advance(
+    row: _Row,
+    tok_id: int,
+    enforcer: Any,
+    info: _TokenInfo,
+    tokenizer: Any,
+    settings: SampleSettings,
+) -> None:
+    """Apply a sampled token to ``row``: forced text after it, end of answer, limits."""
+    if enforcer is None:
+        if tok_id in info.eos_ids:
+            row.done = True
+            row.complete = True
+        else:
+            row.text += info.strs[tok_id]
+            if len(row.tokens) >= settings.max_new_tokens:
+                row.done = True
+        return
+    enforcer.get_allowed_tokens(row.tokens)
+    parser = enforcer.prefix_states[tuple(row.tokens)].parser
+    row.text += info.strs[tok_id]
+    while True:
+        forced, parser, finished = _forced_walk(parser)
+        if forced:
+            for t in tokenizer.encode(forced, add_special_tokens=False):
+                row.tokens.append(t)
+                row.pending.append(t)
+                enforcer.get_allowed_tokens(row.tokens)
+            row.text += forced
+            parser = enforcer.prefix_states[tuple(row.tokens)].parser
+        if finished:
+            row.done = True
+            row.complete = True
+            return
+        if row.rationale_start is None and row.text.endswith(RATIONALE_KEY):
+            row.rationale_start = len(row.text)
+        if row.rationale_start is not None and row.rationale_start >= 0:
+            body = row.text[row.rationale_start :]
+            too_long = row.rationale_tokens >= settings.max_rationale_tokens
+            sentence_done = settings.one_sentence and len(body) >= 8 and body.rstrip().endswith(SENTENCE_END)
+            if (too_long or sentence_done) and '"' in parser.get_allowed_characters():
+                # close the rationale: force the quote, then whatever follows it
+                q = tokenizer.encode('"', add_special_tokens=False)
+                for t in q:
+                    row.tokens.append(t)
+                    row.pending.append(t)
+                    enforcer.get_allowed_tokens(row.tokens)
+                row.text += '"'
+                parser = enforcer.prefix_states[tuple(row.tokens)].parser
+                row.rationale_start = -1  # closed; no more rationale rules
+                continue
+        if row.rationale_start == -1:
+            row.rationale_start = None
+        if len(row.tokens) >= settings.max_new_tokens:
+            row.done = True
+        return

@@ -1,0 +1,236 @@
+"""The prompt: a fixed system prompt with few-shot examples, and a scene description.
+
+The fixed part (system prompt and the few-shot turns) is identical for every call, so
+its KV cache is computed once per process and reused (see :mod:`.engine`). The scene
+part lists the wheelchair and, per visible pedestrian, what a person watching the scene
+would judge intent from: position, velocity, speed trend over the history, whether it
+stands still, which way it faces, how close it comes to the wheelchair's straight path
+to the goal and when, and the distances between pedestrians.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from saatt_mj.hypotheses.base import Scene
+from saatt_mj.types import Observation
+
+PROMPT_VERSION = "saatt-llm-prompt-v1"
+STILL_MPS = 0.1
+TREND_WINDOW_S = 2.0
+PLAN_SPEED_MPS = 1.5  # v_nom (Table II): the speed the wheelchair drives its path at
+HORIZON_S = 10.0
+FACING_TOL_DEG = 45.0
+
+SYSTEM = """You predict what pedestrians near a robotic wheelchair will do next, for its planner.
+For every pedestrian P<i> choose one intent:
+- "yield": the person slows down or stops to let the wheelchair pass first.
+- "rush": the person speeds up to cross in front of the wheelchair before it arrives.
+- "constant_velocity": the person keeps the current speed and direction (a person standing still stays still).
+A social group is two or more people interacting, for example standing close and facing each other while they talk, or walking side by side. The wheelchair must not drive between members of a group. In "with" name the other member of the person's group, or "none".
+Answer with JSON only, then one short sentence in "rationale"."""
+
+# Few-shot examples: (scene text, answer). Written in the same format build_user_text uses.
+FEW_SHOT: tuple[tuple[str, str], ...] = (
+    (
+        "Wheelchair W: at (2.0, 1.0), heading 80 deg, speed 0.8 m/s; goal (3.0, 9.0), 8.1 m ahead.\n"
+        "P0: at (1.6, 4.6), standing still, facing P1; 3.6 m from W, 0.8 m left of W's path; "
+        "closest approach 0.8 m in 2.4 s.\n"
+        "P1: at (3.2, 4.8), standing still, facing P0; 3.9 m from W, 0.8 m right of W's path; "
+        "closest approach 0.8 m in 2.6 s.\n"
+        "Between pedestrians: P0-P1 1.6 m, facing each other.",
+        '{"P0":{"intent":"constant_velocity","with":"P1"},"P1":{"intent":"constant_velocity",'
+        '"with":"P0"},"rationale":"P0 and P1 stand face to face in conversation, a group to '
+        'pass around."}',
+    ),
+    (
+        "Wheelchair W: at (5.0, 1.5), heading 90 deg, speed 1.2 m/s; goal (5.0, 8.5), 7.0 m ahead.\n"
+        "P0: at (8.5, 5.0), walking 0.5 m/s toward -x, slowing down (0.9 to 0.5 m/s), "
+        "facing W; 4.9 m from W, 3.5 m right of W's path; closest approach 1.3 m in 2.9 s.\n"
+        "P1: at (1.0, 7.5), walking 1.1 m/s toward +x, speeding up (0.7 to 1.1 m/s), "
+        "facing away from W; 7.2 m from W, 4.0 m left of W's path; closest approach 0.4 m in 4.0 s.",
+        '{"P0":{"intent":"yield","with":"none"},"P1":{"intent":"rush","with":"none"},'
+        '"rationale":"P0 slows down as W comes, while P1 speeds up to cross first."}',
+    ),
+)
+
+
+@dataclass(frozen=True)
+class Prompt:
+    """The chat messages of one call; ``prefix_id`` names the fixed part (system + few-shot)."""
+
+    system: str
+    few_shot: tuple[tuple[str, str], ...]
+    user: str
+
+    @property
+    def prefix_id(self) -> str:
+        h = hashlib.sha256()
+        h.update(PROMPT_VERSION.encode())
+        h.update(self.system.encode())
+        for q, a in self.few_shot:
+            h.update(q.encode())
+            h.update(a.encode())
+        return h.hexdigest()[:16]
+
+    def prefix_messages(self) -> list[dict[str, str]]:
+        msgs = [{"role": "system", "content": self.system}]
+        for q, a in self.few_shot:
+            msgs.append({"role": "user", "content": q})
+            msgs.append({"role": "assistant", "content": a})
+        return msgs
+
+    def messages(self) -> list[dict[str, str]]:
+        return [*self.prefix_messages(), {"role": "user", "content": self.user}]
+
+    def to_dict(self) -> dict[str, object]:
+        return {
+            "version": PROMPT_VERSION,
+            "system": self.system,
+            "few_shot": [list(x) for x in self.few_shot],
+            "user": self.user,
+        }
+
+
+def build_prompt(scene: Scene) -> Prompt:
+    """The prompt for ``scene`` (deterministic: the same scene gives the same text)."""
+    return Prompt(SYSTEM, FEW_SHOT, build_user_text(scene))
+
+
+# ------------------------------------------------------------------------ features
+def _deg(angle_rad: float) -> int:
+    return int(round(math.degrees(angle_rad))) % 360
+
+
+def _fmt(x: float) -> str:
+    v = round(float(x), 1)
+    return f"{0.0 if v == 0 else v:.1f}"
+
+
+def _direction_word(vx: float, vy: float) -> str:
+    ang = math.degrees(math.atan2(vy, vx)) % 360.0
+    names = ["+x", "+x+y", "+y", "-x+y", "-x", "-x-y", "-y", "+x-y"]
+    return names[int(((ang + 22.5) % 360.0) // 45.0)]
+
+
+def _faces(yaw: float, src: np.ndarray, dst: np.ndarray) -> bool:
+    d = dst - src
+    if float(np.hypot(*d)) < 1e-6:
+        return False
+    diff = math.atan2(d[1], d[0]) - yaw
+    diff = (diff + math.pi) % (2 * math.pi) - math.pi
+    return abs(math.degrees(diff)) <= FACING_TOL_DEG
+
+
+def _speed_history(scene: Scene, ped_id: int) -> list[tuple[float, float]]:
+    """(t_s, speed) of ``ped_id`` over the history window, oldest first."""
+    out = []
+    for obs in scene.history or (scene.obs,):
+        for p in obs.pedestrians:
+            if p.id == ped_id:
+                out.append((obs.t_s, p.speed))
+    return out
+
+
+def closest_approach(
+    obs: Observation, ped_xy: np.ndarray, ped_vel: np.ndarray
+) -> tuple[float, float, float, float]:
+    """(distance m, time s, lateral offset m (left > 0), along-path m) of a pedestrian.
+
+    The wheelchair is taken to drive straight to its goal at ``max(v, v_nom)``; the
+    pedestrian keeps its velocity. The time is limited to ``[0, HORIZON_S]``.
+    """
+    wc = obs.wheelchair
+    p0 = wc.xy
+    to_goal = obs.goal_xy - p0
+    dist_goal = float(np.hypot(*to_goal))
+    u = to_goal / dist_goal if dist_goal > 1e-6 else np.array([math.cos(wc.theta), math.sin(wc.theta)])
+    v_plan = max(wc.v, PLAN_SPEED_MPS)
+    rel_p = ped_xy - p0
+    rel_v = ped_vel - u * v_plan
+    vv = float(rel_v @ rel_v)
+    t_star = 0.0 if vv < 1e-9 else float(np.clip(-(rel_p @ rel_v) / vv, 0.0, HORIZON_S))
+    # the wheelchair stops at its goal
+    t_goal = dist_goal / v_plan if v_plan > 0 else 0.0
+    if t_star > t_goal:
+        ts = np.linspace(0.0, HORIZON_S, 101)
+        wc_path = p0[None, :] + u[None, :] * np.minimum(ts, t_goal)[:, None] * v_plan
+        ped_path = ped_xy[None, :] + ped_vel[None, :] * ts[:, None]
+        d = np.hypot(*(ped_path - wc_path).T)
+        i = int(np.argmin(d))
+        d_star, t_star = float(d[i]), float(ts[i])
+    else:
+        d_star = float(np.hypot(*(rel_p + rel_v * t_star)))
+    lateral = float(u[0] * rel_p[1] - u[1] * rel_p[0])
+    along = float(rel_p @ u)
+    return d_star, t_star, lateral, along
+
+
+def build_user_text(scene: Scene) -> str:
+    """The scene part of the prompt (one line for W, one per pedestrian, one for pairs)."""
+    obs = scene.obs
+    wc = obs.wheelchair
+    goal = obs.goal_xy
+    lines = [
+        f"Wheelchair W: at ({_fmt(wc.x)}, {_fmt(wc.y)}), heading {_deg(wc.theta)} deg, "
+        f"speed {_fmt(wc.v)} m/s; goal ({_fmt(goal[0])}, {_fmt(goal[1])}), "
+        f"{_fmt(float(np.hypot(*(goal - wc.xy))))} m ahead."
+    ]
+    peds = sorted(obs.pedestrians, key=lambda p: p.id)
+    if not peds:
+        lines.append("No pedestrians are visible.")
+    for p in peds:
+        hist = _speed_history(scene, p.id)
+        t_now = obs.t_s
+        past = [s for t, s in hist if t >= t_now - TREND_WINDOW_S - 1e-9]
+        s_then = past[0] if past else p.speed
+        still = p.speed < STILL_MPS and all(s < STILL_MPS for _, s in hist[-int(TREND_WINDOW_S / scene.dt_s) - 1 :])
+        parts = [f"P{p.id}: at ({_fmt(p.x)}, {_fmt(p.y)})"]
+        if still:
+            parts.append("standing still")
+        elif p.speed < STILL_MPS:
+            parts.append(f"stopping (was {_fmt(s_then)} m/s)")
+        else:
+            motion = f"walking {_fmt(p.speed)} m/s toward {_direction_word(p.vx, p.vy)}"
+            if p.speed - s_then > 0.1:
+                motion += f", speeding up ({_fmt(s_then)} to {_fmt(p.speed)} m/s)"
+            elif s_then - p.speed > 0.1:
+                motion += f", slowing down ({_fmt(s_then)} to {_fmt(p.speed)} m/s)"
+            else:
+                motion += ", steady"
+            parts.append(motion)
+        facing_whom = [f"P{q.id}" for q in peds if q.id != p.id and _faces(p.yaw, p.xy, q.xy)]
+        if _faces(p.yaw, p.xy, wc.xy):
+            facing_whom.append("W")
+        if facing_whom:
+            face = "facing " + " and ".join(facing_whom)
+        else:
+            face = f"facing {_deg(p.yaw)} deg, away from W"
+        parts.append(face)
+        d_star, t_star, lateral, along = closest_approach(obs, p.xy, p.velocity)
+        dist = float(np.hypot(*(p.xy - wc.xy)))
+        side = "left of" if lateral > 0 else "right of"
+        where = f"{_fmt(abs(lateral))} m {side} W's path" if along > 0 else "behind W"
+        lines.append(
+            ", ".join(parts)
+            + f"; {_fmt(dist)} m from W, {where}; closest approach {_fmt(d_star)} m in {_fmt(t_star)} s."
+        )
+    if len(peds) > 1:
+        pairs = []
+        for i, a in enumerate(peds):
+            for b in peds[i + 1 :]:
+                d = float(np.hypot(*(a.xy - b.xy)))
+                note = ""
+                if _faces(a.yaw, a.xy, b.xy) and _faces(b.yaw, b.xy, a.xy):
+                    note = ", facing each other"
+                elif a.speed > STILL_MPS and b.speed > STILL_MPS and d < 2.0 and float(
+                    np.hypot(*(a.velocity - b.velocity))
+                ) < 0.3:
+                    note = ", walking side by side"
+                pairs.append(f"P{a.id}-P{b.id} {_fmt(d)} m{note}")
+        lines.append("Between pedestrians: " + "; ".join(pairs) + ".")
+    return "\n".join(lines)
