@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import signal
 import socket
@@ -37,8 +38,20 @@ __all__ = [
 
 
 def rerun_executable() -> list[str]:
-    """The rerun CLI: the ``rerun`` script beside this Python (the venv's), else on PATH,
-    else ``python -m rerun``."""
+    """The rerun CLI: the binary bundled with rerun-sdk (``rerun_cli/rerun``, or
+    ``$RERUN_CLI_PATH``), run directly so that stopping it stops the viewer; else the
+    ``rerun`` script beside this Python (the venv's), else one on PATH."""
+    override = os.environ.get("RERUN_CLI_PATH")
+    if override and Path(override).is_file():
+        return [override]
+    try:
+        import rerun_cli
+
+        bundled = Path(rerun_cli.__file__).with_name("rerun")
+        if bundled.is_file() and os.access(bundled, os.X_OK):
+            return [str(bundled)]
+    except ImportError:
+        pass
     beside = Path(sys.executable).with_name("rerun")
     if beside.is_file():
         return [str(beside)]

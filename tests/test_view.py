@@ -1,0 +1,152 @@
+"""``python -m saatt_mj.view``: episode listing, resolution, commands, errors (no GUI)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+from saatt_mj import scenarios
+from saatt_mj.errors import RecordingError
+from saatt_mj.eval.episode import run_episode
+from saatt_mj.params import Params
+from saatt_mj.recording import EpisodeRecorder, list_episodes, recording_path, resolve_episode
+from saatt_mj.view import HOST, build_command, free_port, main, web_url
+from saatt_mj.world2d import World2D
+
+PARAMS = Params()
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory) -> Path:
+    """A run directory with three real recorded episodes (A*, fast)."""
+    from saatt_mj.nav import make_method
+
+    d = tmp_path_factory.mktemp("run")
+    for scenario, seed in (("C", 10), ("C", 2), ("A", 0)):
+        layout = scenarios.load(scenario).sample(seed)
+        rec = EpisodeRecorder(recording_path(d, scenario, "astar", seed), "2d", PARAMS)
+        run_episode(World2D(PARAMS.env), make_method("astar", PARAMS), layout, PARAMS, rec)
+    return d
+
+
+def test_lists_episodes_of_a_run_directory(run_dir):
+    entries = list_episodes(run_dir)
+    assert [e.name for e in entries] == ["A_astar_0", "C_astar_2", "C_astar_10"]  # natural order
+    assert [e.index for e in entries] == [0, 1, 2]
+    assert all(e.path.parent == run_dir / "recordings" and e.size_bytes > 0 for e in entries)
+    assert entries[2].seed == 10 and entries[2].scenario == "C"
+    # the recordings folder itself works too
+    assert [e.name for e in list_episodes(run_dir / "recordings")] == [e.name for e in entries]
+
+
+def test_resolves_by_name_or_index(run_dir):
+    rec = run_dir / "recordings"
+    assert resolve_episode(run_dir, "C_astar_2") == rec / "C_astar_2.rrd"
+    assert resolve_episode(run_dir, "C_astar_2.rrd") == rec / "C_astar_2.rrd"
+    assert resolve_episode(run_dir, "2") == rec / "C_astar_10.rrd"
+    assert resolve_episode(run_dir, -1) == rec / "C_astar_10.rrd"
+    assert resolve_episode(rec / "A_astar_0.rrd") == rec / "A_astar_0.rrd"
+    with pytest.raises(RecordingError, match="valid names: A_astar_0, C_astar_2, C_astar_10"):
+        resolve_episode(run_dir, "C_saatt_3")
+    with pytest.raises(RecordingError, match="out of range"):
+        resolve_episode(run_dir, 7)
+    with pytest.raises(RecordingError, match="choose one with --episode"):
+        resolve_episode(run_dir)
+
+
+def test_main_lists_and_prints_commands(run_dir, capsys):
+    assert main([str(run_dir)]) == 0
+    out = capsys.readouterr().out
+    assert "3 recorded episode(s)" in out and "[  1] C_astar_2" in out
+    assert main([str(run_dir), "--episode", "C_astar_10", "--print-command"]) == 0
+    out = capsys.readouterr().out
+    assert "C_astar_10.rrd" in out and "layout.rbl" in out and f"--bind {HOST}" in out
+    assert main([str(run_dir), "-e", "0", "--web", "--port", "19876", "--web-port", "19090", "--print-command"]) == 0
+    out = capsys.readouterr().out
+    assert "--serve-web" in out and f"--bind {HOST}" in out
+    assert web_url(19090, 19876) in out and "0.0.0.0" not in out
+
+
+def test_command_binds_loopback_only(run_dir):
+    rrd = run_dir / "recordings" / "A_astar_0.rrd"
+    layout = run_dir / "recordings" / "layout.rbl"
+    native = build_command(rrd, layout)
+    assert native.argv[native.argv.index("--bind") + 1] == "127.0.0.1"
+    assert native.argv[-2:] == [str(rrd), str(layout)]
+    web = build_command(rrd, layout, web=True, grpc_port=1234, web_port=5678)
+    assert web.argv[web.argv.index("--bind") + 1] == "127.0.0.1"
+    assert web.url == "http://127.0.0.1:5678/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A1234%2Fproxy"
+
+
+def test_copied_recording_gets_a_layout(run_dir, tmp_path, capsys):
+    copy = tmp_path / "lonely.rrd"
+    copy.write_bytes((run_dir / "recordings" / "A_astar_0.rrd").read_bytes())
+    assert main([str(copy), "--print-command"]) == 0
+    line = capsys.readouterr().out.splitlines()[0]
+    assert line.split()[-1].endswith("layout.rbl") and Path(line.split()[-1]).is_file()
+
+
+def test_missing_and_corrupt_give_clear_errors(tmp_path, capsys):
+    assert main([str(tmp_path / "nope.rrd")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    bad = tmp_path / "recordings"
+    bad.mkdir()
+    (bad / "X_astar_0.rrd").write_text("garbage")
+    assert main([str(tmp_path), "-e", "X_astar_0"]) == 2
+    assert "corrupt" in capsys.readouterr().err
+    empty = tmp_path / "empty_run"
+    empty.mkdir()
+    assert main([str(empty)]) == 1
+    assert "no recordings" in capsys.readouterr().out
+    with pytest.raises(RecordingError, match="does not exist"):
+        list_episodes(tmp_path / "missing")
+
+
+def _listening_addresses(port: int) -> set[str]:
+    """Local addresses (hex, /proc/net/tcp format) that listen on ``port``."""
+    found = set()
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        try:
+            lines = Path(table).read_text().splitlines()[1:]
+        except OSError:
+            continue
+        for line in lines:
+            parts = line.split()
+            addr, hexport = parts[1].rsplit(":", 1)
+            if int(hexport, 16) == port and parts[3] == "0A":  # LISTEN
+                found.add(addr)
+    return found
+
+
+@pytest.mark.slow
+def test_web_viewer_serves_on_loopback_only(run_dir):
+    if not Path("/proc/net/tcp").exists():
+        pytest.skip("needs Linux /proc/net/tcp")
+    grpc, web = free_port(29876), free_port(29090)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "saatt_mj.view", str(run_dir), "-e", "0", "--web", "--port", str(grpc), "--web-port", str(web)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        status = None
+        while time.monotonic() < deadline and status is None:
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{web}/", timeout=2) as resp:
+                    status = resp.status
+            except OSError:
+                time.sleep(0.5)
+        assert status == 200
+        assert _listening_addresses(web) == {"0100007F"}
+        assert _listening_addresses(grpc) == {"0100007F"}
+    finally:
+        proc.terminate()
+        out, _ = proc.communicate(timeout=20)
+    assert web_url(web, grpc) in out
