@@ -26,6 +26,14 @@ def _num(v: Any, digits: int = 3) -> str:
     return f"{f:.{digits}f}"
 
 
+def _tau(v: Any) -> str:
+    """A fitted time constant; the fit's clamp (gain 1e-6, tau ~ 1e5 s) means no response."""
+    f = as_float(v)
+    if math.isfinite(f) and f > 1e3:
+        return "∞ (no fit)"
+    return _num(f)
+
+
 def _median(vals: list[Any]) -> float:
     v = np.array([as_float(x) for x in vals], float)
     v = v[np.isfinite(v)]
@@ -255,20 +263,20 @@ def build_markdown(res: Any, summaries: dict[str, Any], figs: list[Path]) -> str
                   "| dead time (steps) | tau_v (s) | tau_omega (s) | rmse v | rmse ω | score |",
                   "|---|---|---|---|---|---|"]
             for tr in fit["trials"]:
-                L.append(f"| {tr['delay_steps']} | {_num(tr['tau_v_s'])} | {_num(tr['tau_omega_s'])} | "
+                L.append(f"| {tr['delay_steps']} | {_tau(tr['tau_v_s'])} | {_tau(tr['tau_omega_s'])} | "
                          f"{_num(tr['rmse_v'], 4)} | {_num(tr['rmse_omega'], 4)} | {_num(tr['score'])} |")
         pm = res.calibration.get("per_method") or {}
         if pm:
             L += ["", "The same fit per method (does the response depend on how a method drives?):", "",
                   "| Method | tau_v (s) | tau_omega (s) | dead time | steps |", "|---|---|---|---|---|"]
             for m, f in pm.items():
-                L.append(f"| {display(m)} | {_num(f['tau_v_s'])} | {_num(f['tau_omega_s'])} | {f['delay_steps']} | {f['n_steps']} |")
+                L.append(f"| {display(m)} | {_tau(f['tau_v_s'])} | {_tau(f['tau_omega_s'])} | {f['delay_steps']} | {f['n_steps']} |")
         L += ["", "The response model has no limits beyond the 2D world's v_max and omega_max; the cruise "
               "and turn ratios above show whether the physics chair reaches them.", ""]
         if cg:
             L += ["How much of the deviation the calibration removes (medians; travel time as |Δ|):", "",
                   "| Scenario | pos. err before (m) | after (m) | closed | Fréchet before | after | closed | "
-                  "|Δ travel time| before (s) | after | closed |", "|---|---|---|---|---|---|---|---|---|---|"]
+                  "abs. Δ travel time before (s) | after | closed |", "|---|---|---|---|---|---|---|---|---|---|"]
             for sc, item in cg["per_scenario"].items():
                 cells = []
                 for k in ("pos_err_mean_m", "frechet_m", "travel_time_diff_s"):
