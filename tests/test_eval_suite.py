@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -180,3 +181,20 @@ def test_help_explains_every_flag():
 def test_report_only_on_missing_dir(tmp_path, capsys):
     assert main(["--report-only", str(tmp_path)]) == 2
     assert "episodes.csv" in capsys.readouterr().err
+
+
+def test_user_suite_file_and_suite_timing(tmp_path):
+    from saatt_mj.eval.timing import paper_suite_wall_s
+
+    suite = _suite(
+        tmp_path,
+        'name = "tiny"\nbackend = "2d"\nscenarios = ["A"]\n'
+        'methods = ["astar", "sfm"]\nseeds = "0-1"\nhypotheses = "heuristic"\n'
+        "record = false\n[params.env]\nmax_steps = 400\n",
+    )
+    out = tmp_path / "run"
+    wall = paper_suite_wall_s(out_dir=out, workers=0, suite=str(suite))
+    assert wall > 0
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["suite"] == "tiny" and meta["config"]["params"]["env"]["max_steps"] == 400
+    assert (out / "report.md").is_file() and (out / "table.tex").is_file()

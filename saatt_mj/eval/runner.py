@@ -225,7 +225,7 @@ class WorkerContext:
             "arrays": arrays,
             "decisions": decisions,
             "recording": rec_file,
-            "model_id": self.model_id,
+            "model_id": model_id_of(self.source, self.init),
         }
 
     def _crashed(
@@ -516,7 +516,6 @@ def run_suite(
     outcome = RunOutcome(total=total, done=len(done), ran=0)
     started = time.perf_counter()
     bar = _Progress(cfg, done, progress)
-    model_seen: list[str | None] = []
 
     def finish(payload: dict[str, Any]) -> None:
         sc, m, s = payload["task"]
@@ -530,11 +529,9 @@ def run_suite(
         outcome.ran += 1
         if str(row.get("failure_reason", "")).startswith(ERROR_PREFIX):
             outcome.errors.append(f"{name}: {row['failure_reason']}")
-        if payload.get("model_id") and not model_seen:
-            model_seen.append(payload["model_id"])
-            if meta["model_id"] != payload["model_id"]:
-                meta["model_id"] = payload["model_id"]
-                write_json(store.run_json, meta)
+        if payload.get("model_id") and meta["model_id"] != payload["model_id"]:
+            meta["model_id"] = payload["model_id"]
+            write_json(store.run_json, meta)
         bar.step(m)
 
     stop = {"flag": False}
@@ -555,7 +552,7 @@ def run_suite(
     try:
         if todo and n_workers == 0:
             ctx = WorkerContext(init)
-            if model_seen == [] and ctx.model_id:
+            if ctx.model_id:
                 meta["model_id"] = ctx.model_id
             try:
                 for task in todo:
