@@ -88,6 +88,9 @@ class GaitParams:
     still_speed_mps: float = 0.05
     blend_s: float = 0.5
     arm_swing_rad: float = 0.35  # shoulder flexion amplitude at full step length
+    # Foot pitch relative to the shank that the gait asks for (rad): the model's ankle
+    # range (-50 to 20 deg) less a few degrees of margin.
+    ankle_range_rad: tuple[float, float] = (math.radians(-45.0), math.radians(16.0))
 
     def __post_init__(self) -> None:
         if not (0.0 < self.duty_factor < 1.0):
@@ -156,8 +159,9 @@ class Gait:
         return 60.0 * speed_mps / step if step > 0.0 else 0.0
 
     # ------------------------------------------------------------------ sagittal leg
-    def _sagittal(self, phase: float, step_m: float) -> tuple[float, float, float]:
-        """Ankle (x, z) relative to the hip line and toe-up angle at ``phase`` of one leg."""
+    def _sagittal(self, phase: float, step_m: float) -> tuple[float, float, float, float | None, float]:
+        """One leg at ``phase``: ankle (x, z) relative to the hip line, toe-up angle, and
+        the planted pivot (its x on the floor, None in swing) with its x in the foot frame."""
         g, p = self.geometry, self.params
         stride = 2.0 * step_m
         k = min(1.0, step_m / p.rocker_ref_step_m)
@@ -174,20 +178,48 @@ class Gait:
             heel = heel0 - stride * phase
             if s < p.heel_rocker_end:
                 alpha = a_hs * (1.0 - s / p.heel_rocker_end)
-                rx, rz = _rot(alpha, g.heel_x_m, sole)
-                return heel - rx, -rz, alpha
-            if s < p.forefoot_rocker_start:
-                return heel - g.heel_x_m, -sole, 0.0
-            alpha = -a_to * (s - p.forefoot_rocker_start) / (1.0 - p.forefoot_rocker_start)
-            ball = heel + (g.ball_x_m - g.heel_x_m)
-            rx, rz = _rot(alpha, g.ball_x_m, sole)
-            return ball - rx, -rz, alpha
+            elif s < p.forefoot_rocker_start:
+                alpha = 0.0
+            else:
+                alpha = -a_to * (s - p.forefoot_rocker_start) / (1.0 - p.forefoot_rocker_start)
+                ball = heel + (g.ball_x_m - g.heel_x_m)
+                x, z = self._about_pivot(ball, g.ball_x_m, alpha)
+                return x, z, alpha, ball, g.ball_x_m
+            x, z = self._about_pivot(heel, g.heel_x_m, alpha)
+            return x, z, alpha, heel, g.heel_x_m
         u = (phase - p.duty_factor) / (1.0 - p.duty_factor)
         w = _smooth(u)
         x0, z0 = heel0 + ankle_to[0], ankle_to[1]
         x1, z1 = heel0 + ankle_hs[0], ankle_hs[1]
         lift = p.swing_lift_m * k * math.sin(math.pi * u)
-        return x0 + w * (x1 - x0), z0 + w * (z1 - z0) + lift, -a_to + w * (a_hs + a_to)
+        return x0 + w * (x1 - x0), z0 + w * (z1 - z0) + lift, -a_to + w * (a_hs + a_to), None, 0.0
+
+    def _about_pivot(self, pivot_x: float, pivot_foot_x: float, alpha: float) -> tuple[float, float]:
+        """Ankle (x, z) of a foot pitched toe-up ``alpha`` about a point on the floor."""
+        rx, rz = _rot(alpha, pivot_foot_x, -self.geometry.ankle_height_m)
+        return pivot_x - rx, -rz
+
+    def shank_forward_rad(self, hip_z: float, ankle_x: float, ankle_z: float) -> float:
+        """Sagittal forward tilt of the shank (rad, ankle ahead of knee positive) for a
+        hip at (0, hip_z) and the ankle at (ankle_x, ankle_z), knee bending forward."""
+        g = self.geometry
+        a, b = g.thigh_m, g.shank_m
+        dx, dz = ankle_x, hip_z - ankle_z
+        d = min(max(math.hypot(dx, dz), 1e-6), a + b - 1e-9)
+        gamma = math.atan2(dx, dz)
+        psi = math.acos(max(-1.0, min(1.0, (a * a + d * d - b * b) / (2.0 * a * d))))
+        knee = math.pi - math.acos(max(-1.0, min(1.0, (a * a + b * b - d * d) / (2.0 * a * b))))
+        return gamma + psi - knee
+
+    def _pelvis_height(self, ankles: np.ndarray) -> float:
+        g, p = self.geometry, self.params
+        reach = p.reach * g.leg_m
+        heights = [p.stand_pelvis_z_m]
+        for leg, side in enumerate((1.0, -1.0)):
+            dy = side * g.hip_half_width_m - ankles[leg, 1]
+            horizontal = ankles[leg, 0] ** 2 + dy**2
+            heights.append(ankles[leg, 2] + math.sqrt(max(reach**2 - horizontal, 0.0)))
+        return float(min(heights))
 
     # ------------------------------------------------------------------ one step
     def advance(self, state: GaitState, speed_mps: float, dt_s: float) -> GaitTargets:
@@ -209,20 +241,32 @@ class Gait:
         # A standing-in or stopping person uses the gait at the last step length it can
         # still make sense of; below walking speed the gait part has weight 0 anyway.
         gait_step = step if step > 0.0 else self.step_length_m(p.still_speed_mps)
-        ankle = np.zeros((2, 3))
-        toe_up = np.zeros(2)
-        heights = []
+        walk = np.zeros((2, 3))
+        walk_toe = np.zeros(2)
+        pivots = []
         for leg, (phase, side) in enumerate(((state.phase, 1.0), ((state.phase + 0.5) % 1.0, -1.0))):
-            x, z, alpha = self._sagittal(phase, gait_step)
-            walk = np.array([x, side * p.step_half_width_m, z])
-            stand = np.array([0.0, side * p.stand_half_width_m, g.ankle_height_m])
-            ankle[leg] = (1.0 - w) * walk + w * stand
-            toe_up[leg] = (1.0 - w) * alpha
-            dy = side * g.hip_half_width_m - ankle[leg, 1]
-            reach = p.reach * g.leg_m
-            horizontal = ankle[leg, 0] ** 2 + dy**2
-            heights.append(ankle[leg, 2] + math.sqrt(max(reach**2 - horizontal, 0.0)))
-        pelvis_z = min(p.stand_pelvis_z_m, *heights)
+            x, z, alpha, pivot, pivot_foot_x = self._sagittal(phase, gait_step)
+            walk[leg] = (x, side * p.step_half_width_m, z)
+            walk_toe[leg] = alpha
+            pivots.append((pivot, pivot_foot_x))
+        # Keep the foot pitch inside the ankle's range for the leg this pelvis height
+        # gives (the heel rises earlier on long strides), re-pivoting a planted foot.
+        hip_z = self._pelvis_height(walk)
+        lo, hi = p.ankle_range_rad
+        for leg in range(2):
+            sigma = self.shank_forward_rad(hip_z, walk[leg, 0], walk[leg, 2])
+            alpha = float(np.clip(walk_toe[leg], sigma + lo, sigma + hi))
+            if alpha != walk_toe[leg]:
+                walk_toe[leg] = alpha
+                pivot, pivot_foot_x = pivots[leg]
+                if pivot is not None:
+                    walk[leg, 0], walk[leg, 2] = self._about_pivot(pivot, pivot_foot_x, alpha)
+        stand = np.array(
+            [[0.0, p.stand_half_width_m, g.ankle_height_m], [0.0, -p.stand_half_width_m, g.ankle_height_m]]
+        )
+        ankle = (1.0 - w) * walk + w * stand
+        toe_up = (1.0 - w) * walk_toe
+        pelvis_z = self._pelvis_height(ankle)
         # Arms swing opposite to the legs: the left arm forward with the right foot.
         swing = p.arm_swing_rad * (1.0 - w) * min(1.0, gait_step / p.rocker_ref_step_m)
         half = max(0.5 * gait_step, 1e-6)
