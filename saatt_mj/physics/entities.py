@@ -24,6 +24,12 @@ def _load(path) -> mjcf.RootElement:
         raise ModelError(f"cannot parse MJCF asset {str(path)!r}: {exc}") from exc
 
 
+def _drop_options(root: mjcf.RootElement) -> None:
+    """Leave simulation options to the arena (the stand-alone scene.xml keeps its own)."""
+    root.option.timestep = None
+    root.option.integrator = None
+
+
 def _find(root: mjcf.RootElement, kind: str, name: str):
     element = root.find(kind, name)
     if element is None:
@@ -114,6 +120,7 @@ class Wheelchair(composer.Robot):
         options = options or PhysicsOptions()
         self._mjcf_root = _load(C.wheelchair_xml())
         self._mjcf_root.model = name
+        _drop_options(self._mjcf_root)
         freejoint = self._mjcf_root.find("joint", C.WC_FREEJOINT)
         if freejoint is not None:  # composer adds the free joint on the attachment frame
             freejoint.remove()
@@ -219,6 +226,7 @@ class Pedestrian(composer.Entity):
     ) -> None:
         self._mjcf_root = _load(C.pedestrian_xml())
         self._mjcf_root.model = name
+        _drop_options(self._mjcf_root)
         if radius_m != 0.3:
             self.collision_geom.size = [float(radius_m)]
         if push_force_limit_n is not None:

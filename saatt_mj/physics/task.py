@@ -18,6 +18,7 @@ from saatt_mj.errors import ConfigError, SimulationError
 from saatt_mj.physics import constants as C
 from saatt_mj.physics.entities import Pedestrian, Room, Wheelchair
 from saatt_mj.physics.options import PhysicsOptions
+from saatt_mj.scenarios.motion import PedestrianMotion
 from saatt_mj.types import Layout
 
 CONTROL_TIMESTEP_S = 0.1
@@ -32,18 +33,6 @@ def layout_structure(layout: Layout) -> tuple:
         float(layout.room_height_m),
         tuple(round(float(p.radius_m), 6) for p in layout.pedestrians),
     )
-
-
-def _yaw_from(script, vel: np.ndarray) -> float:
-    """``PedestrianScript.yaw_at`` given the script velocity already computed at that t."""
-    if math.hypot(vel[0], vel[1]) > 1e-6:
-        return math.atan2(vel[1], vel[0])
-    if script.facing_rad is not None:
-        return script.facing_rad
-    if len(script.waypoints) > 1:
-        d = np.subtract(script.waypoints[1], script.waypoints[0])
-        return math.atan2(d[1], d[0])
-    return 0.0
 
 
 def yaw_quat(theta_rad: float) -> np.ndarray:
@@ -66,6 +55,7 @@ class SocialNavTask(composer.Task):
         control_timestep_s: float = CONTROL_TIMESTEP_S,
         goal_tolerance_m: float = 0.5,
         terminate_at_goal: bool = False,
+        wheelchair_radius_m: float = 0.4,
     ) -> None:
         self._options = options or PhysicsOptions()
         self._structure = layout_structure(layout)
@@ -127,7 +117,8 @@ class SocialNavTask(composer.Task):
         self._ped_radii = np.array([p.radius_m for p in layout.pedestrians], dtype=float)
         self._bumper_radius_m = 0.0
         self._free_dof_adr = 0
-        self._script_cache: dict[int, np.ndarray] = {}
+        self._wheelchair_radius_m = float(wheelchair_radius_m)
+        self._motions: list[PedestrianMotion] = []
         self._wc_ctrl_idx = np.zeros(2, dtype=int)
         self._ped_ctrl_idx = np.zeros((0, 2), dtype=int)
         n_ped = len(self._pedestrians)
@@ -253,9 +244,10 @@ class SocialNavTask(composer.Task):
         self._wheelchair.set_pose(physics, position=[x, y, 0.0], quaternion=quat)
         jitter = random_state.uniform(-1.0, 1.0, size=len(self._wheelchair.caster_swivels))
         physics.bind(self._wheelchair.caster_swivels).qpos = jitter * opts.caster_jitter_rad
-        for ped, script in zip(self._pedestrians, self._layout.pedestrians, strict=True):
-            p, _ = script.state_at(0.0)
-            ped.set_state(physics, np.array([p[0], p[1], script.yaw_at(0.0)]), np.zeros(3))
+        # The same pedestrian motion objects as the 2D world's (scripts + behaviours).
+        self._motions = [PedestrianMotion(s, self._wheelchair_radius_m) for s in self._layout.pedestrians]
+        for ped, pose in zip(self._pedestrians, self.pedestrian_poses(), strict=True):
+            ped.set_state(physics, pose, np.zeros(3))
         n_settle = int(round(opts.settle_s / physics.model.opt.timestep))
         if n_settle > 0:
             # Let the tyres take the load, then put the chair back exactly on its start.
@@ -263,8 +255,15 @@ class SocialNavTask(composer.Task):
             physics.forward()
             physics.step(n_settle)
             pos, settled_quat = self._wheelchair.get_pose(physics)
+            # The settled chassis pitches a little; place it so the axle midpoint (the
+            # reference site, not the attachment frame) sits exactly on the start.
+            physics.forward()
+            ref = physics.data.site_xpos[self._ref_site_id]
+            offset = np.array([ref[0] - pos[0], ref[1] - pos[1]])
             self._wheelchair.set_pose(
-                physics, position=[x, y, float(pos[2])], quaternion=np.asarray(settled_quat)
+                physics,
+                position=[x - offset[0], y - offset[1], float(pos[2])],
+                quaternion=np.asarray(settled_quat),
             )
             physics.data.qvel[:] = 0.0
             physics.data.act[:] = 0.0
@@ -272,10 +271,8 @@ class SocialNavTask(composer.Task):
             physics.data.time = 0.0
             physics.data.ptr.history[:] = 0.0
         self._control_step = 0
-        self._script_cache.clear()
         self._ped_touched[:] = False
         self._on_script[:] = True
-        self._set_pedestrians(physics)
         self.step_ped_contact = False
         self.step_wall_contact = False
         self.step_peak_force_n = 0.0
@@ -310,7 +307,7 @@ class SocialNavTask(composer.Task):
                 self.step_peak_force_n = max(self.step_peak_force_n, float(force.max()))
         self._scan_wall_contacts(physics)
         if self._pedestrians:
-            target = self.script_poses(self._control_step)
+            target = self.pedestrian_poses()
             qpos, snap = physics.data.qpos, self._options.pedestrian_snap_m
             for j in range(len(self._pedestrians)):
                 qa = self._ped_qpos_adr[j]
@@ -346,26 +343,19 @@ class SocialNavTask(composer.Task):
     def pedestrian_time_s(self) -> float:
         return self._control_step * self.control_timestep
 
-    def script_poses(self, step: int) -> np.ndarray:
-        """Scripted (x, y, yaw) of every pedestrian at control step ``step``, shape (N, 3).
+    @property
+    def motions(self) -> tuple[PedestrianMotion, ...]:
+        """The pedestrians' scripted/behavioural motion (as in the 2D world)."""
+        return tuple(self._motions)
 
-        Same values as ``PedestrianScript.state_at`` / ``yaw_at`` (the 2D world's).
-        """
-        cached = self._script_cache.get(step)
-        if cached is None:
-            t = step * self.control_timestep
-            rows = []
-            for script in self._layout.pedestrians:
-                p, vel = script.state_at(t)
-                rows.append((p[0], p[1], _yaw_from(script, vel)))
-            cached = np.array(rows, dtype=float).reshape(-1, 3)
-            if len(self._script_cache) > 4:
-                self._script_cache.clear()
-            self._script_cache[step] = cached
-        return cached
+    def pedestrian_poses(self) -> np.ndarray:
+        """Where the motions put every pedestrian now: (x, y, yaw) rows, shape (N, 3)."""
+        return np.array(
+            [(m.position[0], m.position[1], m.yaw()) for m in self._motions], dtype=float
+        ).reshape(-1, 3)
 
     def _set_pedestrians(self, physics) -> None:
-        """Drive every pedestrian along its script for the control step [t_k, t_k+1].
+        """Advance the pedestrian motions and drive the bodies for the step [t_k, t_k+1].
 
         On the script: pose at t_k and the velocity that reaches t_k+1 exactly, walking
         drive at that velocity (no force). Pushed off it: the body keeps its physical
@@ -375,8 +365,14 @@ class SocialNavTask(composer.Task):
         if not self._pedestrians:
             return
         dt = self.control_timestep
-        k = self._control_step
-        pose0, pose1 = self.script_poses(k), self.script_poses(k + 1)
+        pose0 = self.pedestrian_poses()
+        # Exactly the 2D world's order: each motion reacts to the wheelchair where it
+        # is at the start of the step.
+        chair_xy = physics.data.site_xpos[self._ref_site_id, :2].copy()
+        t_s = self._control_step * dt
+        for motion in self._motions:
+            motion.step(t_s, dt, chair_xy)
+        pose1 = self.pedestrian_poses()
         vel = (pose1 - pose0) / dt
         vel[:, 2] = (np.mod(pose1[:, 2] - pose0[:, 2] + np.pi, 2 * np.pi) - np.pi) / dt
         qpos, qvel, ctrl = physics.data.qpos, physics.data.qvel, physics.data.ctrl

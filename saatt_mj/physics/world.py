@@ -15,6 +15,7 @@ from saatt_mj.physics.adapter import DiffDriveAdapter
 from saatt_mj.physics.entities import STATE_SLICES
 from saatt_mj.physics.options import PhysicsOptions
 from saatt_mj.physics.task import SocialNavTask, layout_structure
+from saatt_mj.scenarios.motion import PedestrianMotion
 from saatt_mj.types import Command, Layout, Observation, PedestrianState, WheelchairState
 
 _STATE_KEY = "wheelchair/state"
@@ -45,12 +46,21 @@ def quat_matrix(quat: np.ndarray) -> np.ndarray:
 
 
 def make_environment(
-    layout: Layout, options: PhysicsOptions | None = None, seed: int | None = None, **task_kwargs
+    layout: Layout,
+    options: PhysicsOptions | None = None,
+    seed: int | None = None,
+    time_limit_s: float = float("inf"),
+    **task_kwargs,
 ) -> composer.Environment:
-    """A dm_control composer environment of ``layout`` (observations without buffer dim)."""
+    """A dm_control composer environment of ``layout`` (observations without buffer dim).
+
+    ``task_kwargs`` go to :class:`SocialNavTask` (``control_timestep_s``,
+    ``goal_tolerance_m``, ``terminate_at_goal``).
+    """
     task = SocialNavTask(layout, options, **task_kwargs)
     return composer.Environment(
         task,
+        time_limit=time_limit_s,
         random_state=seed,
         strip_singleton_obs_buffer_dim=True,
         recompile_mjcf_every_episode=False,
@@ -191,6 +201,7 @@ class MujocoWorld:
             self.options,
             control_timestep_s=self.params.env.dt_s,
             goal_tolerance_m=self.params.env.goal_tolerance_m,
+            wheelchair_radius_m=self.params.env.r_wc_m,
         )
         wc = env.task.wheelchair
         self._adapter = DiffDriveAdapter(
@@ -244,21 +255,21 @@ class MujocoWorld:
         peds = []
         task, physics = self._env.task, self._env.physics
         on_script = task.on_script
-        for j, script in enumerate(layout.pedestrians):
+        for j, motion in enumerate(task.motions):
             if on_script[j]:  # exactly the 2D world's pedestrian
-                p, v = script.state_at(t_s)
+                p, v = motion.position, motion.velocity
                 x, y, vx, vy = float(p[0]), float(p[1]), float(v[0]), float(v[1])
-            else:  # pushed off the script by contact: the measured body
+            else:  # pushed off its path by contact: the measured body
                 x, y, vx, vy = task.measured_pedestrian(physics, j)
             peds.append(
                 PedestrianState(
-                    id=script.id,
+                    id=motion.script.id,
                     x=x,
                     y=y,
                     vx=vx,
                     vy=vy,
-                    radius_m=script.radius_m,
-                    yaw=script.yaw_at(t_s),
+                    radius_m=motion.script.radius_m,
+                    yaw=motion.yaw(),
                 )
             )
         return Observation(
@@ -281,17 +292,18 @@ class MujocoWorld:
         """The layout's start state, for a reset whose physics could not be built."""
         layout = self._layout
         x, y, theta = layout.start
+        motions = [PedestrianMotion(s, self.params.env.r_wc_m) for s in layout.pedestrians]
         peds = tuple(
             PedestrianState(
-                id=s.id,
-                x=float(s.state_at(0.0)[0][0]),
-                y=float(s.state_at(0.0)[0][1]),
-                vx=0.0,
-                vy=0.0,
-                radius_m=s.radius_m,
-                yaw=s.yaw_at(0.0),
+                id=m.script.id,
+                x=float(m.position[0]),
+                y=float(m.position[1]),
+                vx=float(m.velocity[0]),
+                vy=float(m.velocity[1]),
+                radius_m=m.script.radius_m,
+                yaw=m.yaw(),
             )
-            for s in layout.pedestrians
+            for m in motions
         )
         return Observation(
             step=0,

@@ -1,0 +1,109 @@
+"""Asset lint for assets/mjcf: compile, 1 s of random wheel commands, no MuJoCo warning."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from saatt_mj.physics import constants as C
+
+MODELS = ("wheelchair", "pedestrian", "room")
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_scene_compiles_and_steps_without_warnings(name: str) -> None:
+    path = C.scene_xmls()[name]
+    model = mujoco.MjModel.from_xml_path(str(path))
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(0)
+    steps = int(round(1.0 / model.opt.timestep))
+    for k in range(steps):
+        if model.nu and k % 20 == 0:
+            lo, hi = model.actuator_ctrlrange.T
+            data.ctrl[:] = rng.uniform(lo, hi)
+        mujoco.mj_step(model, data)
+    assert np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()
+    warnings = {w: int(data.warning[i].number) for i, w in enumerate(mujoco.mjtWarning.__members__) if i < len(data.warning)}
+    assert not any(warnings.values()), warnings
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_each_model_has_readme_and_scene(name: str) -> None:
+    folder = C.mjcf_dir() / name
+    assert (folder / f"{name}.xml").is_file()
+    assert (folder / "scene.xml").is_file()
+    readme = (folder / "README.md").read_text()
+    assert len(readme) > 200
+
+
+def _names(model: mujoco.MjModel, objtype: mujoco.mjtObj, count: int) -> set[str]:
+    return {mujoco.mj_id2name(model, objtype, i) for i in range(count)}
+
+
+def test_constants_name_existing_elements() -> None:
+    wc = mujoco.MjModel.from_xml_path(str(C.wheelchair_xml()))
+    bodies = _names(wc, mujoco.mjtObj.mjOBJ_BODY, wc.nbody)
+    joints = _names(wc, mujoco.mjtObj.mjOBJ_JOINT, wc.njnt)
+    geoms = _names(wc, mujoco.mjtObj.mjOBJ_GEOM, wc.ngeom)
+    sites = _names(wc, mujoco.mjtObj.mjOBJ_SITE, wc.nsite)
+    sensors = _names(wc, mujoco.mjtObj.mjOBJ_SENSOR, wc.nsensor)
+    actuators = _names(wc, mujoco.mjtObj.mjOBJ_ACTUATOR, wc.nu)
+    assert {C.WC_ROOT_BODY, C.WC_SEAT_BODY, C.WC_OCCUPANT_BODY, C.WC_LEFT_WHEEL_BODY, C.WC_RIGHT_WHEEL_BODY} <= bodies
+    assert {C.WC_FREEJOINT, C.WC_LEFT_WHEEL_JOINT, C.WC_RIGHT_WHEEL_JOINT, *C.WC_CASTER_SWIVEL_JOINTS, *C.WC_CASTER_ROLL_JOINTS} <= joints
+    assert {C.WC_BUMPER_GEOM, C.WC_LEFT_TYRE_GEOM, C.WC_RIGHT_TYRE_GEOM} <= geoms
+    assert {C.WC_REF_SITE, C.WC_IMU_SITE} <= sites
+    assert {C.WC_LEFT_MOTOR, C.WC_RIGHT_MOTOR} == actuators
+    assert {
+        C.WC_SENSOR_LEFT_WHEEL_POS, C.WC_SENSOR_RIGHT_WHEEL_POS, C.WC_SENSOR_LEFT_WHEEL_VEL,
+        C.WC_SENSOR_RIGHT_WHEEL_VEL, C.WC_SENSOR_SEAT_ACCEL, C.WC_SENSOR_SEAT_GYRO,
+        C.WC_SENSOR_CHASSIS_POS, C.WC_SENSOR_CHASSIS_QUAT, C.WC_SENSOR_CHASSIS_VEL,
+    } == sensors
+    ped = mujoco.MjModel.from_xml_path(str(C.pedestrian_xml()))
+    assert {C.PED_JOINT_X, C.PED_JOINT_Y, C.PED_JOINT_YAW} == _names(ped, mujoco.mjtObj.mjOBJ_JOINT, ped.njnt)
+    assert C.PED_COLLISION_GEOM in _names(ped, mujoco.mjtObj.mjOBJ_GEOM, ped.ngeom)
+    assert {C.PED_MOTOR_X, C.PED_MOTOR_Y} == _names(ped, mujoco.mjtObj.mjOBJ_ACTUATOR, ped.nu)
+    room = mujoco.MjModel.from_xml_path(str(C.room_xml()))
+    assert {C.ROOM_FLOOR_GEOM, *C.ROOM_WALLS} <= _names(room, mujoco.mjtObj.mjOBJ_GEOM, room.ngeom)
+
+
+def test_masses_and_sizes_match_the_readme() -> None:
+    wc = mujoco.MjModel.from_xml_path(str(C.wheelchair_xml()))
+    total = float(wc.body_subtreemass[1])
+    assert 175.0 <= total <= 205.0  # 100-130 kg chair + 75 kg adult
+    occupant = mujoco.mj_name2id(wc, mujoco.mjtObj.mjOBJ_BODY, C.WC_OCCUPANT_BODY)
+    assert wc.body_mass[occupant] == pytest.approx(75.0)
+    bumper = mujoco.mj_name2id(wc, mujoco.mjtObj.mjOBJ_GEOM, C.WC_BUMPER_GEOM)
+    assert wc.geom_size[bumper][0] == pytest.approx(0.4)  # the paper's r_wc
+    ped = mujoco.MjModel.from_xml_path(str(C.pedestrian_xml()))
+    body = mujoco.mj_name2id(ped, mujoco.mjtObj.mjOBJ_GEOM, C.PED_COLLISION_GEOM)
+    assert ped.geom_size[body][0] == pytest.approx(0.3)
+    top = ped.geom_pos[body][2] + ped.geom_size[body][1] + ped.geom_size[body][0]
+    assert top == pytest.approx(1.75)
+    assert float(ped.body_subtreemass[1]) == pytest.approx(70.0)
+
+
+def test_sensor_history_layout_matches_mj_read_sensor() -> None:
+    """The task reads contact and IMU samples straight from data.history."""
+    from saatt_mj.physics.world import make_environment
+    from saatt_mj.scenarios import load
+
+    env = make_environment(load("C").sample(0), seed=0)
+    env.reset()
+    for _ in range(3):
+        env.step(np.array([4.0, 4.0]))
+    task, physics = env.task, env.physics
+    model, data = physics.model.ptr, physics.data.ptr
+    sensor = task.wheelchair.sensor(C.WC_SENSOR_SEAT_ACCEL)
+    sid = int(physics.bind(sensor).element_id)
+    start, n = task._accel_hist
+    samples = task._history(physics, task._accel_hist, 3)
+    times = data.history[start - n : start]
+    assert n == task.mujoco_steps_per_control_step
+    assert np.allclose(np.sort(times), data.time - task.options.timestep_s * np.arange(n, 0, -1))
+    out = np.zeros(3)
+    for t, row in zip(times, samples, strict=True):
+        got = mujoco.mj_readSensor(model, data, sid, float(t), out, 0)
+        value = out if got is None else np.asarray(got)
+        assert np.allclose(value, row)
+    env.close()

@@ -1,0 +1,157 @@
+"""Behaviour of MujocoWorld on hand-placed scenes: drive, turn, contact, determinism, failure."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from saatt_mj.errors import ConfigError, SimulationError
+from saatt_mj.eval.episode import run_episode
+from saatt_mj.params import Params
+from saatt_mj.physics import MujocoWorld, PhysicsOptions
+from saatt_mj.scenarios import load
+from saatt_mj.types import Command, Layout, PedestrianScript
+from saatt_mj.world2d import World2D
+
+PARAMS = Params()
+
+
+def _layout(start=(1.0, 5.0, 0.0), goal=(9.5, 5.0), peds=(), seed=0) -> Layout:
+    return Layout("test", seed, 10.0, 10.0, start, goal, tuple(peds))
+
+
+def _drive(world: MujocoWorld, commands) -> list:
+    return [world.step(c) for c in commands]
+
+
+@pytest.fixture(scope="module")
+def world():
+    w = MujocoWorld(PARAMS)
+    yield w
+    w.close()
+
+
+def test_straight_5m_at_1mps_drifts_less_than_5cm(world: MujocoWorld) -> None:
+    world.reset(_layout(start=(1.0, 5.0, 0.0)))
+    obs = None
+    # accelerate to 1.0 m/s (a = 1 m/s^2 for 1 s), then hold until 5 m are covered
+    for k in range(100):
+        obs = world.step(Command(1.0 if k < 10 else 0.0, 0.0))
+        if obs.wheelchair.x >= 6.0:
+            break
+    assert obs.wheelchair.x >= 6.0
+    assert abs(obs.wheelchair.y - 5.0) < 0.05
+    assert abs(obs.wheelchair.v - 1.0) < 0.05
+    assert world.failure_reason() is None
+
+
+def test_reaches_top_speed_1_5mps(world: MujocoWorld) -> None:
+    world.reset(_layout(start=(0.8, 5.0, 0.0)))
+    obs = _drive(world, [Command(1.0, 0.0)] * 30)
+    speeds = [o.wheelchair.v for o in obs]
+    assert max(speeds) >= 1.45
+    assert abs(speeds[-1] - 1.5) < 0.05
+
+
+def test_turns_in_place_at_1radps_within_10_percent(world: MujocoWorld) -> None:
+    world.reset(_layout(start=(5.0, 5.0, 0.0)))
+    obs = _drive(world, [Command(0.0, 1.0)] * 40)
+    omegas = np.array([o.wheelchair.omega for o in obs[10:]])
+    assert abs(omegas.mean() - 1.0) < 0.1
+    # yaw actually advanced by about 1 rad/s x 3 s
+    thetas = np.unwrap([o.wheelchair.theta for o in obs])
+    assert abs((thetas[-1] - thetas[10]) / 3.0 - 1.0) < 0.1
+    # in place: the axle midpoint stays put
+    assert math.hypot(obs[-1].wheelchair.x - 5.0, obs[-1].wheelchair.y - 5.0) < 0.05
+
+
+def test_driving_into_a_pedestrian_registers_contact_and_force(world: MujocoWorld) -> None:
+    ped = PedestrianScript(id=0, waypoints=((4.0, 5.0),), facing_rad=math.pi)
+    world.reset(_layout(start=(2.0, 5.0, 0.0), peds=[ped]))
+    obs = _drive(world, [Command(1.0 if k < 10 else 0.0, 0.0) for k in range(40)])
+    extras = world.episode_extras()
+    assert extras["contact_steps"] > 0
+    assert extras["peak_contact_force_n"] > 50.0
+    # the chair cannot drive through the person: centre distance stays near 0.7 m
+    d = [math.hypot(o.wheelchair.x - o.pedestrians[0].x, o.wheelchair.y - o.pedestrians[0].y) for o in obs]
+    assert min(d) > 0.6
+    assert world.failure_reason() is None
+
+
+def test_pedestrians_follow_the_script_like_the_2d_world(world: MujocoWorld) -> None:
+    layout = load("C").sample(3)
+    w2 = World2D(PARAMS.env)
+    a, b = world.reset(layout), w2.reset(layout)
+    for _ in range(60):  # turn in place: no contact, so the scripts are exact
+        assert a.pedestrians == b.pedestrians
+        a, b = world.step(Command(0.0, 0.5)), w2.step(Command(0.0, 0.5))
+    physics = world.physics
+    task = world.task
+    q = physics.data.qpos[task._ped_qpos_adr[0]]
+    assert np.allclose(q[:2], [a.pedestrians[0].x, a.pedestrians[0].y], atol=1e-6)
+
+
+def _episode(world: MujocoWorld, layout: Layout):
+    from saatt_mj.physics.bench import episode_method
+
+    return run_episode(world, episode_method(PARAMS), layout, PARAMS)
+
+
+def test_same_seed_twice_gives_identical_trajectories() -> None:
+    layout = load("C").sample(4)
+    w1, w2 = MujocoWorld(PARAMS), MujocoWorld(PARAMS)
+    r1 = _episode(w1, layout)
+    _episode(w1, load("C").sample(5))  # reuse of the compiled model must not leak state
+    r1b = _episode(w1, layout)
+    r2 = _episode(w2, layout)
+    for other in (r1b, r2):
+        for key, value in r1.trajectory.arrays().items():
+            np.testing.assert_array_equal(value, other.trajectory.arrays()[key], err_msg=key)
+        assert r1.extras == other.extras
+    w1.close()
+    w2.close()
+
+
+UNSTABLE = {
+    # explicit Euler with a stiff, unlimited wheel servo: NaN/huge qacc (MuJoCo warning)
+    "warning": PhysicsOptions(timestep_s=0.02, integrator="Euler", drive_kv_nms=1e5, drive_torque_limit_nm=1e7),
+    # a 50 ms step with the same servo: the chair flips over in the first step
+    "tipped": PhysicsOptions(
+        timestep_s=0.05, integrator="Euler", drive_kv_nms=5e4, drive_torque_limit_nm=1e7, settle_s=0.0
+    ),
+}
+
+
+@pytest.mark.parametrize("kind", sorted(UNSTABLE))
+def test_unstable_setting_is_caught_and_recorded(kind: str) -> None:
+    world = MujocoWorld(PARAMS, UNSTABLE[kind])
+    layout = load("A").sample(0)
+    result = _episode(world, layout)
+    expected = {"warning": "mjWARN_BADQACC", "tipped": "tipped over"}[kind]
+    assert expected in result.failure_reason
+    assert expected in world.failure_reason()
+    assert result.metrics["success"] == 0.0
+    assert np.isfinite(result.trajectory.x).all()
+    with pytest.raises(SimulationError):
+        world.step(Command(0.0, 0.0))
+    world.close()
+
+
+def test_a_failed_episode_does_not_poison_the_next() -> None:
+    layout = load("A").sample(0)
+    world = MujocoWorld(PARAMS)
+    reference = _episode(world, layout)
+    world._fail("injected failure")  # as after a diverged step
+    again = _episode(world, layout)
+    assert again.failure_reason == ""
+    np.testing.assert_array_equal(reference.trajectory.x, again.trajectory.x)
+    world.close()
+
+
+def test_bad_options_give_clear_errors() -> None:
+    with pytest.raises(ConfigError, match="integrator"):
+        PhysicsOptions(integrator="leapfrog")
+    with pytest.raises(ConfigError, match="timestep"):
+        MujocoWorld(PARAMS, PhysicsOptions(timestep_s=0.03)).reset(load("A").sample(0))
