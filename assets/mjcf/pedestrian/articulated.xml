@@ -7,6 +7,8 @@
   README_articulated.md next to this file; names are mirrored in
   saatt_mj/pedestrians/constants.py.
 
+  Joint ranges are in radians; README_articulated.md lists them in degrees.
+
   Used twice: as the inverse-kinematics model of saatt_mj.pedestrians.PedestrianPoser
   (the free joint "root" is the pelvis pose) and as the body of
   saatt_mj.pedestrians.ArticulatedPedestrian, which swaps the free joint for six
@@ -16,7 +18,7 @@
   control steps.
 -->
 <mujoco model="articulated pedestrian">
-  <compiler angle="degree" autolimits="true"/>
+  <compiler angle="radian" autolimits="true"/>
 
   <option timestep="0.005" integrator="implicitfast"/>
 
@@ -58,9 +60,9 @@
         size="0.09" material="trousers"/>
 
       <body name="torso" pos="0 0 0.1" gravcomp="1">
-        <joint name="lumbar_yaw" axis="0 0 1" range="-45 45"/>
-        <joint name="lumbar_pitch" axis="0 1 0" range="-25 80"/>
-        <joint name="lumbar_roll" axis="1 0 0" range="-35 35"/>
+        <joint name="lumbar_yaw" axis="0 0 1" range="-0.7854 0.7854"/>
+        <joint name="lumbar_pitch" axis="0 1 0" range="-0.4363 1.3963"/>
+        <joint name="lumbar_roll" axis="1 0 0" range="-0.6109 0.6109"/>
         <site name="chest" pos="0.12 0 0.25"/>
         <geom name="torso" class="segment" fromto="0 0 0.05 0 0 0.31" size="0.15" mass="24.85"/>
         <geom name="torso_visual" class="visual" type="capsule" fromto="0 0 0.05 0 0 0.31"
@@ -69,8 +71,8 @@
           size="0.06" material="coat"/>
 
         <body name="head" pos="0 0 0.4725" gravcomp="1">
-          <joint name="neck_yaw" axis="0 0 1" range="-60 60"/>
-          <joint name="neck_pitch" axis="0 1 0" range="-45 45"/>
+          <joint name="neck_yaw" axis="0 0 1" range="-1.0472 1.0472"/>
+          <joint name="neck_pitch" axis="0 1 0" range="-0.7854 0.7854"/>
           <site name="gaze" pos="0.09 0 0.138"/>
           <geom name="head" class="segment" type="sphere" pos="0 0 0.14" size="0.11" mass="5.67"/>
           <geom name="head_visual" class="visual" type="sphere" pos="0 0 0.14" size="0.11"
@@ -82,14 +84,14 @@
         </body>
 
         <body name="left_upper_arm" pos="0 0.187 0.404" gravcomp="1">
-          <joint name="left_shoulder_flex" axis="0 -1 0" range="-60 180"/>
-          <joint name="left_shoulder_abd" axis="1 0 0" range="-30 180"/>
+          <joint name="left_shoulder_flex" axis="0 -1 0" range="-1.0472 3.1416"/>
+          <joint name="left_shoulder_abd" axis="1 0 0" range="-0.5236 3.1416"/>
           <geom name="left_upper_arm" class="segment" fromto="0 0 0 0 0 -0.3255" size="0.045"
             mass="1.96"/>
           <geom name="left_upper_arm_visual" class="visual" type="capsule" fromto="0 0 0 0 0 -0.3255"
             size="0.045" material="coat"/>
           <body name="left_lower_arm" pos="0 0 -0.3255" gravcomp="1">
-            <joint name="left_elbow" axis="0 -1 0" range="0 150"/>
+            <joint name="left_elbow" axis="0 -1 0" range="0.0000 2.6180"/>
             <geom name="left_lower_arm" class="segment" fromto="0 0 0 0 0 -0.40" size="0.04"
               mass="1.54"/>
             <geom name="left_lower_arm_visual" class="visual" type="capsule" fromto="0 0 0 0 0 -0.25"
@@ -100,14 +102,14 @@
         </body>
 
         <body name="right_upper_arm" pos="0 -0.187 0.404" gravcomp="1">
-          <joint name="right_shoulder_flex" axis="0 -1 0" range="-60 180"/>
-          <joint name="right_shoulder_abd" axis="-1 0 0" range="-30 180"/>
+          <joint name="right_shoulder_flex" axis="0 -1 0" range="-1.0472 3.1416"/>
+          <joint name="right_shoulder_abd" axis="-1 0 0" range="-0.5236 3.1416"/>
           <geom name="right_upper_arm" class="segment" fromto="0 0 0 0 0 -0.3255" size="0.045"
             mass="1.96"/>
           <geom name="right_upper_arm_visual" class="visual" type="capsule" fromto="0 0 0 0 0 -0.3255"
             size="0.045" material="coat"/>
           <body name="right_lower_arm" pos="0 0 -0.3255" gravcomp="1">
-            <joint name="right_elbow" axis="0 -1 0" range="0 150"/>
+            <joint name="right_elbow" axis="0 -1 0" range="0.0000 2.6180"/>
             <geom name="right_lower_arm" class="segment" fromto="0 0 0 0 0 -0.40" size="0.04"
               mass="1.54"/>
             <geom name="right_lower_arm_visual" class="visual" type="capsule" fromto="0 0 0 0 0 -0.25"
@@ -119,20 +121,20 @@
       </body>
 
       <body name="left_thigh" pos="0 0.09 0" gravcomp="1">
-        <joint name="left_hip_flex" axis="0 -1 0" range="-30 120"/>
-        <joint name="left_hip_abd" axis="1 0 0" range="-30 45"/>
-        <joint name="left_hip_rot" axis="0 0 -1" range="-45 45"/>
+        <joint name="left_hip_flex" axis="0 -1 0" range="-0.5236 2.0944"/>
+        <joint name="left_hip_abd" axis="1 0 0" range="-0.5236 0.7854"/>
+        <joint name="left_hip_rot" axis="0 0 -1" range="-0.7854 0.7854"/>
         <geom name="left_thigh" class="segment" fromto="0 0 0 0 0 -0.42875" size="0.07" mass="7.0"/>
         <geom name="left_thigh_visual" class="visual" type="capsule" fromto="0 0 0 0 0 -0.42875"
           size="0.07" material="trousers"/>
         <body name="left_shin" pos="0 0 -0.42875" gravcomp="1">
-          <joint name="left_knee" axis="0 1 0" range="0 135"/>
+          <joint name="left_knee" axis="0 1 0" range="0.0000 2.3562"/>
           <geom name="left_shin" class="segment" fromto="0 0 0 0 0 -0.4305" size="0.05" mass="3.255"/>
           <geom name="left_shin_visual" class="visual" type="capsule" fromto="0 0 0 0 0 -0.4305"
             size="0.05" material="trousers"/>
           <body name="left_foot" pos="0 0 -0.4305" gravcomp="1">
-            <joint name="left_ankle" axis="0 -1 0" range="-50 20"/>
-            <joint name="left_subtalar" axis="-1 0 0" range="-15 35"/>
+            <joint name="left_ankle" axis="0 -1 0" range="-0.8727 0.3491"/>
+            <joint name="left_subtalar" axis="-1 0 0" range="-0.2618 0.6109"/>
             <site name="left_ankle" pos="0 0 0"/>
             <site name="left_sole" pos="0 0 -0.06825"/>
             <geom name="left_foot" class="segment" fromto="-0.025 0 -0.03325 0.165 0 -0.03325"
@@ -144,20 +146,20 @@
       </body>
 
       <body name="right_thigh" pos="0 -0.09 0" gravcomp="1">
-        <joint name="right_hip_flex" axis="0 -1 0" range="-30 120"/>
-        <joint name="right_hip_abd" axis="-1 0 0" range="-30 45"/>
-        <joint name="right_hip_rot" axis="0 0 1" range="-45 45"/>
+        <joint name="right_hip_flex" axis="0 -1 0" range="-0.5236 2.0944"/>
+        <joint name="right_hip_abd" axis="-1 0 0" range="-0.5236 0.7854"/>
+        <joint name="right_hip_rot" axis="0 0 1" range="-0.7854 0.7854"/>
         <geom name="right_thigh" class="segment" fromto="0 0 0 0 0 -0.42875" size="0.07" mass="7.0"/>
         <geom name="right_thigh_visual" class="visual" type="capsule" fromto="0 0 0 0 0 -0.42875"
           size="0.07" material="trousers"/>
         <body name="right_shin" pos="0 0 -0.42875" gravcomp="1">
-          <joint name="right_knee" axis="0 1 0" range="0 135"/>
+          <joint name="right_knee" axis="0 1 0" range="0.0000 2.3562"/>
           <geom name="right_shin" class="segment" fromto="0 0 0 0 0 -0.4305" size="0.05" mass="3.255"/>
           <geom name="right_shin_visual" class="visual" type="capsule" fromto="0 0 0 0 0 -0.4305"
             size="0.05" material="trousers"/>
           <body name="right_foot" pos="0 0 -0.4305" gravcomp="1">
-            <joint name="right_ankle" axis="0 -1 0" range="-50 20"/>
-            <joint name="right_subtalar" axis="1 0 0" range="-15 35"/>
+            <joint name="right_ankle" axis="0 -1 0" range="-0.8727 0.3491"/>
+            <joint name="right_subtalar" axis="1 0 0" range="-0.2618 0.6109"/>
             <site name="right_ankle" pos="0 0 0"/>
             <site name="right_sole" pos="0 0 -0.06825"/>
             <geom name="right_foot" class="segment" fromto="-0.025 0 -0.03325 0.165 0 -0.03325"
