@@ -33,14 +33,17 @@ def _make_method(name: str, params: Params) -> Any:
 
 def measure(
     scenarios: tuple[str, ...] = ("B", "C"),
-    seeds: tuple[int, ...] = (0,),
+    seeds: tuple[int, ...] = (0, 1),
     method: str = "saatt",
     repeats: int = 5,
     params: Params | None = None,
 ) -> dict[str, Any]:
-    """Wall time of 2D episodes with recording / without (medians over ``repeats``).
+    """Wall time of 2D episodes with recording / without.
 
-    Returns a dict whose headline field is ``recording_overhead_ratio``.
+    Each episode runs back to back with and without a recorder (alternating which goes
+    first), ``repeats`` times; the headline ``recording_overhead_ratio`` is the median of
+    these paired ratios, which is robust to other load on the machine. Returns a dict of
+    ``recording_*`` fields.
     """
     from saatt_mj import scenarios as scen
     from saatt_mj.world2d import World2D
@@ -56,37 +59,41 @@ def measure(
 
     with tempfile.TemporaryDirectory(prefix="saatt_rec_bench_") as tmp:
         out = Path(tmp)
-        warm = out / "warmup.rrd"
+        warm = out / "recordings" / "warmup.rrd"  # also writes the run's layout.rbl once
         t0 = time.perf_counter()
         episode(layouts[0], warm)
         first = time.perf_counter() - t0
-        episode(layouts[0], None)  # warm the method's own caches as well
-        with_s: list[list[float]] = [[] for _ in layouts]
-        without_s: list[list[float]] = [[] for _ in layouts]
+        base = episode(layouts[0], None)  # warm the method's own caches as well
+        ratios: list[float] = []
+        with_s: list[float] = []
+        without_s: list[float] = []
         sizes: list[int] = []
         for rep in range(repeats):
             for i, layout in enumerate(layouts):
+                # a fresh file each time, as in a run (replacing a file costs extra)
                 path = recording_path(out, layout.scenario, method, layout.seed)
-                order = (True, False) if (rep + i) % 2 == 0 else (False, True)
-                for record in order:
-                    if record:
-                        with_s[i].append(episode(layout, path))
-                    else:
-                        without_s[i].append(episode(layout, None))
-                if rep == 0:
-                    sizes.append(path.stat().st_size)
-        med_with = [statistics.median(v) for v in with_s]
-        med_without = [statistics.median(v) for v in without_s]
-    ratio = sum(med_with) / sum(med_without)
+                path = path.with_name(f"{path.stem}_r{rep}.rrd")
+                if (rep + i) % 2 == 0:
+                    w = episode(layout, path)
+                    wo = episode(layout, None)
+                else:
+                    wo = episode(layout, None)
+                    w = episode(layout, path)
+                with_s.append(w)
+                without_s.append(wo)
+                ratios.append(w / wo)
+                sizes.append(path.stat().st_size)
+    n = len(layouts)
     return {
-        "recording_overhead_ratio": round(ratio, 3),
-        "recording_episode_wall_s_with": round(sum(med_with) / len(layouts), 4),
-        "recording_episode_wall_s_without": round(sum(med_without) / len(layouts), 4),
-        "recording_ms_per_episode": round(1000 * (sum(med_with) - sum(med_without)) / len(layouts), 2),
-        "recording_first_write_s": round(first - sum(med_without) / len(layouts), 3),
+        "recording_overhead_ratio": round(statistics.median(ratios), 3),
+        "recording_overhead_ratio_of_totals": round(sum(with_s) / sum(without_s), 3),
+        "recording_episode_wall_s_with": round(statistics.median(with_s), 4),
+        "recording_episode_wall_s_without": round(statistics.median(without_s), 4),
+        "recording_ms_per_episode": round(1000 * statistics.median(w - wo for w, wo in zip(with_s, without_s, strict=True)), 2),
+        "recording_first_write_s": round(first - base, 3),
         "recording_bytes_per_episode": int(statistics.mean(sizes)) if sizes else 0,
         "recording_bench_episodes": [f"{lay.scenario}_{method}_{lay.seed}" for lay in layouts],
-        "recording_bench_repeats": repeats,
+        "recording_bench_pairs": repeats * n,
         "recording_bench_backend": "2d",
     }
 

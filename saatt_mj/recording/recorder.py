@@ -3,20 +3,22 @@
 An :class:`EpisodeRecorder` is an ``EpisodeObserver``: during the episode it only keeps
 references to the observations and decisions (and, on the MuJoCo world, copies of the
 tracked bodies' poses and the contact force), so a control step costs microseconds.
-At ``on_end`` it writes the whole episode to a dedicated ``rr.RecordingStream`` with
-``send_columns`` (one batch per entity) into ``<path>.tmp``, flushes and closes the
-file sink and renames the file into place, so a reader never sees half a recording.
+At ``on_end`` it turns the whole episode into rerun chunks (one per entity and
+archetype batch, built with the same ``*.columns`` API as ``send_columns``) and writes
+them with ``rerun.chunk.ChunkStore.write_rrd`` into ``<path>.tmp`` in the calling thread
+(no global recording, no sink threads), then renames the file into place, so a reader
+never sees half a recording. With ``embed_layout=True`` it writes through a dedicated
+``rr.RecordingStream`` file sink instead, which embeds the default blueprint.
 
 Entity tree (see docs/recording.md):
 
 * ``world/...``   3D scene, metres, z up: room, goal, true bubble(s), wheelchair and
   pedestrians (poses per step; shapes from MJCF geoms on MuJoCo, cylinders/capsules on
   2D), trail, waypoint, plan (``path``, ``force``, ``detour``, ``bubbles``).
-* ``map/...``     the same scene top-down as 2D primitives; map y = room height - y so
-  that north is up in rerun's y-down 2D view.
 * ``decisions/...`` text: ``rationale`` (every decision's rationale, in order),
   ``chosen`` (SAATT's chosen hypothesis each step), ``hypotheses`` (all k scored
-  hypotheses at each LLM call), ``hypothesis_table`` and ``llm_record`` (documents).
+  hypotheses at each LLM call), ``hypothesis_table`` (a markdown document per LLM call:
+  the scored hypotheses and the call's record).
 * ``series/...``  scalars: v, v_ref, omega, jerk, clearance, contact_force, llm_latency.
 """
 
@@ -34,6 +36,7 @@ from typing import Any
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
+from rerun.chunk import Chunk, ChunkStore
 
 from saatt_mj.errors import RecordingError
 from saatt_mj.metrics import bubble_of_group
@@ -51,7 +54,6 @@ RATIONALE = "decisions/rationale"
 CHOSEN = "decisions/chosen"
 HYPOTHESES = "decisions/hypotheses"
 HYPOTHESIS_TABLE = "decisions/hypothesis_table"
-LLM_RECORD = "decisions/llm_record"
 SERIES = (
     "series/v",
     "series/v_ref",
@@ -146,10 +148,7 @@ def default_blueprint(room_width_m: float = 10.0, room_height_m: float = 10.0) -
             ),
             rrb.Horizontal(
                 rrb.TextLogView(name="Decisions", origin="/decisions"),
-                rrb.Tabs(
-                    rrb.TextDocumentView(name="Hypotheses (last LLM call)", origin=f"/{HYPOTHESIS_TABLE}"),
-                    rrb.TextDocumentView(name="LLM record", origin=f"/{LLM_RECORD}"),
-                ),
+                rrb.TextDocumentView(name="Hypotheses and LLM record (last call)", origin=f"/{HYPOTHESIS_TABLE}"),
                 rrb.Grid(*series_views, grid_columns=2),
                 column_shares=[2, 1, 2],
             ),
@@ -582,26 +581,46 @@ class EpisodeRecorder:
             save_layout(self.path.parent, self._layout.room_width_m, self._layout.room_height_m)
         tmp = self.path.with_name(self.path.name + ".tmp")
         layout = self._layout
-        # No batching: every send_columns already is one chunk; this also makes
-        # disconnect() fast (nothing left to coalesce).
-        stream = rr.RecordingStream(
-            APP_ID, recording_id=uuid.uuid4(), batcher_config=rr.ChunkBatcherConfig.NEVER()
-        )
+        name = f"{episode_name(layout.scenario, self._method_name(result), layout.seed)} ({self.backend})"
         try:
-            blueprint = default_blueprint(float(layout.room_width_m), float(layout.room_height_m)) if self.embed_layout else None
-            stream.save(str(tmp), default_blueprint=blueprint)
-            name = f"{episode_name(layout.scenario, self._method_name(result), layout.seed)} ({self.backend})"
-            stream.send_recording_name(name)
-            _Writer(stream, layout, self._obs, self._decisions, self._mj, self.params, self.backend, result).write_all()
+            if self.embed_layout:
+                self._write_with_stream(tmp, name, result)
+            else:
+                self._write_with_chunks(tmp, name, result)
         except Exception as exc:
-            stream.disconnect()
             if tmp.exists():
                 tmp.unlink()
             raise RecordingError(f"could not write recording {self.path}: {exc}") from exc
-        stream.disconnect()  # flushes and closes the file sink (writes the footer)
         os.replace(tmp, self.path)
         self.written = self.path
         return self.path
+
+    def _writer(self, sink: Any, result: Any) -> _Writer:
+        assert self._layout is not None
+        return _Writer(sink, self._layout, self._obs, self._decisions, self._mj, self.params, self.backend, result)
+
+    def _write_with_chunks(self, tmp: Path, name: str, result: Any) -> None:
+        """Build the chunks in this thread and write them in one go (no sink threads:
+        robust to a busy machine, and the file is complete when this returns)."""
+        sink = _ChunkSink()
+        self._writer(sink, result).write_all()
+        sink.send_recording_name(name)
+        ChunkStore.from_chunks(sink.chunks).write_rrd(tmp, application_id=APP_ID, recording_id=str(uuid.uuid4()))
+
+    def _write_with_stream(self, tmp: Path, name: str, result: Any) -> None:
+        """A dedicated ``RecordingStream`` with a file sink, so that the layout can be
+        embedded as the recording's default blueprint."""
+        assert self._layout is not None
+        layout = self._layout
+        # No batching: every send_columns already is one chunk.
+        stream = rr.RecordingStream(APP_ID, recording_id=uuid.uuid4(), batcher_config=rr.ChunkBatcherConfig.NEVER())
+        try:
+            blueprint = default_blueprint(float(layout.room_width_m), float(layout.room_height_m))
+            stream.save(str(tmp), default_blueprint=blueprint)
+            stream.send_recording_name(name)
+            self._writer(stream, result).write_all()
+        finally:
+            stream.disconnect()  # flushes and closes the file sink (writes the footer)
 
     def _method_name(self, result: Any) -> str:
         if result is not None and getattr(result, "method", None):
@@ -609,6 +628,32 @@ class EpisodeRecorder:
         if self._decisions:
             return self._decisions[0].method
         return "unknown"
+
+
+class _ChunkSink:
+    """Collects what a ``RecordingStream`` would send (static logs, columns, properties)
+    as :class:`rerun.chunk.Chunk` objects."""
+
+    def __init__(self) -> None:
+        self.chunks: list[Chunk] = []
+
+    def log(self, entity: str, *archetypes: Any, static: bool = False) -> None:
+        if not static:
+            raise RecordingError("_ChunkSink only takes static logs; use send_columns for temporal data")
+        columns = []
+        for arch in archetypes:
+            for batch in arch.as_component_batches():
+                columns.append(batch.partition([len(batch.as_arrow_array())]))
+        self.chunks.append(Chunk.from_columns(entity, [], columns))
+
+    def send_columns(self, entity: str, indexes: Any, columns: Any) -> None:
+        self.chunks.append(Chunk.from_columns(entity, indexes, columns))
+
+    def send_property(self, name: str, values: Any) -> None:
+        self.chunks.append(Chunk.from_property(name, values))
+
+    def send_recording_name(self, name: str) -> None:
+        self.chunks.append(Chunk.from_columns("/__properties", [], rr.archetypes.RecordingInfo.columns(name=[name])))
 
 
 class _Writer:
@@ -641,21 +686,29 @@ class _Writer:
         self.d_steps = self.steps[:n]
         self.d_times = self.times[:n]
         self.wc = np.array([[o.wheelchair.x, o.wheelchair.y, o.wheelchair.theta] for o in obs])
+        # time columns shared by every entity logged once per observation / per decision
+        self._obs_index = _index(self.steps, self.times) if len(self.steps) else None
+        self._decision_index = _index(self.d_steps, self.d_times) if n else None
 
     # -- helpers ---------------------------------------------------------------------------
     def _send(self, entity: str, columns: Any, steps: np.ndarray | None = None, times: np.ndarray | None = None) -> None:
-        steps = self.steps if steps is None else steps
-        times = self.times if times is None else times
-        if len(steps) == 0:
+        if steps is None:
+            indexes = self._obs_index
+        elif steps is self.d_steps:
+            indexes = self._decision_index
+        else:
+            if len(steps) == 0:
+                return
+            indexes = _index(steps, times if times is not None else self.times)
+        if indexes is None:
             return
-        self.s.send_columns(
-            entity,
-            indexes=[
-                rr.TimeColumn("step", sequence=np.asarray(steps, np.int64)),
-                rr.TimeColumn("sim_time", duration=np.asarray(times, float)),
-            ],
-            columns=columns,
-        )
+        self.s.send_columns(entity, indexes=indexes, columns=columns)
+
+    def _at(self, rows: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        """Steps and times of the decisions ``rows`` (the shared index when it is all of them)."""
+        if len(rows) == len(self.decisions):
+            return self.d_steps, self.d_times
+        return self.d_steps[rows], self.d_times[rows]
 
     def _static(self, entity: str, archetype: Any, *extra: Any) -> None:
         self.s.log(entity, archetype, *extra, static=True)
@@ -923,23 +976,38 @@ class _Writer:
         st, tt = self.d_steps, self.d_times
         keep = [i for i, d in enumerate(ds) if d.rationale]
         if keep:
-            self._send(RATIONALE, rr.TextLog.columns(text=[ds[i].rationale for i in keep], level=["INFO"] * len(keep)), st[keep], tt[keep])
+            self._send(RATIONALE, rr.TextLog.columns(text=[ds[i].rationale for i in keep], level=["INFO"] * len(keep)), *self._at(keep))
         chosen_rows, chosen_idx = [], []
+        described: dict[Any, str] = {}  # the chosen hypothesis rarely changes between steps
         for i, d in enumerate(ds):
-            h = _chosen(d)
-            if h is None:
-                continue
+            plan = d.plan or {}
+            key = None
+            if not d.scored and isinstance(plan.get("chosen_intents"), dict):
+                key = (
+                    tuple(sorted(plan["chosen_intents"].items())),
+                    repr(plan.get("chosen_groups")),
+                    str(plan.get("chosen_rationale", "")),
+                )
+            text = described.get(key) if key is not None else None
+            if text is None:
+                h = _chosen(d)
+                if h is None:
+                    continue
+                text = _describe(h)
+                if key is not None:
+                    described[key] = text
             score = ""
             if d.scored and d.chosen is not None:
                 score = f" S_total={d.scored[d.chosen].s_total:.2f}"
             elif isinstance(d.plan.get("scores"), list) and d.chosen is not None and d.chosen < len(d.plan["scores"]):
                 score = f" S_total={float(d.plan['scores'][d.chosen]):.2f}"
-            chosen_rows.append(f"chosen #{d.chosen}{score}: {_describe(h)}")
+            chosen_rows.append(f"chosen #{d.chosen}{score}: {text}")
             chosen_idx.append(i)
         if chosen_idx:
-            self._send(CHOSEN, rr.TextLog.columns(text=chosen_rows, level=["INFO"] * len(chosen_rows)), st[chosen_idx], tt[chosen_idx])
+            self._send(CHOSEN, rr.TextLog.columns(text=chosen_rows, level=["INFO"] * len(chosen_rows)), *self._at(chosen_idx))
         hyp_rows, hyp_levels, hyp_idx = [], [], []
-        doc_rows, doc_idx, rec_rows, rec_idx = [], [], [], []
+        doc_rows: list[str] = []
+        doc_idx: list[int] = []
         for i, d in enumerate(ds):
             if d.llm_called and d.scored:
                 for j, sh in enumerate(d.scored):
@@ -951,19 +1019,17 @@ class _Writer:
                     )
                     hyp_levels.append("WARN" if sh.hypothesis.fallback else "DEBUG")
                     hyp_idx.append(i)
-                doc_rows.append(_hypothesis_table(d))
+            if d.llm_called and (d.scored or d.llm_record is not None):
+                doc = _hypothesis_table(d) if d.scored else f"### LLM call at step {d.step}"
+                if d.llm_record is not None:
+                    doc += "\n\n#### LLM record\n\n```json\n" + json.dumps(d.llm_record, indent=2, default=str) + "\n```"
+                doc_rows.append(doc)
                 doc_idx.append(i)
-            if d.llm_called and d.llm_record is not None:
-                rec_rows.append("```json\n" + json.dumps(d.llm_record, indent=2, default=str) + "\n```")
-                rec_idx.append(i)
         if hyp_idx:
             self._send(HYPOTHESES, rr.TextLog.columns(text=hyp_rows, level=hyp_levels), st[hyp_idx], tt[hyp_idx])
         if doc_idx:
             self._send(HYPOTHESIS_TABLE, rr.TextDocument.columns(text=doc_rows), st[doc_idx], tt[doc_idx])
             self._static(HYPOTHESIS_TABLE, rr.TextDocument.from_fields(media_type="text/markdown"))
-        if rec_idx:
-            self._send(LLM_RECORD, rr.TextDocument.columns(text=rec_rows), st[rec_idx], tt[rec_idx])
-            self._static(LLM_RECORD, rr.TextDocument.from_fields(media_type="text/markdown"))
 
     # -- time series ------------------------------------------------------------------------------
     def _series(self) -> None:
@@ -998,6 +1064,13 @@ class _Writer:
         if lat_idx:
             self._send("series/llm_latency", rr.Scalars.columns(scalars=lat), self.d_steps[lat_idx], self.d_times[lat_idx])
             self._static("series/llm_latency", rr.SeriesPoints(markers=["circle"], marker_sizes=[4.0], colors=[(250, 200, 60, 255)]))
+
+
+def _index(steps: np.ndarray, times: np.ndarray) -> list[rr.TimeColumn]:
+    return [
+        rr.TimeColumn("step", sequence=np.asarray(steps, np.int64)),
+        rr.TimeColumn("sim_time", duration=np.asarray(times, float)),
+    ]
 
 
 def _pack(c: tuple[int, int, int, int]) -> int:
