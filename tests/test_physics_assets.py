@@ -11,9 +11,17 @@ from saatt_mj.physics import constants as C
 MODELS = ("wheelchair", "pedestrian", "room")
 
 
-@pytest.mark.parametrize("name", MODELS)
-def test_scene_compiles_and_steps_without_warnings(name: str) -> None:
-    path = C.scene_xmls()[name]
+SCENES = sorted(
+    {*C.mjcf_dir().glob("*/scene.xml"), *C.mjcf_dir().glob("*/*_scene.xml")}, key=str
+)
+
+
+def test_every_model_has_a_scene() -> None:
+    assert set(C.scene_xmls().values()) <= set(SCENES)
+
+
+@pytest.mark.parametrize("path", SCENES, ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_scene_compiles_and_steps_without_warnings(path) -> None:
     model = mujoco.MjModel.from_xml_path(str(path))
     data = mujoco.MjData(model)
     rng = np.random.default_rng(0)
@@ -24,7 +32,8 @@ def test_scene_compiles_and_steps_without_warnings(name: str) -> None:
             data.ctrl[:] = rng.uniform(lo, hi)
         mujoco.mj_step(model, data)
     assert np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()
-    warnings = {w: int(data.warning[i].number) for i, w in enumerate(mujoco.mjtWarning.__members__) if i < len(data.warning)}
+    names = list(mujoco.mjtWarning.__members__)[: len(data.warning.number)]
+    warnings = dict(zip(names, (int(n) for n in data.warning.number), strict=True))
     assert not any(warnings.values()), warnings
 
 
