@@ -11,9 +11,7 @@ from saatt_mj.physics import constants as C
 MODELS = ("wheelchair", "pedestrian", "room")
 
 
-SCENES = sorted(
-    {*C.mjcf_dir().glob("*/scene.xml"), *C.mjcf_dir().glob("*/*_scene.xml")}, key=str
-)
+SCENES = sorted({*C.mjcf_dir().glob("*/scene.xml"), *C.mjcf_dir().glob("*/*_scene.xml")}, key=str)
 
 
 def test_every_model_has_a_scene() -> None:
@@ -58,18 +56,38 @@ def test_constants_name_existing_elements() -> None:
     sites = _names(wc, mujoco.mjtObj.mjOBJ_SITE, wc.nsite)
     sensors = _names(wc, mujoco.mjtObj.mjOBJ_SENSOR, wc.nsensor)
     actuators = _names(wc, mujoco.mjtObj.mjOBJ_ACTUATOR, wc.nu)
-    assert {C.WC_ROOT_BODY, C.WC_SEAT_BODY, C.WC_OCCUPANT_BODY, C.WC_LEFT_WHEEL_BODY, C.WC_RIGHT_WHEEL_BODY} <= bodies
-    assert {C.WC_FREEJOINT, C.WC_LEFT_WHEEL_JOINT, C.WC_RIGHT_WHEEL_JOINT, *C.WC_CASTER_SWIVEL_JOINTS, *C.WC_CASTER_ROLL_JOINTS} <= joints
+    assert {
+        C.WC_ROOT_BODY,
+        C.WC_SEAT_BODY,
+        C.WC_OCCUPANT_BODY,
+        C.WC_LEFT_WHEEL_BODY,
+        C.WC_RIGHT_WHEEL_BODY,
+    } <= bodies
+    assert {
+        C.WC_FREEJOINT,
+        C.WC_LEFT_WHEEL_JOINT,
+        C.WC_RIGHT_WHEEL_JOINT,
+        *C.WC_CASTER_SWIVEL_JOINTS,
+        *C.WC_CASTER_ROLL_JOINTS,
+    } <= joints
     assert {C.WC_BUMPER_GEOM, C.WC_LEFT_TYRE_GEOM, C.WC_RIGHT_TYRE_GEOM} <= geoms
     assert {C.WC_REF_SITE, C.WC_IMU_SITE} <= sites
     assert {C.WC_LEFT_MOTOR, C.WC_RIGHT_MOTOR} == actuators
     assert {
-        C.WC_SENSOR_LEFT_WHEEL_POS, C.WC_SENSOR_RIGHT_WHEEL_POS, C.WC_SENSOR_LEFT_WHEEL_VEL,
-        C.WC_SENSOR_RIGHT_WHEEL_VEL, C.WC_SENSOR_SEAT_ACCEL, C.WC_SENSOR_SEAT_GYRO,
-        C.WC_SENSOR_CHASSIS_POS, C.WC_SENSOR_CHASSIS_QUAT, C.WC_SENSOR_CHASSIS_VEL,
+        C.WC_SENSOR_LEFT_WHEEL_POS,
+        C.WC_SENSOR_RIGHT_WHEEL_POS,
+        C.WC_SENSOR_LEFT_WHEEL_VEL,
+        C.WC_SENSOR_RIGHT_WHEEL_VEL,
+        C.WC_SENSOR_SEAT_ACCEL,
+        C.WC_SENSOR_SEAT_GYRO,
+        C.WC_SENSOR_CHASSIS_POS,
+        C.WC_SENSOR_CHASSIS_QUAT,
+        C.WC_SENSOR_CHASSIS_VEL,
     } == sensors
     ped = mujoco.MjModel.from_xml_path(str(C.pedestrian_xml()))
-    assert {C.PED_JOINT_X, C.PED_JOINT_Y, C.PED_JOINT_YAW} == _names(ped, mujoco.mjtObj.mjOBJ_JOINT, ped.njnt)
+    assert {C.PED_JOINT_X, C.PED_JOINT_Y, C.PED_JOINT_YAW} == _names(
+        ped, mujoco.mjtObj.mjOBJ_JOINT, ped.njnt
+    )
     assert C.PED_COLLISION_GEOM in _names(ped, mujoco.mjtObj.mjOBJ_GEOM, ped.ngeom)
     assert {C.PED_MOTOR_X, C.PED_MOTOR_Y} == _names(ped, mujoco.mjtObj.mjOBJ_ACTUATOR, ped.nu)
     room = mujoco.MjModel.from_xml_path(str(C.room_xml()))

@@ -28,7 +28,9 @@ class ScenarioBEnvironmentTest(test_utils.EnvironmentTestMixin, unittest.TestCas
     """Scenario B (two pedestrians); episodes end when the goal is reached or after 1 s."""
 
     def make_object_under_test(self):
-        return make_environment(load("B").sample(1), seed=1, time_limit_s=1.0, terminate_at_goal=True)
+        return make_environment(
+            load("B").sample(1), seed=1, time_limit_s=1.0, terminate_at_goal=True
+        )
 
 
 def test_observation_and_action_specs() -> None:

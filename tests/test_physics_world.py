@@ -75,7 +75,10 @@ def test_driving_into_a_pedestrian_registers_contact_and_force(world: MujocoWorl
     assert extras["contact_steps"] > 0
     assert extras["peak_contact_force_n"] > 50.0
     # the chair cannot drive through the person: centre distance stays near 0.7 m
-    d = [math.hypot(o.wheelchair.x - o.pedestrians[0].x, o.wheelchair.y - o.pedestrians[0].y) for o in obs]
+    d = [
+        math.hypot(o.wheelchair.x - o.pedestrians[0].x, o.wheelchair.y - o.pedestrians[0].y)
+        for o in obs
+    ]
     assert min(d) > 0.6
     assert world.failure_reason() is None
 
@@ -116,10 +119,16 @@ def test_same_seed_twice_gives_identical_trajectories() -> None:
 
 UNSTABLE = {
     # explicit Euler with a stiff, unlimited wheel servo: NaN/huge qacc (MuJoCo warning)
-    "warning": PhysicsOptions(timestep_s=0.02, integrator="Euler", drive_kv_nms=1e5, drive_torque_limit_nm=1e7),
+    "warning": PhysicsOptions(
+        timestep_s=0.02, integrator="Euler", drive_kv_nms=1e5, drive_torque_limit_nm=1e7
+    ),
     # a 50 ms step with the same servo: the chair flips over in the first step
     "tipped": PhysicsOptions(
-        timestep_s=0.05, integrator="Euler", drive_kv_nms=5e4, drive_torque_limit_nm=1e7, settle_s=0.0
+        timestep_s=0.05,
+        integrator="Euler",
+        drive_kv_nms=5e4,
+        drive_torque_limit_nm=1e7,
+        settle_s=0.0,
     ),
 }
 

@@ -45,7 +45,9 @@ def _go_to_goal(params: Params):
 
         def act(self, obs: Observation) -> tuple[Command, Decision]:
             w = obs.wheelchair
-            cmd = pure_pursuit(w.x, w.y, w.theta, w.v, obs.goal, params.planner.v_nom_mps, params.pursuit)
+            cmd = pure_pursuit(
+                w.x, w.y, w.theta, w.v, obs.goal, params.planner.v_nom_mps, params.pursuit
+            )
             return cmd, Decision(obs.step, self.name, cmd, obs.goal, params.planner.v_nom_mps)
 
     return GoToGoal()

@@ -33,7 +33,9 @@ def _drop_options(root: mjcf.RootElement) -> None:
 def _find(root: mjcf.RootElement, kind: str, name: str):
     element = root.find(kind, name)
     if element is None:
-        raise ModelError(f"{root.model}: no {kind} named {name!r} (see saatt_mj/physics/constants.py)")
+        raise ModelError(
+            f"{root.model}: no {kind} named {name!r} (see saatt_mj/physics/constants.py)"
+        )
     return element
 
 
@@ -89,16 +91,17 @@ class WheelchairObservables(composer.Observables):
         One observable for everything the navigation world needs, so composer's
         per-step bookkeeping stays small; slices are in :data:`STATE_SLICES`.
         """
-        return observable.MJCFFeature(
-            "sensordata", [self._entity.sensor(n) for n in STATE_SENSORS]
-        )
+        return observable.MJCFFeature("sensordata", [self._entity.sensor(n) for n in STATE_SENSORS])
 
     @composer.observable
     def wheel_pos(self):
         """Left and right drive-wheel angles (rad)."""
         return observable.MJCFFeature(
             "sensordata",
-            [self._entity.sensor(C.WC_SENSOR_LEFT_WHEEL_POS), self._entity.sensor(C.WC_SENSOR_RIGHT_WHEEL_POS)],
+            [
+                self._entity.sensor(C.WC_SENSOR_LEFT_WHEEL_POS),
+                self._entity.sensor(C.WC_SENSOR_RIGHT_WHEEL_POS),
+            ],
         )
 
     @composer.observable
@@ -106,7 +109,10 @@ class WheelchairObservables(composer.Observables):
         """Left and right drive-wheel speeds (rad/s)."""
         return observable.MJCFFeature(
             "sensordata",
-            [self._entity.sensor(C.WC_SENSOR_LEFT_WHEEL_VEL), self._entity.sensor(C.WC_SENSOR_RIGHT_WHEEL_VEL)],
+            [
+                self._entity.sensor(C.WC_SENSOR_LEFT_WHEEL_VEL),
+                self._entity.sensor(C.WC_SENSOR_RIGHT_WHEEL_VEL),
+            ],
         )
 
 
@@ -244,7 +250,8 @@ class Pedestrian(composer.Entity):
     def joints(self) -> tuple:
         """(slide_x, slide_y, yaw) joints; qpos is the world pose (m, m, rad)."""
         return tuple(
-            _find(self._mjcf_root, "joint", n) for n in (C.PED_JOINT_X, C.PED_JOINT_Y, C.PED_JOINT_YAW)
+            _find(self._mjcf_root, "joint", n)
+            for n in (C.PED_JOINT_X, C.PED_JOINT_Y, C.PED_JOINT_YAW)
         )
 
     @composer.cached_property

@@ -53,9 +53,7 @@ class PhysicsOptions:
         if not (self.timestep_s > 0.0):
             raise ConfigError(f"timestep_s must be positive, got {self.timestep_s!r}")
         if self.integrator not in INTEGRATORS:
-            raise ConfigError(
-                f"unknown integrator {self.integrator!r}; valid: {list(INTEGRATORS)}"
-            )
+            raise ConfigError(f"unknown integrator {self.integrator!r}; valid: {list(INTEGRATORS)}")
         for name in ("drive_kv_nms", "drive_torque_limit_nm", "drive_filter_tau_s"):
             value = getattr(self, name)
             if value is not None and not (value > 0.0):

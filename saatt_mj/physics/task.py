@@ -245,7 +245,9 @@ class SocialNavTask(composer.Task):
         jitter = random_state.uniform(-1.0, 1.0, size=len(self._wheelchair.caster_swivels))
         physics.bind(self._wheelchair.caster_swivels).qpos = jitter * opts.caster_jitter_rad
         # The same pedestrian motion objects as the 2D world's (scripts + behaviours).
-        self._motions = [PedestrianMotion(s, self._wheelchair_radius_m) for s in self._layout.pedestrians]
+        self._motions = [
+            PedestrianMotion(s, self._wheelchair_radius_m) for s in self._layout.pedestrians
+        ]
         for ped, pose in zip(self._pedestrians, self.pedestrian_poses(), strict=True):
             ped.set_state(physics, pose, np.zeros(3))
         n_settle = int(round(opts.settle_s / physics.model.opt.timestep))
@@ -385,9 +387,13 @@ class SocialNavTask(composer.Task):
             else:
                 target_q = np.array([qpos[qa[0]], qpos[qa[1]], pose0[j, 2]])
                 target_v = np.array([qvel[va[0]], qvel[va[1]], vel[j, 2]])
-                back = vel[j, :2] + (pose0[j, :2] - target_q[:2]) / self._options.pedestrian_return_s
+                back = (
+                    vel[j, :2] + (pose0[j, :2] - target_q[:2]) / self._options.pedestrian_return_s
+                )
                 ctrl[self._ped_ctrl_idx[j]] = np.clip(back, -3.0, 3.0)
-            if np.any(np.abs(qpos[qa] - target_q) > 1e-9) or np.any(np.abs(qvel[va] - target_v) > 1e-12):
+            if np.any(np.abs(qpos[qa] - target_q) > 1e-9) or np.any(
+                np.abs(qvel[va] - target_v) > 1e-12
+            ):
                 qpos[qa] = target_q
                 qvel[va] = target_v
                 changed = True
@@ -413,7 +419,9 @@ class SocialNavTask(composer.Task):
             return f"physics diverged: non-finite state at t = {data.time:.3f} s"
         counts = np.asarray(data.warning.number)
         if counts.any():
-            names = [n for n, c in zip(mujoco.mjtWarning.__members__, counts, strict=False) if c > 0]
+            names = [
+                n for n, c in zip(mujoco.mjtWarning.__members__, counts, strict=False) if c > 0
+            ]
             return f"MuJoCo warning(s) {names} at t = {data.time:.3f} s"
         up_z = float(physics.data.site_xmat[self._ref_site_id, 8])
         if up_z < math.cos(math.radians(self._options.tip_limit_deg)):

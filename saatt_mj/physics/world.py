@@ -177,7 +177,9 @@ class MujocoWorld:
             "seat_peak_accel": float(mag.max()) if mag.size else nan,
             "seat_mean_jerk": float(jerk.mean()) if jerk.size else nan,
             "tracking_rmse_v": float(np.sqrt(np.mean((cmd[:, 0] - ach[:, 0]) ** 2))) if n else nan,
-            "tracking_rmse_omega": float(np.sqrt(np.mean((cmd[:, 1] - ach[:, 1]) ** 2))) if n else nan,
+            "tracking_rmse_omega": float(np.sqrt(np.mean((cmd[:, 1] - ach[:, 1]) ** 2)))
+            if n
+            else nan,
             "wall_contact_steps": float(self._wall_steps),
         }
 
