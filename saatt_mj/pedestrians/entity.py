@@ -36,7 +36,9 @@ from saatt_mj.pedestrians.poser import SegmentPoses
 def _find(root: mjcf.RootElement, kind: str, name: str):
     element = root.find(kind, name)
     if element is None:
-        raise ModelError(f"{root.model}: no {kind} named {name!r} (see saatt_mj/pedestrians/constants.py)")
+        raise ModelError(
+            f"{root.model}: no {kind} named {name!r} (see saatt_mj/pedestrians/constants.py)"
+        )
     return element
 
 
@@ -84,17 +86,23 @@ class ArticulatedPedestrianObservables(composer.Observables):
     @composer.observable
     def position(self):
         """World position (m) of the pelvis centre."""
-        return observable.MJCFFeature("sensordata", _find(self._entity.mjcf_model, "sensor", C.SENSOR_POSITION))
+        return observable.MJCFFeature(
+            "sensordata", _find(self._entity.mjcf_model, "sensor", C.SENSOR_POSITION)
+        )
 
     @composer.observable
     def body_axis(self):
         """World direction of the torso's facing (unit vector; yaw = atan2(y, x))."""
-        return observable.MJCFFeature("sensordata", _find(self._entity.mjcf_model, "sensor", C.SENSOR_BODY_AXIS))
+        return observable.MJCFFeature(
+            "sensordata", _find(self._entity.mjcf_model, "sensor", C.SENSOR_BODY_AXIS)
+        )
 
     @composer.observable
     def gaze_axis(self):
         """World gaze direction (unit vector; head yaw = atan2(y, x))."""
-        return observable.MJCFFeature("sensordata", _find(self._entity.mjcf_model, "sensor", C.SENSOR_GAZE_AXIS))
+        return observable.MJCFFeature(
+            "sensordata", _find(self._entity.mjcf_model, "sensor", C.SENSOR_GAZE_AXIS)
+        )
 
 
 class ArticulatedPedestrian(composer.Entity):
@@ -107,7 +115,9 @@ class ArticulatedPedestrian(composer.Entity):
             bumper too (the footprint always does).
     """
 
-    def _build(self, name: str = "pedestrian", radius_m: float = 0.3, limb_collisions: bool = True) -> None:
+    def _build(
+        self, name: str = "pedestrian", radius_m: float = 0.3, limb_collisions: bool = True
+    ) -> None:
         path = C.articulated_xml()
         if not path.is_file():
             raise ModelError(f"MJCF asset {str(path)!r} not found (expected under assets/mjcf)")
@@ -123,7 +133,9 @@ class ArticulatedPedestrian(composer.Entity):
         pelvis.pos = [0.0, 0.0, 0.0]  # root slides then read world coordinates
         axes = ((1, 0, 0), (0, 1, 0), (0, 0, 1), (0, 0, 1), (0, 1, 0), (1, 0, 0))
         kinds = ("slide", "slide", "slide", "hinge", "hinge", "hinge")
-        for i, (jname, kind, axis) in enumerate(zip(C.ENTITY_ROOT_JOINTS, kinds, axes, strict=True)):
+        for i, (jname, kind, axis) in enumerate(
+            zip(C.ENTITY_ROOT_JOINTS, kinds, axes, strict=True)
+        ):
             pelvis.insert("joint", i, name=jname, type=kind, axis=list(axis), limited=False)
         self.footprint_geom.size = [float(radius_m)]  # a fromto capsule: radius only
         if not limb_collisions:
@@ -182,4 +194,6 @@ class ArticulatedPedestrian(composer.Entity):
         """(qpos addresses, dof addresses) of :attr:`joints` in ``physics``, for writing
         ``data.qpos[qadr] = entity_qpos(pose)`` without a binding (all joints are scalar)."""
         bound = physics.bind(self.joints)
-        return np.asarray(bound.qposadr, dtype=int).ravel(), np.asarray(bound.dofadr, dtype=int).ravel()
+        return np.asarray(bound.qposadr, dtype=int).ravel(), np.asarray(
+            bound.dofadr, dtype=int
+        ).ravel()

@@ -59,8 +59,12 @@ def as_sample(ped: Any) -> PedSample:
         return ped
     script = getattr(ped, "script", None)
     if script is not None and hasattr(ped, "position") and callable(getattr(ped, "yaw", None)):
-        return PedSample(int(script.id), np.asarray(ped.position, float)[:2].copy(),
-                         np.asarray(ped.velocity, float)[:2].copy(), float(ped.yaw()))
+        return PedSample(
+            int(script.id),
+            np.asarray(ped.position, float)[:2].copy(),
+            np.asarray(ped.velocity, float)[:2].copy(),
+            float(ped.yaw()),
+        )
     if all(hasattr(ped, a) for a in ("id", "x", "y", "vx", "vy", "yaw")):
         vel = np.array([float(ped.vx), float(ped.vy)])
         yaw = float(ped.yaw)
@@ -111,6 +115,8 @@ def facing_targets(
     return out
 
 
-def facing_of(peds: Iterable[Any], groups: Sequence[Sequence[int]] = ()) -> dict[int, tuple[float, float]]:
+def facing_of(
+    peds: Iterable[Any], groups: Sequence[Sequence[int]] = ()
+) -> dict[int, tuple[float, float]]:
     """``{id: (body_yaw, head_yaw)}``: what the 2D world can put in ``PedestrianState``."""
     return {i: (f.body_yaw, f.head_yaw) for i, f in facing_targets(peds, groups).items()}

@@ -143,7 +143,9 @@ def _smooth(u: float) -> float:
 class Gait:
     """Gait generator shared by all pedestrians (their state lives in :class:`GaitState`)."""
 
-    def __init__(self, geometry: LegGeometry | None = None, params: GaitParams | None = None) -> None:
+    def __init__(
+        self, geometry: LegGeometry | None = None, params: GaitParams | None = None
+    ) -> None:
         self.geometry = geometry or LegGeometry()
         self.params = params or GaitParams()
 
@@ -159,7 +161,9 @@ class Gait:
         return 60.0 * speed_mps / step if step > 0.0 else 0.0
 
     # ------------------------------------------------------------------ sagittal leg
-    def _sagittal(self, phase: float, step_m: float) -> tuple[float, float, float, float | None, float]:
+    def _sagittal(
+        self, phase: float, step_m: float
+    ) -> tuple[float, float, float, float | None, float]:
         """One leg at ``phase``: ankle (x, z) relative to the hip line, toe-up angle, and
         the planted pivot (its x on the floor, None in swing) with its x in the foot frame."""
         g, p = self.geometry, self.params
@@ -194,7 +198,9 @@ class Gait:
         lift = p.swing_lift_m * k * math.sin(math.pi * u)
         return x0 + w * (x1 - x0), z0 + w * (z1 - z0) + lift, -a_to + w * (a_hs + a_to), None, 0.0
 
-    def _about_pivot(self, pivot_x: float, pivot_foot_x: float, alpha: float) -> tuple[float, float]:
+    def _about_pivot(
+        self, pivot_x: float, pivot_foot_x: float, alpha: float
+    ) -> tuple[float, float]:
         """Ankle (x, z) of a foot pitched toe-up ``alpha`` about a point on the floor."""
         rx, rz = _rot(alpha, pivot_foot_x, -self.geometry.ankle_height_m)
         return pivot_x - rx, -rz
@@ -233,7 +239,9 @@ class Gait:
         else:
             rate = dt_s / p.blend_s if p.blend_s > 0 else 1.0
             target = 0.0 if walking else 1.0
-            state.stand = float(np.clip(state.stand + np.clip(target - state.stand, -rate, rate), 0.0, 1.0))
+            state.stand = float(
+                np.clip(state.stand + np.clip(target - state.stand, -rate, rate), 0.0, 1.0)
+            )
         step = self.step_length_m(speed) if walking else 0.0
         if step > 0.0:
             state.phase = (state.phase + speed * dt_s / (2.0 * step)) % 1.0
@@ -244,7 +252,9 @@ class Gait:
         walk = np.zeros((2, 3))
         walk_toe = np.zeros(2)
         pivots = []
-        for leg, (phase, side) in enumerate(((state.phase, 1.0), ((state.phase + 0.5) % 1.0, -1.0))):
+        for leg, (phase, side) in enumerate(
+            ((state.phase, 1.0), ((state.phase + 0.5) % 1.0, -1.0))
+        ):
             x, z, alpha, pivot, pivot_foot_x = self._sagittal(phase, gait_step)
             walk[leg] = (x, side * p.step_half_width_m, z)
             walk_toe[leg] = alpha
@@ -262,7 +272,10 @@ class Gait:
                 if pivot is not None:
                     walk[leg, 0], walk[leg, 2] = self._about_pivot(pivot, pivot_foot_x, alpha)
         stand = np.array(
-            [[0.0, p.stand_half_width_m, g.ankle_height_m], [0.0, -p.stand_half_width_m, g.ankle_height_m]]
+            [
+                [0.0, p.stand_half_width_m, g.ankle_height_m],
+                [0.0, -p.stand_half_width_m, g.ankle_height_m],
+            ]
         )
         ankle = (1.0 - w) * walk + w * stand
         toe_up = (1.0 - w) * walk_toe

@@ -34,22 +34,39 @@ import qpsolvers
 
 from saatt_mj.errors import ConfigError, ModelError
 from saatt_mj.pedestrians import constants as C
-from saatt_mj.pedestrians.facing import STILL_SPEED_MPS, Facing, PedSample, as_sample, facing_targets
+from saatt_mj.pedestrians.facing import (
+    STILL_SPEED_MPS,
+    Facing,
+    PedSample,
+    as_sample,
+    facing_targets,
+)
 from saatt_mj.pedestrians.gait import Gait, GaitParams, GaitState, GaitTargets, LegGeometry
 
 # Relaxed stance the PostureTask pulls towards (rad): soft knees, arms slightly away
 # from the trunk, elbows a little bent.
 STANCE_RAD: dict[str, float] = {
-    "left_shoulder_abd": 0.10, "right_shoulder_abd": 0.10,
-    "left_elbow": 0.25, "right_elbow": 0.25,
-    "left_hip_flex": 0.12, "right_hip_flex": 0.12,
-    "left_knee": 0.25, "right_knee": 0.25,
-    "left_ankle": 0.12, "right_ankle": 0.12,
+    "left_shoulder_abd": 0.10,
+    "right_shoulder_abd": 0.10,
+    "left_elbow": 0.25,
+    "right_elbow": 0.25,
+    "left_hip_flex": 0.12,
+    "right_hip_flex": 0.12,
+    "left_knee": 0.25,
+    "right_knee": 0.25,
+    "left_ankle": 0.12,
+    "right_ankle": 0.12,
 }
 # PostureTask cost per joint group (the frame tasks have cost 1).
 POSTURE_COST: dict[str, float] = {
-    "lumbar": 0.3, "neck": 0.05, "shoulder": 0.5, "elbow": 0.5,
-    "hip": 0.02, "knee": 0.02, "ankle": 0.02, "subtalar": 0.02,
+    "lumbar": 0.3,
+    "neck": 0.05,
+    "shoulder": 0.5,
+    "elbow": 0.5,
+    "hip": 0.02,
+    "knee": 0.02,
+    "ankle": 0.02,
+    "subtalar": 0.02,
 }
 
 
@@ -149,7 +166,9 @@ class PedestrianPoser:
                 f"QP solver {solver!r} is not installed; valid: {sorted(qpsolvers.available_solvers)}"
             )
         if max_iters < 1 or first_iters < 1:
-            raise ConfigError(f"max_iters and first_iters must be >= 1, got {max_iters}, {first_iters}")
+            raise ConfigError(
+                f"max_iters and first_iters must be >= 1, got {max_iters}, {first_iters}"
+            )
         path = C.articulated_xml()
         if not path.is_file():
             raise ModelError(f"MJCF asset {str(path)!r} not found (expected under assets/mjcf)")
@@ -171,19 +190,31 @@ class PedestrianPoser:
         self._chest_site = m.site(C.CHEST_SITE).id
         self._hinge_qadr = {n: int(m.jnt_qposadr[m.joint(n).id]) for n in C.HINGES}
 
-        self.pelvis_task = mink.FrameTask(C.PELVIS_SITE, "site", position_cost=10.0, orientation_cost=10.0)
+        self.pelvis_task = mink.FrameTask(
+            C.PELVIS_SITE, "site", position_cost=10.0, orientation_cost=10.0
+        )
         self.foot_tasks = (
             mink.FrameTask(C.LEFT_ANKLE_SITE, "site", position_cost=1.0, orientation_cost=0.3),
             mink.FrameTask(C.RIGHT_ANKLE_SITE, "site", position_cost=1.0, orientation_cost=0.3),
         )
-        self.torso_task = mink.FrameTask(C.CHEST_SITE, "site", position_cost=0.0, orientation_cost=0.5)
-        self.head_task = mink.FrameTask(C.GAZE_SITE, "site", position_cost=0.0, orientation_cost=1.0)
+        self.torso_task = mink.FrameTask(
+            C.CHEST_SITE, "site", position_cost=0.0, orientation_cost=0.5
+        )
+        self.head_task = mink.FrameTask(
+            C.GAZE_SITE, "site", position_cost=0.0, orientation_cost=1.0
+        )
         cost = np.zeros(m.nv)
         for name in C.HINGES:
             group = next(g for g in POSTURE_COST if g in name)
             cost[m.jnt_dofadr[m.joint(name).id]] = POSTURE_COST[group]
         self.posture_task = mink.PostureTask(m, cost=cost)
-        self._tasks = [self.pelvis_task, *self.foot_tasks, self.torso_task, self.head_task, self.posture_task]
+        self._tasks = [
+            self.pelvis_task,
+            *self.foot_tasks,
+            self.torso_task,
+            self.head_task,
+            self.posture_task,
+        ]
         self._limits = [mink.ConfigurationLimit(m)]
 
         self._q_stance = m.qpos0.copy()
@@ -237,8 +268,12 @@ class PedestrianPoser:
         iterations = 0
         budget = self.first_iters if first else self.max_iters
         foot_err, head_err = self._errors(cfg, foot_pos, facing.head_yaw)
-        while iterations < budget and (foot_err.max() > self.foot_tol_m or head_err > self.head_tol_rad):
-            v = mink.solve_ik(cfg, self._tasks, dt_s, self.solver, damping=self.damping, limits=self._limits)
+        while iterations < budget and (
+            foot_err.max() > self.foot_tol_m or head_err > self.head_tol_rad
+        ):
+            v = mink.solve_ik(
+                cfg, self._tasks, dt_s, self.solver, damping=self.damping, limits=self._limits
+            )
             cfg.integrate_inplace(v, dt_s)
             iterations += 1
             foot_err, head_err = self._errors(cfg, foot_pos, facing.head_yaw)
@@ -292,10 +327,15 @@ class PedestrianPoser:
         self.posture_task.set_target(posture)
         return foot_pos
 
-    def _errors(self, cfg: mink.Configuration, foot_pos: np.ndarray, head_yaw: float) -> tuple[np.ndarray, float]:
+    def _errors(
+        self, cfg: mink.Configuration, foot_pos: np.ndarray, head_yaw: float
+    ) -> tuple[np.ndarray, float]:
         data = cfg.data
         foot = np.array(
-            [np.linalg.norm(data.site_xpos[sid] - foot_pos[k]) for k, sid in enumerate(self._ankle_sites)]
+            [
+                np.linalg.norm(data.site_xpos[sid] - foot_pos[k])
+                for k, sid in enumerate(self._ankle_sites)
+            ]
         )
         gaze = data.site_xmat[self._gaze_site].reshape(3, 3)[:, 0]
         target = np.array([math.cos(head_yaw), math.sin(head_yaw), 0.0])
