@@ -73,6 +73,24 @@ def _trajectories(run: BackendRun) -> list[tuple[dict[str, Any], dict[str, np.nd
     return out
 
 
+CONTACT_COLUMNS = ("contact_steps", "wall_contact_steps")
+
+
+def calibration_set(run: BackendRun) -> tuple[list[tuple[dict[str, Any], dict[str, np.ndarray]]], int]:
+    """Episodes to fit the drive response on: those without contact with a pedestrian or a
+    wall (a pinned chair's commanded speed runs away from its measured one, which is not the
+    drive's response). Falls back to every episode when fewer than 5 are contact-free."""
+    allt = _trajectories(run)
+
+    def touched(r: dict[str, Any]) -> bool:
+        return any(as_float(r.get(c)) > 0 for c in CONTACT_COLUMNS)
+
+    free = [(r, t) for r, t in allt if not touched(r)]
+    if len(free) < 5:
+        return allt, 0
+    return free, len(allt) - len(free)
+
+
 def _tracking_rows(run: BackendRun, env: Any) -> list[dict[str, Any]]:
     rows = []
     for r, tr in _trajectories(run):
@@ -157,15 +175,17 @@ def run_fidelity(
     if calibrate:
         from saatt_mj import worlds
 
-        trajs = [tr for _, tr in _trajectories(world)]
+        chosen, n_excluded = calibration_set(world)
+        trajs = [tr for _, tr in chosen]
         if not trajs:
             raise ConfigError(f"--calibrate: the {world.backend} run in {world.path} has no usable trajectories")
         resp, fit = fit_response(trajs, env.dt_s, env.v_max_mps, env.omega_max_radps,
-                                 source=f"saatt_mj.fidelity fit to {world.backend} run {world.path.name} "
-                                        f"({len(trajs)} episodes, config {world.run_json.get('config_hash') if world.run_json else '?'})")
+                                 source=f"saatt_mj.fidelity fit to the {world.backend} run {world.path} "
+                                        f"({len(trajs)} contact-free episodes, config {world.run_json.get('config_hash') if world.run_json else '?'})")
+        fit["n_excluded_contact"] = n_excluded
         per_method = {}
         by_m: dict[str, list[dict[str, np.ndarray]]] = {}
-        for r, tr in _trajectories(world):
+        for r, tr in chosen:
             by_m.setdefault(r["method"], []).append(tr)
         for m, trs in by_m.items():
             rm, fm = fit_response(trs, env.dt_s, env.v_max_mps, env.omega_max_radps)

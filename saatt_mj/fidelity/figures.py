@@ -136,6 +136,7 @@ def deviation_box(res: Any, fig_dir: Path) -> list[Path]:
             ax.plot([], [], color=c, lw=6, alpha=0.55, label=f"vs {comp.model}")
         if key == "travel_time_diff_s":
             ax.axhline(0, color="k", lw=0.6)
+            ax.set_yscale("symlog", linthresh=1.0)  # stuck episodes run to the step limit
         ax.set_xticks(np.arange(len(groups)))
         ax.set_xticklabels([f"{sc}\n{display(m)}" for sc, m in groups], fontsize=7)
         ax.set_ylabel(label, fontsize=8)

@@ -123,6 +123,11 @@ def calibration_gain(res: Any) -> dict[str, Any] | None:
     return out
 
 
+def _trail(res: Any, resp: Any) -> float:
+    g = resp.gain(resp.tau_v_s, res.dt_s)
+    return res.v_max_mps * res.dt_s * (1.0 - g) / g + res.v_max_mps * res.dt_s * resp.delay_steps
+
+
 def _cell(cls: str, ranking: str | None) -> str:
     if cls == "undefined":
         return f"{MARK[cls]} undefined"
@@ -257,7 +262,9 @@ def build_markdown(res: Any, summaries: dict[str, Any], figs: list[Path]) -> str
               f"`{res.calibration['path']}`: tau_v = {resp.tau_v_s:.3f} s, tau_omega = {resp.tau_omega_s:.3f} s, "
               f"dead time {resp.delay_steps} step(s) ({resp.source})."]
         if fit:
-            L += ["", f"Fitted on {fit['n_episodes']} {w} episodes ({fit['n_steps']} steps) with "
+            L += ["", f"Fitted on {fit['n_episodes']} {w} episodes ({fit['n_steps']} steps; "
+                  f"{fit.get('n_excluded_contact', 0)} episodes with pedestrian or wall contact left out, since a "
+                  "pinned chair's commanded speed runs away from its measured one) with "
                   "`saatt_mj.world2d.response.fit_time_constant` per candidate dead time; relative residual "
                   "(rmse / sd of the measured increments) summed over v and omega:", "",
                   "| dead time (steps) | tau_v (s) | tau_omega (s) | rmse v | rmse ω | score |",
@@ -272,7 +279,13 @@ def build_markdown(res: Any, summaries: dict[str, Any], figs: list[Path]) -> str
             for m, f in pm.items():
                 L.append(f"| {display(m)} | {_tau(f['tau_v_s'])} | {_tau(f['tau_omega_s'])} | {f['delay_steps']} | {f['n_steps']} |")
         L += ["", "The response model has no limits beyond the 2D world's v_max and omega_max; the cruise "
-              "and turn ratios above show whether the physics chair reaches them.", ""]
+              "and turn ratios above show whether the physics chair reaches them.", "",
+              f"Two offsets bound what a drive-response fit can close. The fitted lag makes the chair trail "
+              f"the ideal 2D chair, once both cruise at v_max, by v_max dt (1 - g) / g = "
+              f"{_trail(res, resp):.3f} m (g = 1 - exp(-dt / tau_v), the per-step gain; this the calibration "
+              f"models). The 2D world's semi-implicit Euler step (x += v[k+1] dt) leads a continuously "
+              f"integrated chair by v_max dt / 2 = {res.v_max_mps * res.dt_s / 2:.3f} m once it has "
+              "accelerated to v_max (this it does not).", ""]
         if cg:
             L += ["How much of the deviation the calibration removes (medians; travel time as |Δ|):", "",
                   "| Scenario | pos. err before (m) | after (m) | closed | Fréchet before | after | closed | "
