@@ -78,7 +78,6 @@ def test_recording_has_expected_entities(saatt_b):
         "/world/waypoint",
         "/world/plan/detour",
         "/world/plan/bubbles",
-        "/world/pedestrian_velocity",
         "/decisions/rationale",
         "/decisions/chosen",
         "/decisions/hypotheses",

@@ -25,6 +25,7 @@ Entity tree (see docs/recording.md):
 from __future__ import annotations
 
 import functools
+import gc
 import json
 import math
 import os
@@ -582,6 +583,11 @@ class EpisodeRecorder:
         tmp = self.path.with_name(self.path.name + ".tmp")
         layout = self._layout
         name = f"{episode_name(layout.scenario, self._method_name(result), layout.seed)} ({self.backend})"
+        # Building the chunks allocates many small objects; a cyclic-GC pass over the
+        # episode's (and the run's) live objects in the middle of it would cost more than
+        # the recording itself, so collection waits until we are done.
+        gc_was_enabled = gc.isenabled()
+        gc.disable()
         try:
             if self.embed_layout:
                 self._write_with_stream(tmp, name, result)
@@ -591,6 +597,9 @@ class EpisodeRecorder:
             if tmp.exists():
                 tmp.unlink()
             raise RecordingError(f"could not write recording {self.path}: {exc}") from exc
+        finally:
+            if gc_was_enabled:
+                gc.enable()
         os.replace(tmp, self.path)
         self.written = self.path
         return self.path
@@ -846,7 +855,18 @@ class _Writer:
                 self._tracked_body(tracked[ent], mj_poses)
                 self._static(f"{ent}/label", rr.Points3D([[0, 0, _PED_HEIGHT_M + 0.25]], radii=[0.01], labels=[f"p{pid}"], colors=[_C_PED]))
                 continue
-            self._send(ent, rr.Transform3D.columns(translation=np.c_[P[:, j, :2], np.zeros(T)], quaternion=_yaw_quat(P[:, j, 4])))
+            yaw = P[:, j, 4]
+            c, sn = np.cos(yaw), np.sin(yaw)
+            vx, vy = P[:, j, 2], P[:, j, 3]
+            v_local = np.c_[c * vx + sn * vy, -sn * vx + c * vy, np.zeros(T)]  # velocity in the body frame
+            self._send(
+                ent,
+                [
+                    *rr.Transform3D.columns(translation=np.c_[P[:, j, :2], np.zeros(T)], quaternion=_yaw_quat(yaw)),
+                    *rr.Arrows3D.columns(vectors=v_local, origins=np.tile([0.0, 0.0, 0.05], (T, 1))),
+                    *_style(rr.Arrows3D, T, colors=_C_PED, radii=0.03),
+                ],
+            )
             rj = float(radius[j])
             body = f"{ent}/body"
             # colour = SAATT's chosen intent for this pedestrian (orange otherwise)
@@ -862,13 +882,6 @@ class _Writer:
                 ),
                 rr.Arrows3D(vectors=[[1.5 * rj, 0, 0]], origins=[[0, 0, 1.2]], colors=[(250, 250, 250, 255)], radii=[0.03]),
             )
-        keep = np.nonzero(present)[0]
-        if len(keep):
-            n = len(keep)
-            origins = np.dstack([P[:, keep, :2], np.full((T, n), 0.05)]).reshape(-1, 3)
-            vel = np.dstack([P[:, keep, 2:4], np.zeros((T, n))]).reshape(-1, 3)
-            self._send("world/pedestrian_velocity", rr.Arrows3D.columns(origins=origins, vectors=vel).partition([n] * T))
-            self._static("world/pedestrian_velocity", rr.Arrows3D.from_fields(colors=[_C_PED], radii=[0.03]))
 
     def _tracked_body(self, tb: _TrackedBody, poses: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
         p, q = poses[tb.entity]
@@ -899,14 +912,21 @@ class _Writer:
         T = len(xy)
         L = max(1, min(T, _TRAIL_MAX_POINTS))
         idx = _trail_indices(T, L)  # (T, L): strip k is the path up to step k, padded
-        self._send("world/trail", rr.LineStrips3D.columns(strips=np.dstack([xy[idx], np.full((T, L), 0.02)]).astype(np.float32)))
-        self._static("world/trail", rr.LineStrips3D.from_fields(colors=[_C_TRAIL], radii=[0.03]))
+        strips = np.dstack([xy[idx], np.full((T, L), 0.02)]).astype(np.float32)
+        self._send("world/trail", [*rr.LineStrips3D.columns(strips=strips), *_style(rr.LineStrips3D, T, colors=_C_TRAIL, radii=0.03)])
         if not self.decisions:
             return
         wp = np.array([d.waypoint for d in self.decisions], float)
         labels = [f"v_ref {d.v_ref:.2f} m/s" for d in self.decisions]
-        self._send("world/waypoint", rr.Points3D.columns(positions=np.c_[wp, np.full(len(wp), 0.05)], labels=labels), self.d_steps, self.d_times)
-        self._static("world/waypoint", rr.Points3D.from_fields(colors=[_C_WAYPOINT], radii=[0.1]))
+        self._send(
+            "world/waypoint",
+            [
+                *rr.Points3D.columns(positions=np.c_[wp, np.full(len(wp), 0.05)], labels=labels),
+                *_style(rr.Points3D, len(wp), colors=_C_WAYPOINT, radii=0.1),
+            ],
+            self.d_steps,
+            self.d_times,
+        )
 
     def _plan(self) -> None:
         ds = self.decisions
@@ -923,8 +943,12 @@ class _Writer:
                 if ok:
                     strips.append(np.c_[path, np.full(len(path), 0.03)])
                 n.append(int(ok))
-            self._send("world/plan/path", rr.LineStrips3D.columns(strips=strips).partition(n), st, tt)
-            self._static("world/plan/path", rr.LineStrips3D.from_fields(colors=[_C_PATH], radii=[0.03], labels=["A* path"]))
+            self._send(
+                "world/plan/path",
+                [*rr.LineStrips3D.columns(strips=strips).partition(n), *_style(rr.LineStrips3D, len(n), colors=_C_PATH, radii=0.03, labels="A* path")],
+                st,
+                tt,
+            )
         if any("force" in p for p in plans):
             vec, org, n = [], [], []
             for k, p in enumerate(plans):
@@ -936,11 +960,13 @@ class _Writer:
                 n.append(int(ok))
             self._send(
                 "world/plan/force",
-                rr.Arrows3D.columns(vectors=np.asarray(vec, float).reshape(-1, 3), origins=np.asarray(org, float).reshape(-1, 3)).partition(n),
+                [
+                    *rr.Arrows3D.columns(vectors=np.asarray(vec, float).reshape(-1, 3), origins=np.asarray(org, float).reshape(-1, 3)).partition(n),
+                    *_style(rr.Arrows3D, len(n), colors=_C_FORCE, radii=0.05, labels="SFM net force"),
+                ],
                 st,
                 tt,
             )
-            self._static("world/plan/force", rr.Arrows3D.from_fields(colors=[_C_FORCE], radii=[0.05], labels=["SFM net force"]))
         if any("detour" in p for p in plans):
             pts, n = [], []
             for p in plans:
@@ -949,8 +975,12 @@ class _Writer:
                 if ok:
                     pts.append([float(det[0]), float(det[1]), 0.05])
                 n.append(int(ok))
-            self._send("world/plan/detour", rr.Points3D.columns(positions=np.asarray(pts, float).reshape(-1, 3)).partition(n), st, tt)
-            self._static("world/plan/detour", rr.Points3D.from_fields(colors=[_C_DETOUR], radii=[0.15], labels=["detour"]))
+            self._send(
+                "world/plan/detour",
+                [*rr.Points3D.columns(positions=np.asarray(pts, float).reshape(-1, 3)).partition(n), *_style(rr.Points3D, len(n), colors=_C_DETOUR, radii=0.15, labels="detour")],
+                st,
+                tt,
+            )
         if any("bubbles" in p for p in plans):
             cs, rs, labs, n = [], [], [], []
             for p in plans:
@@ -962,11 +992,13 @@ class _Writer:
                 n.append(len(bubbles))
             self._send(
                 "world/plan/bubbles",
-                rr.Cylinders3D.columns(centers=np.asarray(cs, float).reshape(-1, 3), radii=rs, labels=labs).partition(n),
+                [
+                    *rr.Cylinders3D.columns(centers=np.asarray(cs, float).reshape(-1, 3), radii=rs, labels=labs).partition(n),
+                    *_style(rr.Cylinders3D, len(n), lengths=0.08, colors=_C_DET_BUBBLE, fill_mode="majorwireframe"),
+                ],
                 st,
                 tt,
             )
-            self._static("world/plan/bubbles", rr.Cylinders3D.from_fields(lengths=[0.08], colors=[_C_DET_BUBBLE], fill_mode="majorwireframe"))
 
     # -- decisions as text --------------------------------------------------------------------
     def _decision_text(self) -> None:
@@ -1064,6 +1096,20 @@ class _Writer:
         if lat_idx:
             self._send("series/llm_latency", rr.Scalars.columns(scalars=lat), self.d_steps[lat_idx], self.d_times[lat_idx])
             self._static("series/llm_latency", rr.SeriesPoints(markers=["circle"], marker_sizes=[4.0], colors=[(250, 200, 60, 255)]))
+
+
+def _style(archetype: Any, rows: int, **fields: Any) -> Any:
+    """Columns repeating one value per row (colour, radius, label...): styling that rides
+    in the entity's own chunk instead of a separate static one."""
+    cols: dict[str, Any] = {}
+    for key, value in fields.items():
+        if key == "colors":
+            cols[key] = np.full(rows, _pack(value), np.uint32)
+        elif isinstance(value, str):
+            cols[key] = [value] * rows
+        else:
+            cols[key] = np.full(rows, float(value))
+    return archetype.columns(**cols)
 
 
 def _index(steps: np.ndarray, times: np.ndarray) -> list[rr.TimeColumn]:
