@@ -360,9 +360,10 @@ def rationale(
     max_lines = 40
     if len(lines) > max_lines:
         lines = lines[: max_lines - 1] + [f"... ({len(lines) - max_lines + 1} more lines)"]
-    tx.text(0, 1, "\n".join(lines), va="top", ha="left", family="monospace", fontsize=7.2)
-    src = (run_json or {}).get("model_id") or ""
-    ax.set_title(f"SAATT, scenario {scenario}, seed {seed}: LLM refreshes ({src})", fontsize=9)
+    src = (run_json or {}).get("model_id") or "?"
+    head = [f"Hypothesis refreshes (llm_called), source: {src}", ""]
+    tx.text(0, 1, "\n".join(head + lines), va="top", ha="left", family="monospace", fontsize=7.2)
+    ax.set_title(f"SAATT, scenario {scenario}, seed {seed}", fontsize=10)
     return _save(fig, fig_dir, f"rationale_{scenario}")
 
 

@@ -374,7 +374,7 @@ class _Progress:
             desc=f"{cfg.suite} [{cfg.backend}]",
             disable=not enabled,
             dynamic_ncols=True,
-            smoothing=0.1,
+            smoothing=0.0,
             mininterval=0.5,
         )
         self._postfix()
