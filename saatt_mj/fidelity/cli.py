@@ -51,6 +51,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--params", metavar="FILE.toml", help="parameter overrides for every world")
     p.add_argument("--reuse", action="append", default=[], metavar="BACKEND=DIR",
                    help="use a finished run directory for a backend (its config must match)")
+    p.add_argument("--keep-stale", action="store_true",
+                   help="reuse DIR/<backend> runs even if the world/method sources or MJCF changed since")
     p.add_argument("--progress", action="store_true", help="progress bars on stderr")
     return p
 
@@ -76,7 +78,8 @@ def main(argv: list[str] | None = None) -> int:
         res = run_fidelity(Path(args.out), suite=args.suite, backends=backends, calibrate=args.calibrate,
                            workers=args.workers, scenarios=args.scenarios, methods=args.methods,
                            seeds=args.seeds, hypotheses=args.hypotheses, llm=args.llm,
-                           params_file=args.params, reuse=reuse, progress=args.progress)
+                           params_file=args.params, reuse=reuse, progress=args.progress,
+                           keep_stale=args.keep_stale)
         paths = write_report(res)
     except KeyboardInterrupt:
         print("interrupted: run the same command again to resume", file=sys.stderr)

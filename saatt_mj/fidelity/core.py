@@ -136,6 +136,7 @@ def run_fidelity(
     reuse: dict[str, Path] | None = None,
     progress: bool = False,
     log: Any = None,
+    keep_stale: bool = False,
 ) -> FidelityResult:
     """Everything the report needs; runs what is missing (see the module docstring)."""
     log = log or (lambda msg: print(msg, file=sys.stderr))
@@ -161,7 +162,8 @@ def run_fidelity(
         if b in reuse:
             log(f"reusing {b} run in {reuse[b]}")
             return check_existing(reuse[b], cfgs[b])
-        return ensure_run(cfgs[b], out / b, workers=workers, progress=progress, log=log)
+        return ensure_run(cfgs[b], out / b, workers=workers, progress=progress, log=log,
+                          keep_stale=keep_stale)
 
     out.mkdir(parents=True, exist_ok=True)
     world = get(backends[0])

@@ -23,6 +23,48 @@ from saatt_mj.eval.suite import RunConfig, load_suite, resolve
 from saatt_mj.fidelity.calibration import load_or_none, same_response
 
 CALIB_COPY = "fidelity_calibration.toml"
+CODE_STAMP = "fidelity_code.json"
+# What decides an episode's result besides the run config: the worlds, the methods, the
+# metrics and the episode loop (sources), and the MJCF models.
+_CODE_GLOBS = (
+    "world2d/**/*.py", "physics/**/*.py", "nav/**/*.py", "hypotheses/**/*.py",
+    "scenarios/**/*.py", "metrics/**/*.py", "worlds.py", "params.py", "types.py",
+    "eval/episode.py",
+)
+
+
+def code_fingerprint() -> str:
+    """sha256 (16 hex) over the sources and MJCF files that shape episode results."""
+    import hashlib
+
+    from saatt_mj.paths import assets_dir
+
+    pkg = Path(__file__).resolve().parents[1]
+    files = sorted({f for g in _CODE_GLOBS for f in pkg.glob(g) if f.is_file()})
+    try:
+        files += sorted((assets_dir() / "mjcf").rglob("*.xml"))
+    except Exception:
+        pass
+    h = hashlib.sha256()
+    for f in files:
+        h.update(str(f.name).encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def _stamp(path: Path) -> str | None:
+    import json
+
+    try:
+        return json.loads((path / CODE_STAMP).read_text()).get("code")
+    except (OSError, ValueError):
+        return None
+
+
+def _write_stamp(path: Path, code: str) -> None:
+    from saatt_mj.eval.store import write_json
+
+    write_json(path / CODE_STAMP, {"code": code, "what": list(_CODE_GLOBS) + ["assets/mjcf/**/*.xml"]})
 
 
 @dataclass
@@ -67,12 +109,21 @@ def _calibration_now() -> Any:
 
 
 def ensure_run(cfg: RunConfig, path: Path, *, workers: int | None = 1, progress: bool = False,
-               log: Any = None) -> BackendRun:
-    """Reuse, resume or start the run of ``cfg`` in ``path``; returns its rows."""
+               log: Any = None, keep_stale: bool = False) -> BackendRun:
+    """Reuse, resume or start the run of ``cfg`` in ``path``; returns its rows.
+
+    A run made by other code (``fidelity_code.json``, see :func:`code_fingerprint`) is
+    redone unless ``keep_stale``.
+    """
     log = log or (lambda msg: print(msg, file=sys.stderr))
     path = Path(path)
     store = RunStore(path)
     old = store.read_run_json()
+    code = code_fingerprint()
+    if old is not None and not keep_stale and _stamp(path) != code:
+        log(f"{path}: made by other code (sources or MJCF changed since); running it again")
+        shutil.rmtree(path)
+        old = None
     if cfg.backend == "2d-calibrated" and old is not None:
         resp = _calibration_now()
         used = load_or_none(path / CALIB_COPY)
@@ -98,6 +149,8 @@ def ensure_run(cfg: RunConfig, path: Path, *, workers: int | None = 1, progress:
             shutil.copyfile(worlds.calibration_path(), path / CALIB_COPY)
         from saatt_mj.eval.runner import run_suite
 
+        path.mkdir(parents=True, exist_ok=True)
+        _write_stamp(path, code)
         n = len(cfg.episodes())
         log(f"running {n} episodes on {cfg.backend} in {path} ({'resume' if old else 'new'})")
         outcome = run_suite(cfg, path, workers=workers, resume=True,
