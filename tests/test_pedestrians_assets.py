@@ -103,41 +103,46 @@ def _pushed_scene(limb_collisions: bool = True):
     return arena, ped, mjcf.Physics.from_mjcf_model(arena.mjcf_model)
 
 
-def test_entity_follows_the_poser_and_holds_against_contact() -> None:
+def test_entity_follows_the_poser_and_is_pushed_as_a_body() -> None:
     arena, ped, physics = _pushed_scene()
     poser = PedestrianPoser()
     motion = PedestrianMotion(PedestrianScript(0, ((0.0, 0.0),), facing_rad=math.pi))
     bumper_id = physics.model.name2id("bumper", "geom")
     ped_geoms = {int(physics.bind(g).element_id) for g in (ped.footprint_geom, *ped.segment_geoms)}
-    touched = False
+    drive = physics.bind(arena.mjcf_model.find("actuator", "drive"))
+    walk = physics.bind(ped.actuators)
     n_sub = int(round(DT / physics.model.opt.timestep))
-    for k in range(15):  # 1.5 s: the bumper drives into the standing person at 1 m/s
+    touched_at = None
+    for k in range(20):  # 2 s: the bumper drives into the standing person at 1 m/s
         motion.step(k * DT, DT, np.array([-1.0, 0.0]))
         (pose,) = poser.step(DT, [motion])
-        ped.apply(physics, pose)
+        # On the path until touched (kinematic), then the physics owns x and y, as the
+        # MuJoCo world does for a pedestrian pushed off their script.
+        ped.apply(physics, pose, root_xy=touched_at is None)
         physics.forward()
-        # The entity's bodies sit exactly where the poser put them.
-        assert np.allclose(physics.bind(ped.segment_bodies).xpos, pose.pos, atol=1e-9)
-        assert np.allclose(
-            physics.bind(ped.segment_bodies).xquat
-            * np.sign(physics.bind(ped.segment_bodies).xquat[:, :1] * pose.quat[:, :1]),
-            pose.quat,
-            atol=1e-9,
-        )
-        physics.data.ctrl[:] = 1.0
+        if touched_at is None:  # the bodies sit exactly where the poser put them
+            assert np.allclose(physics.bind(ped.segment_bodies).xpos, pose.pos, atol=1e-9)
+            xquat = physics.bind(ped.segment_bodies).xquat
+            sign = np.sign(np.sum(xquat * pose.quat, axis=1, keepdims=True))
+            assert np.allclose(xquat * sign, pose.quat, atol=1e-9)
+        drive.ctrl = 1.0
+        walk.ctrl = 0.0
         for _ in range(n_sub):
             physics.step()
-            contacts = physics.data.contact
-            for g1, g2 in contacts.geom[: physics.data.ncon]:
-                if bumper_id in (g1, g2) and ({int(g1), int(g2)} & ped_geoms):
-                    touched = True
-        # Contact barely moves the person off the written pose during the substeps.
-        moved = np.abs(physics.bind(ped.joints).qpos - entity_qpos(pose)).max()
-        assert moved < 2e-3, f"step {k}: pedestrian pushed {moved:.4f} off its pose"
-    assert touched, "the bumper never touched the pedestrian"
-    # The bumper is stopped at the footprint: centre distance 0.4 + 0.3 m.
-    pusher_x = -1.0 + float(physics.bind(arena.mjcf_model.find("joint", "push")).qpos[0])
-    assert abs(pusher_x) == pytest.approx(0.7, abs=0.02)
+            for g1, g2 in physics.data.contact.geom[: physics.data.ncon]:
+                if (
+                    touched_at is None
+                    and bumper_id in (g1, g2)
+                    and ({int(g1), int(g2)} & ped_geoms)
+                ):
+                    touched_at = k
+        # Contact never bends the posture: every joint but root_x/root_y stays on the pose.
+        bent = np.abs(physics.bind(ped.joints[2:]).qpos - entity_qpos(pose)[2:]).max()
+        assert bent < 1e-3, f"step {k}: posture moved {bent:.4f} off the pose"
+    assert touched_at is not None, "the bumper never touched the pedestrian"
+    # A 70 kg body whose 250 N walking drive cannot hold a 150 kg chair pushing at 1 m/s.
+    x = float(physics.bind(ped.planar_joints).qpos[0])
+    assert x > 0.3, f"pushed only to x = {x:.3f} m"
     assert _warnings(physics.data) == []
 
 

@@ -88,6 +88,9 @@ RIGHT_SOLE_SITE = "right_sole"
 FOOTPRINT_GEOM = "footprint"  # the metrics' 0.3 m radius; collides with the wheelchair bumper
 SEGMENT_GEOMS: tuple[str, ...] = SEGMENTS  # one collision geom per body, named like it
 
+# Actuators the entity adds (walking drives on root_x, root_y, as in pedestrian.xml).
+WALK_ACTUATORS: tuple[str, ...] = ("walk_x", "walk_y")
+
 # Sensors.
 SENSOR_POSITION = "position"
 SENSOR_BODY_AXIS = "body_axis"

@@ -4,20 +4,24 @@ MuJoCo only allows mocap bodies as direct children of the world body, and compos
 attaches every entity under an attachment-frame body, so the segments cannot be mocap
 bodies of an attached entity (MuJoCo: "mocap body ... is not a fixed child of world").
 Instead the entity keeps the articulated tree of ``articulated.xml`` and drives it
-kinematically, like ``pedestrian.xml`` drives its planar joints: every control step
-:meth:`ArticulatedPedestrian.apply` writes the solved joint positions (and the velocity
-to the next pose, if wanted), the joints carry a 1e5 armature and every body has
-gravity compensation, so during the physics substeps contact with the wheelchair
-barely moves the person and the pose holds. The free joint of the IK model (allowed
-only on top-level bodies) becomes six scalar root joints: slides along world x, y, z and
-hinges for yaw, pitch and roll of the pelvis, so ``arena.attach(entity)`` works exactly
-as for :class:`saatt_mj.physics.entities.Pedestrian`, and the first, second and fourth
-root joints are the same (x, y, yaw) that ``Pedestrian.joints`` gives.
+kinematically: every control step :meth:`ArticulatedPedestrian.apply` writes the
+solved joint positions and the velocity towards the next pose; the hinges (and the
+root's height, yaw, pitch and roll) carry a 1e5 armature and every body has gravity
+compensation, so during the physics substeps the posture holds and contact cannot
+bend it. The free joint of the IK model (allowed only on top-level bodies) becomes six
+scalar root joints: slides along world x, y, z and hinges for the pelvis yaw, pitch and
+roll, so ``arena.attach(entity)`` works as for
+:class:`saatt_mj.physics.entities.Pedestrian`, and (root_x, root_y, root_yaw) are the
+(x, y, yaw) that ``Pedestrian.joints`` give.
 
-The ``footprint`` capsule (0.3 m radius, z 0.3-1.45 m when standing) is the metrics'
-footprint and the geom the wheelchair's bumper collides with, as in ``pedestrian.xml``;
-each segment also has a collision capsule that collides with the bumper (set
-``limb_collisions=False`` to keep only the footprint).
+Like ``pedestrian.xml``, the horizontal root slides have no armature: in contact the
+person is a 70 kg body, and the walking drives ``walk_x`` / ``walk_y`` (force-limited
+velocity servos, kv 700 N s/m, +-250 N, +-3 m/s, the values of ``pedestrian.xml``) push
+back towards the path. The ``footprint`` capsule (0.3 m radius, z 0.3-1.45 m standing)
+has ``pedestrian.xml``'s collision settings (contype 4, conaffinity 2: the bumper and
+the walls; soft ``solref 0.06 1``, priority 1) and is the metrics' footprint; each
+segment also has a collision capsule that touches only the bumper (contype 0,
+conaffinity 2; ``limb_collisions=False`` turns them off).
 """
 
 from __future__ import annotations
@@ -31,6 +35,11 @@ from dm_control.composer.observation import observable
 from saatt_mj.errors import ConfigError, ModelError
 from saatt_mj.pedestrians import constants as C
 from saatt_mj.pedestrians.poser import SegmentPoses
+
+# Walking drives of the root slides: the values of pedestrian.xml (see its README).
+WALK_KV_NS_PER_M = 700.0
+WALK_FORCE_LIMIT_N = 250.0
+WALK_MAX_SPEED_MPS = 3.0
 
 
 def _find(root: mjcf.RootElement, kind: str, name: str):
@@ -113,10 +122,15 @@ class ArticulatedPedestrian(composer.Entity):
         radius_m: radius of the footprint capsule (the metrics' pedestrian radius).
         limb_collisions: whether the segment capsules collide with the wheelchair
             bumper too (the footprint always does).
+        push_force_limit_n: force limit (N) of the walking drives; None: 250 N.
     """
 
     def _build(
-        self, name: str = "pedestrian", radius_m: float = 0.3, limb_collisions: bool = True
+        self,
+        name: str = "pedestrian",
+        radius_m: float = 0.3,
+        limb_collisions: bool = True,
+        push_force_limit_n: float | None = None,
     ) -> None:
         path = C.articulated_xml()
         if not path.is_file():
@@ -128,6 +142,8 @@ class ArticulatedPedestrian(composer.Entity):
         except Exception as exc:  # lxml / mjcf schema errors
             raise ModelError(f"cannot parse MJCF asset {str(path)!r}: {exc}") from exc
         self._mjcf_root.model = name
+        self._mjcf_root.option.timestep = None  # simulation options belong to the arena
+        self._mjcf_root.option.integrator = None
         pelvis = _find(self._mjcf_root, "body", "pelvis")
         _find(self._mjcf_root, "joint", C.ROOT_JOINT).remove()
         pelvis.pos = [0.0, 0.0, 0.0]  # root slides then read world coordinates
@@ -136,7 +152,22 @@ class ArticulatedPedestrian(composer.Entity):
         for i, (jname, kind, axis) in enumerate(
             zip(C.ENTITY_ROOT_JOINTS, kinds, axes, strict=True)
         ):
-            pelvis.insert("joint", i, name=jname, type=kind, axis=list(axis), limited=False)
+            armature = 0.0 if jname in ("root_x", "root_y") else None  # None: class default
+            pelvis.insert(
+                "joint", i, name=jname, type=kind, axis=list(axis), limited=False, armature=armature
+            )
+        limit = WALK_FORCE_LIMIT_N if push_force_limit_n is None else float(push_force_limit_n)
+        if not (limit > 0.0):
+            raise ConfigError(f"push_force_limit_n must be positive, got {push_force_limit_n!r}")
+        for motor, joint in zip(C.WALK_ACTUATORS, ("root_x", "root_y"), strict=True):
+            self._mjcf_root.actuator.add(
+                "velocity",
+                name=motor,
+                joint=joint,
+                kv=WALK_KV_NS_PER_M,
+                ctrlrange=[-WALK_MAX_SPEED_MPS, WALK_MAX_SPEED_MPS],
+                forcerange=[-limit, limit],
+            )
         self.footprint_geom.size = [float(radius_m)]  # a fromto capsule: radius only
         if not limb_collisions:
             for geom in self.segment_geoms:
@@ -179,16 +210,36 @@ class ArticulatedPedestrian(composer.Entity):
         return tuple(_find(self._mjcf_root, "body", n) for n in C.SEGMENTS)
 
     # ------------------------------------------------------------------ driving
-    def apply(self, physics, pose: SegmentPoses, with_velocity: bool = True) -> None:
-        """Put the person in ``pose`` (qpos), moving on at the pose's velocity if wanted.
+    @composer.cached_property
+    def actuators(self) -> tuple:
+        """Walking drives (velocity servos, N) along world x and y: ``walk_x``, ``walk_y``."""
+        return tuple(_find(self._mjcf_root, "actuator", n) for n in C.WALK_ACTUATORS)
 
-        Call once per control step before the physics substeps, then make MuJoCo see
-        the new state (``mujoco.mj_step1`` or ``physics.forward()``), as the task does
-        after ``Pedestrian.set_state``.
+    @composer.cached_property
+    def root_body(self):
+        """The pelvis: its subtree is the whole person (for ``subtree2`` contact sensors)."""
+        return _find(self._mjcf_root, "body", "pelvis")
+
+    def apply(
+        self, physics, pose: SegmentPoses, with_velocity: bool = True, root_xy: bool = True
+    ) -> None:
+        """Put the person in ``pose``, moving on towards the next pose if ``with_velocity``.
+
+        Call once per control step before the physics substeps, then let MuJoCo see the
+        new state (``mujoco.mj_step1`` / ``physics.forward()``), as the task does after
+        ``Pedestrian.set_state``. With ``root_xy=False`` the horizontal position and
+        velocity (root_x, root_y) are left to the physics (a person pushed off their
+        path); everything else still follows the pose. The walking drives are not
+        touched: set their ``ctrl`` (m/s) as for ``Pedestrian``.
         """
-        bound = physics.bind(self.joints)
-        bound.qpos = entity_qpos(pose)
-        bound.qvel = entity_qvel(pose) if with_velocity else 0.0
+        q = entity_qpos(pose)
+        v = entity_qvel(pose) if with_velocity else np.zeros_like(q)
+        joints = self.joints if root_xy else self.joints[2:]
+        if not root_xy:
+            q, v = q[2:], v[2:]
+        bound = physics.bind(joints)
+        bound.qpos = q
+        bound.qvel = v
 
     def indices(self, physics) -> tuple[np.ndarray, np.ndarray]:
         """(qpos addresses, dof addresses) of :attr:`joints` in ``physics``, for writing

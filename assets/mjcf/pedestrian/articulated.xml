@@ -12,10 +12,10 @@
   Used twice: as the inverse-kinematics model of saatt_mj.pedestrians.PedestrianPoser
   (the free joint "root" is the pelvis pose) and as the body of
   saatt_mj.pedestrians.ArticulatedPedestrian, which swaps the free joint for six
-  scalar root joints so it can be attached to an arena like pedestrian.xml. The joints
-  carry a very large armature and every body has gravity compensation, so contact
-  cannot push the person off the pose the poser writes and the pose holds between
-  control steps.
+  scalar root joints so it can be attached to an arena like pedestrian.xml. The hinges
+  carry a very large armature and every body has gravity compensation, so the posture
+  is kinematic (contact cannot bend it) and holds between control steps; the entity's
+  horizontal root slides are a 70 kg body with walking drives, as in pedestrian.xml.
 -->
 <mujoco model="articulated pedestrian">
   <compiler angle="radian" autolimits="true"/>
@@ -32,9 +32,9 @@
       </default>
       <default class="collision">
         <geom group="3" contype="0" conaffinity="2" condim="3" friction="0.5 0.005 0.0001"
-          rgba="0.8 0.3 0.3 0.3"/>
+          priority="1" solref="0.06 1" rgba="0.8 0.3 0.3 0.3"/>
         <default class="footprint">
-          <geom type="capsule" size="0.3" rgba="0.2 0.6 1 0.15"/>
+          <geom type="capsule" size="0.3" contype="4" rgba="0.2 0.6 1 0.15"/>
         </default>
         <default class="segment">
           <geom type="capsule"/>
