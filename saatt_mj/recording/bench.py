@@ -4,7 +4,8 @@
 needed) with and without recording, interleaved and repeated, and compares the medians.
 Rerun's one-time start-up cost in a process (importing its encoders, about 0.2-0.5 s) is
 paid once by a warm-up episode before timing and reported on its own as
-``recording_first_write_s``. ``python -m saatt_mj.recording.bench`` prints the JSON.
+``recording_first_write_s``. ``python -m saatt_mj.recording.bench [--all-methods]``
+prints the JSON.
 """
 
 from __future__ import annotations
@@ -84,7 +85,7 @@ def measure(
                 ratios.append(w / wo)
                 sizes.append(path.stat().st_size)
     n = len(layouts)
-    return {
+    out_fields = {
         "recording_overhead_ratio": round(statistics.median(ratios), 3),
         "recording_overhead_ratio_of_totals": round(sum(with_s) / sum(without_s), 3),
         "recording_episode_wall_s_with": round(statistics.median(with_s), 4),
@@ -96,7 +97,25 @@ def measure(
         "recording_bench_pairs": repeats * n,
         "recording_bench_backend": "2d",
     }
+    return out_fields
+
+
+def measure_all_methods(repeats: int = 3) -> dict[str, Any]:
+    """The same ratio for each of the four methods (B and C, seed 0): the baselines'
+    2D episodes take a few milliseconds, so a recording's fixed cost weighs more there."""
+    out: dict[str, Any] = {}
+    for method in ("saatt", "ablation", "astar", "sfm"):
+        r = measure(seeds=(0,), method=method, repeats=repeats)
+        out[f"recording_overhead_ratio_{method}"] = r["recording_overhead_ratio"]
+        out[f"recording_ms_per_episode_{method}"] = r["recording_ms_per_episode"]
+        out[f"recording_episode_wall_s_without_{method}"] = r["recording_episode_wall_s_without"]
+    return out
 
 
 if __name__ == "__main__":
-    print(json.dumps(measure(), indent=2))
+    import sys
+
+    fields = measure()
+    if "--all-methods" in sys.argv[1:]:
+        fields.update(measure_all_methods())
+    print(json.dumps(fields, indent=2))

@@ -994,11 +994,13 @@ class _Writer:
                 "world/plan/bubbles",
                 [
                     *rr.Cylinders3D.columns(centers=np.asarray(cs, float).reshape(-1, 3), radii=rs, labels=labs).partition(n),
-                    *_style(rr.Cylinders3D, len(n), lengths=0.08, colors=_C_DET_BUBBLE, fill_mode="majorwireframe"),
+                    *_style(rr.Cylinders3D, len(n), lengths=0.08, colors=_C_DET_BUBBLE),
                 ],
                 st,
                 tt,
             )
+            # (a per-row fill mode converts every row's enum in Python: static is cheaper)
+            self._static("world/plan/bubbles", rr.Cylinders3D.from_fields(fill_mode="majorwireframe"))
 
     # -- decisions as text --------------------------------------------------------------------
     def _decision_text(self) -> None:
