@@ -164,7 +164,11 @@ def test_cli_pipeline_writes_report_and_figures(slow_world, monkeypatch):
     from saatt_mj.fidelity import run_fidelity, write_report
     from saatt_mj.fidelity.runs import CALIB_COPY
 
+    import saatt_mj.fidelity.runs as runs
+
     monkeypatch.setattr(worlds, "calibration_path", lambda: slow_world["cal"])
+    # other sessions may edit sources while this runs; the reuse logic is tested on a fixed stamp
+    monkeypatch.setattr(runs, "code_fingerprint", lambda: "fixed")
     out = slow_world["root"] / "study"
     kw = dict(scenarios=SCEN, seeds=SEEDS, hypotheses="heuristic", workers=0, log=QUIET)
     res = run_fidelity(out, backends=("2d-calibrated", "2d"), **kw)
@@ -185,6 +189,12 @@ def test_cli_pipeline_writes_report_and_figures(slow_world, monkeypatch):
     assert again.world.reused and again.models["2d"].reused
     with pytest.raises(ConfigError, match="another configuration"):
         run_fidelity(out, backends=("2d-calibrated", "2d"), **{**kw, "seeds": "0-1"})
+    # changed code makes a run stale: it is redone
+    monkeypatch.setattr(runs, "code_fingerprint", lambda: "changed")
+    kept = run_fidelity(out, backends=("2d-calibrated", "2d"), keep_stale=True, **kw)
+    assert kept.world.reused
+    redone = run_fidelity(out, backends=("2d-calibrated", "2d"), **kw)
+    assert not redone.world.reused and len(redone.comparisons[0].rows) == 24
 
 
 def test_bad_backends_are_refused(tmp_path):
