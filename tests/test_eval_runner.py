@@ -244,3 +244,36 @@ def test_ctrl_c_leaves_consistent_files(tmp_path, reference):
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err
     assert _strip(_rows(out)) == _strip(_rows(reference))
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        return [int(x) for x in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+    except OSError:
+        return []
+
+
+def test_killed_worker_is_replaced_and_run_completes(tmp_path, reference):
+    out = tmp_path / "run"
+    proc = _cli(out, "--workers", "2")
+    deadline = time.time() + 120
+    while _n_lines(out / "episodes.csv") < 2:
+        assert proc.poll() is None and time.time() < deadline
+        time.sleep(0.005)
+    kids = _children(proc.pid)
+    workers = [k for k in kids if "resource_tracker" not in Path(f"/proc/{k}/cmdline").read_text()]
+    if workers:
+        os.kill(workers[-1], signal.SIGKILL)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    rows = _rows(out)
+    assert len(rows) == N_EPISODES
+    errors = [k for k, r in rows.items() if r["failure_reason"].startswith("error:")]
+    assert len(errors) <= 1
+    if errors:
+        assert "worker process died" in rows[errors[0]]["failure_reason"]
+    # --retry-errors runs them again; the result then equals the uninterrupted run
+    proc = _cli(out, "--workers", "1", "--resume", "--retry-errors")
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    assert _strip(_rows(out)) == _strip(_rows(reference))

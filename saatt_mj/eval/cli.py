@@ -77,6 +77,11 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="finish an interrupted run in --out (refused if its configuration differs)",
     )
+    p.add_argument(
+        "--retry-errors",
+        action="store_true",
+        help="with --resume: run again the episodes whose code raised (failure_reason 'error: ...')",
+    )
     p.add_argument("--no-record", action="store_true", help="do not write rerun recordings")
     p.add_argument(
         "--no-report", action="store_true", help="run episodes only; skip stats, report and figures"
@@ -125,7 +130,12 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     try:
         outcome = run_suite(
-            cfg, out, workers=args.workers, resume=args.resume, progress=not args.no_progress
+            cfg,
+            out,
+            workers=args.workers,
+            resume=args.resume,
+            progress=not args.no_progress,
+            retry_errors=args.retry_errors,
         )
     except WorkerInitError as exc:
         print(f"error: a worker could not start: {exc}", file=sys.stderr)

@@ -460,12 +460,18 @@ def run_suite(
     workers: int | None = None,
     resume: bool = False,
     progress: bool = True,
+    retry_errors: bool = False,
 ) -> RunOutcome:
-    """Run every episode of ``cfg`` not yet in ``out`` (workers=0: in this process)."""
+    """Run every episode of ``cfg`` not yet in ``out`` (workers=0: in this process).
+
+    ``retry_errors`` (with ``resume``): run again the episodes recorded as ``error:``.
+    """
     out = Path(out)
     store = RunStore(out)
     old = _check_resume(store, cfg, resume)
-    store.prepare()
+    retried = store.prepare(drop_errors=resume and retry_errors)
+    if retried:
+        print(f"--retry-errors: running {retried} episode(s) that raised again", file=sys.stderr)
     done = store.done_keys()
     todo = [k for k in cfg.episodes() if k not in done]
     valid = set(cfg.episodes())
@@ -638,8 +644,16 @@ def _run_parallel(
 
     def assign(w: _Worker) -> None:
         if pending and not stop["flag"]:
-            w.task = pending.pop()
-            w.conn.send(w.task)
+            task = pending.pop()
+            try:
+                w.conn.send(task)
+            except OSError:  # the worker died between episodes: the task waits for another
+                pending.append(task)
+                w.task = None
+                w.conn.close()
+                start_one()
+                return
+            w.task = task
         else:
             w.task = None
             try:

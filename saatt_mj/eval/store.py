@@ -186,11 +186,18 @@ class RunStore:
         return out
 
     # ---------------------------------------------------------------- writing
-    def prepare(self) -> None:
-        """Create the folders and rewrite the csv cleanly (torn lines, duplicates dropped)."""
+    def prepare(self, drop_errors: bool = False) -> int:
+        """Create the folders and rewrite the csv cleanly (torn lines, duplicates dropped).
+
+        ``drop_errors`` also drops rows whose failure_reason starts with ``error:`` (so
+        those episodes run again). Returns the number of rows dropped that way.
+        """
         for d in (self.root, self.traj_dir, self.dec_dir):
             d.mkdir(parents=True, exist_ok=True)
         header, rows = self._parse()
+        n_before = len(rows)
+        if drop_errors:
+            rows = [r for r in rows if not r.get("failure_reason", "").startswith(ERROR_PREFIX)]
         self.header = header or list(REQUIRED_COLUMNS) + list(STANDARD_TAIL)
         self._rewrite(rows)
         for stray in list(self.root.rglob(".*.tmp")):
@@ -198,6 +205,7 @@ class RunStore:
                 stray.unlink()
             except OSError:
                 pass
+        return n_before - len(rows)
 
     def _rewrite(self, rows: list[dict[str, Any]]) -> None:
         buf = io.StringIO()
