@@ -137,11 +137,11 @@ def test_entity_follows_the_poser_and_is_pushed_as_a_body() -> None:
                 ):
                     touched_at = k
         # Contact never bends the posture: every joint but root_x/root_y stays on the pose.
-        bent = np.abs(physics.bind(ped.joints[2:]).qpos - entity_qpos(pose)[2:]).max()
+        bent = np.abs(physics.bind(ped.all_joints[2:]).qpos - entity_qpos(pose)[2:]).max()
         assert bent < 1e-3, f"step {k}: posture moved {bent:.4f} off the pose"
     assert touched_at is not None, "the bumper never touched the pedestrian"
     # A 70 kg body whose 250 N walking drive cannot hold a 150 kg chair pushing at 1 m/s.
-    x = float(physics.bind(ped.planar_joints).qpos[0])
+    x = float(physics.bind(ped.joints).qpos[0])
     assert x > 0.3, f"pushed only to x = {x:.3f} m"
     assert _warnings(physics.data) == []
 
@@ -152,9 +152,9 @@ def test_entity_root_mapping_and_options() -> None:
     _, ped, physics = _pushed_scene(limb_collisions=False)
     assert all(physics.bind(g).conaffinity == 0 for g in ped.segment_geoms)
     assert physics.bind(ped.footprint_geom).conaffinity == 2
-    assert len(ped.joints) == 6 + len(C.HINGES) and len(ped.planar_joints) == 3
+    assert len(ped.all_joints) == 6 + len(C.HINGES) and len(ped.joints) == 3
     qadr, dadr = ped.indices(physics)
-    assert len(qadr) == len(dadr) == len(ped.joints)
+    assert len(qadr) == len(dadr) == len(ped.all_joints)
     wide = ArticulatedPedestrian(name="wide", radius_m=0.35)
     assert wide.footprint_geom.size[0] == pytest.approx(0.35)
     with pytest.raises(ConfigError, match="radius_m"):

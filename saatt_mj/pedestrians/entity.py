@@ -74,12 +74,12 @@ def free_vel_to_root(qvel6: np.ndarray, pitch: float, roll: float) -> np.ndarray
 
 
 def entity_qpos(pose: SegmentPoses) -> np.ndarray:
-    """Joint positions of :attr:`ArticulatedPedestrian.joints` for ``pose``."""
+    """Joint positions of :attr:`ArticulatedPedestrian.all_joints` for ``pose``."""
     return np.concatenate([free_to_root(pose.qpos[:7]), pose.qpos[7:]])
 
 
 def entity_qvel(pose: SegmentPoses) -> np.ndarray:
-    """Joint velocities of :attr:`ArticulatedPedestrian.joints` for ``pose``."""
+    """Joint velocities of :attr:`ArticulatedPedestrian.all_joints` for ``pose``."""
     root = free_to_root(pose.qpos[:7])
     return np.concatenate([free_vel_to_root(pose.qvel[:6], root[4], root[5]), pose.qvel[6:]])
 
@@ -90,7 +90,7 @@ class ArticulatedPedestrianObservables(composer.Observables):
     @composer.observable
     def pose(self):
         """World pose (x m, y m, yaw rad) of the pelvis, like ``Pedestrian.observables.pose``."""
-        return observable.MJCFFeature("qpos", self._entity.planar_joints)
+        return observable.MJCFFeature("qpos", self._entity.joints)
 
     @composer.observable
     def position(self):
@@ -146,15 +146,27 @@ class ArticulatedPedestrian(composer.Entity):
         self._mjcf_root.option.integrator = None
         pelvis = _find(self._mjcf_root, "body", "pelvis")
         _find(self._mjcf_root, "joint", C.ROOT_JOINT).remove()
-        pelvis.pos = [0.0, 0.0, 0.0]  # root slides then read world coordinates
+        # The root slides read world coordinates (the entity is attached at the origin):
+        # x and y from a pelvis at x = y = 0, z through the slide's reference position,
+        # so the default configuration stands on the floor.
+        height = float(pelvis.pos[2])
+        pelvis.pos = [0.0, 0.0, height]
         axes = ((1, 0, 0), (0, 1, 0), (0, 0, 1), (0, 0, 1), (0, 1, 0), (1, 0, 0))
         kinds = ("slide", "slide", "slide", "hinge", "hinge", "hinge")
         for i, (jname, kind, axis) in enumerate(
             zip(C.ENTITY_ROOT_JOINTS, kinds, axes, strict=True)
         ):
             armature = 0.0 if jname in ("root_x", "root_y") else None  # None: class default
+            ref = height if jname == "root_z" else None
             pelvis.insert(
-                "joint", i, name=jname, type=kind, axis=list(axis), limited=False, armature=armature
+                "joint",
+                i,
+                name=jname,
+                type=kind,
+                axis=list(axis),
+                limited=False,
+                armature=armature,
+                ref=ref,
             )
         limit = WALK_FORCE_LIMIT_N if push_force_limit_n is None else float(push_force_limit_n)
         if not (limit > 0.0):
@@ -182,13 +194,13 @@ class ArticulatedPedestrian(composer.Entity):
 
     @composer.cached_property
     def joints(self) -> tuple:
-        """Every joint, in the order of :func:`entity_qpos`: 6 root joints, then the hinges."""
-        return tuple(_find(self._mjcf_root, "joint", n) for n in (*C.ENTITY_ROOT_JOINTS, *C.HINGES))
+        """(root_x, root_y, root_yaw): qpos is the world (x, y, yaw), as ``Pedestrian.joints``."""
+        return tuple(_find(self._mjcf_root, "joint", n) for n in ("root_x", "root_y", "root_yaw"))
 
     @composer.cached_property
-    def planar_joints(self) -> tuple:
-        """(root_x, root_y, root_yaw): qpos is the pedestrian's world (x, y, yaw)."""
-        return tuple(_find(self._mjcf_root, "joint", n) for n in ("root_x", "root_y", "root_yaw"))
+    def all_joints(self) -> tuple:
+        """Every joint, in the order of :func:`entity_qpos`: 6 root joints, then the hinges."""
+        return tuple(_find(self._mjcf_root, "joint", n) for n in (*C.ENTITY_ROOT_JOINTS, *C.HINGES))
 
     @composer.cached_property
     def footprint_geom(self):
@@ -234,17 +246,24 @@ class ArticulatedPedestrian(composer.Entity):
         """
         q = entity_qpos(pose)
         v = entity_qvel(pose) if with_velocity else np.zeros_like(q)
-        joints = self.joints if root_xy else self.joints[2:]
+        joints = self.all_joints if root_xy else self.all_joints[2:]
         if not root_xy:
             q, v = q[2:], v[2:]
         bound = physics.bind(joints)
         bound.qpos = q
         bound.qvel = v
 
-    def indices(self, physics) -> tuple[np.ndarray, np.ndarray]:
-        """(qpos addresses, dof addresses) of :attr:`joints` in ``physics``, for writing
-        ``data.qpos[qadr] = entity_qpos(pose)`` without a binding (all joints are scalar)."""
+    def set_state(self, physics, pose: np.ndarray, velocity: np.ndarray) -> None:
+        """Place the pelvis at ``pose`` (x, y, yaw) moving at ``velocity`` (vx, vy, yaw
+        rate), as ``Pedestrian.set_state``; the posture is left as it is."""
         bound = physics.bind(self.joints)
+        bound.qpos = pose
+        bound.qvel = velocity
+
+    def indices(self, physics) -> tuple[np.ndarray, np.ndarray]:
+        """(qpos addresses, dof addresses) of :attr:`all_joints` in ``physics``, for writing
+        ``data.qpos[qadr] = entity_qpos(pose)`` without a binding (all joints are scalar)."""
+        bound = physics.bind(self.all_joints)
         return np.asarray(bound.qposadr, dtype=int).ravel(), np.asarray(
             bound.dofadr, dtype=int
         ).ravel()
