@@ -236,3 +236,85 @@ def test_mujoco_recording_opens_with_mjcf_bodies(tmp_path):
     assert c.texts("decisions/rationale") == [d.rationale for d in result.decisions if d.rationale]
     wc = np.array([row[0] for row in c.entity("/world/wheelchair").columns["Transform3D:translation"]])
     np.testing.assert_allclose(wc[:, :2], np.c_[result.trajectory.x, result.trajectory.y], atol=0.05)
+
+
+# ------------------------------------------------------------------ stub method, interleaving
+class _StubSaatt:
+    """A tiny SAATT-like method: calls its 'LLM' every 5 steps, two scored hypotheses."""
+
+    name = "stub"
+
+    def reset(self, layout, rng) -> None:
+        self.k = 0
+
+    def act(self, obs):
+        from saatt_mj.types import Command, Decision, Hypothesis, ScoredHypothesis
+
+        called = self.k % 5 == 0
+        self.k += 1
+        ids = [p.id for p in obs.pedestrians]
+        hyps = [
+            ScoredHypothesis(Hypothesis.make({i: "yield" for i in ids}, [], f"all yield at {obs.step}"), 0.9, 0.5, 0, False, 10.0),
+            ScoredHypothesis(Hypothesis.make({i: "rush" for i in ids}, [ids], f"all rush at {obs.step}"), 0.4, 0.5, 1, True, -90.0),
+        ]
+        cmd = Command(0.5, 0.0)
+        return cmd, Decision(
+            step=obs.step,
+            method=self.name,
+            command=cmd,
+            waypoint=(obs.goal[0], obs.goal[1]),
+            v_ref=1.0,
+            rationale=f"step {obs.step}: go",
+            scored=hyps if called else [],
+            chosen=0,
+            llm_called=called,
+            llm_record={"latency_s": 0.25 + 0.01 * obs.step} if called else None,
+            plan={"detour": None if obs.step % 2 else [1.0, 2.0], "bubbles": [{"centre": [5.0, 5.0], "radius": 1.2, "members": ids}]},
+        )
+
+
+def test_llm_latency_hypotheses_and_plan_from_a_stub(tmp_path):
+    import dataclasses
+
+    params = dataclasses.replace(PARAMS, env=dataclasses.replace(PARAMS.env, max_steps=23))
+    layout = scenarios.load("C").sample(0)
+    rec = EpisodeRecorder(tmp_path / "stub.rrd", "2d", params)
+    result = run_episode(World2D(params.env), _StubSaatt(), layout, params, rec)
+    c = read_recording(rec.written)
+    calls = [d for d in result.decisions if d.llm_called]
+    assert len(calls) == 5
+    lat = c.entity("/series/llm_latency")
+    assert lat.steps["Scalars:scalars"] == [d.step for d in calls]
+    np.testing.assert_allclose([v[0] for v in lat.columns["Scalars:scalars"]], [d.llm_record["latency_s"] for d in calls])
+    assert len(c.texts("decisions/hypotheses")) == 2 * len(calls)
+    assert c.texts("decisions/chosen")[0].startswith("chosen #0 S_total=10.00")
+    det = c.entity("/world/plan/detour")
+    assert [len(v) for v in det.columns["Points3D:positions"]] == [0 if d.step % 2 else 1 for d in result.decisions]
+    assert c.texts("decisions/rationale") == [d.rationale for d in result.decisions]
+
+
+def test_interleaved_recorders_stay_separate(tmp_path):
+    """Two episodes stepped alternately in one process write two independent files."""
+    lays = [scenarios.load("A").sample(0), scenarios.load("C").sample(1)]
+    worlds = [World2D(PARAMS.env), World2D(PARAMS.env)]
+    recs = [EpisodeRecorder(tmp_path / f"ep{i}.rrd", "2d", PARAMS) for i in range(2)]
+    methods = [_StubSaatt(), _StubSaatt()]
+    obs = []
+    for lay, w, r, m in zip(lays, worlds, recs, methods, strict=True):
+        m.reset(lay, None)
+        o = w.reset(lay)
+        r.on_reset(lay, o, w)
+        obs.append(o)
+    steps = (7, 12)
+    for k in range(max(steps)):
+        for i in range(2):
+            if k < steps[i]:
+                _, d = methods[i].act(obs[i])
+                obs[i] = worlds[i].step(d.command)
+                recs[i].on_step(obs[i], d, worlds[i])
+    for r in recs:
+        r.on_end(None)
+    for i, r in enumerate(recs):
+        c = read_recording(r.written)
+        assert c.entity("/world/wheelchair").steps["Transform3D:translation"] == list(range(steps[i] + 1))
+        assert c.texts("decisions/rationale") == [f"step {k}: go" for k in range(steps[i])]
