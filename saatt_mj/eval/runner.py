@@ -557,7 +557,12 @@ def run_suite(
         signal.signal(signal.SIGINT, on_sigint)
     try:
         if todo and n_workers == 0:
-            ctx = WorkerContext(init)
+            try:
+                ctx = WorkerContext(init)
+            except (SaattError, ImportError) as exc:
+                raise WorkerInitError(
+                    f"{type(exc).__name__}: {exc}", traceback.format_exc(), True
+                ) from exc
             if ctx.model_id:
                 meta["model_id"] = ctx.model_id
             try:
@@ -737,12 +742,14 @@ def _worker_died(w: _Worker, finish: Any, init: dict[str, Any]) -> None:
     from saatt_mj import scenarios
     from saatt_mj.metrics import compute_metrics
 
-    spec = next((x for x in (scenarios.load(a) for a in init["scenarios"]) if x.name == sc), None)
-    if spec is None:
+    try:
+        spec = next(x for x in (scenarios.load(a) for a in init["scenarios"]) if x.name == sc)
+        layout = spec.sample(s)
+        traj = start_trajectory(layout)
+        metrics = compute_metrics(traj, layout, init["params"].env, init["params"].planner)
+    except Exception as exc:  # cannot even rebuild the layout: leave the episode to --resume
+        print(f"warning: {sc}_{m}_{s} lost with its worker: {exc!r}", file=sys.stderr)
         return
-    layout = spec.sample(s)
-    traj = start_trajectory(layout)
-    metrics = compute_metrics(traj, layout, init["params"].env, init["params"].planner)
     metrics["success"] = 0.0
     row = {
         "scenario": sc,
