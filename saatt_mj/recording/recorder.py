@@ -639,6 +639,10 @@ class EpisodeRecorder:
         return "unknown"
 
 
+_STATIC_CHUNKS: dict[tuple, Chunk] = {}
+_STATIC_CACHE_MAX = 512
+
+
 class _ChunkSink:
     """Collects what a ``RecordingStream`` would send (static logs, columns, properties)
     as :class:`rerun.chunk.Chunk` objects."""
@@ -654,6 +658,24 @@ class _ChunkSink:
             for batch in arch.as_component_batches():
                 columns.append(batch.partition([len(batch.as_arrow_array())]))
         self.chunks.append(Chunk.from_columns(entity, [], columns))
+
+    def static_cached(self, key: tuple, entity: str, build: Any, log: Any = None) -> bool:
+        """Append the cached static chunk for ``key``, building it on first use."""
+        chunk = _STATIC_CHUNKS.get(key)
+        if chunk is None:
+            n = len(self.chunks)
+            if log is not None:
+                log()
+            else:
+                self.log(entity, *build(), static=True)
+            if len(self.chunks) != n + 1:
+                return True  # built more than one chunk: keep them, do not cache
+            if len(_STATIC_CHUNKS) >= _STATIC_CACHE_MAX:
+                _STATIC_CHUNKS.clear()
+            _STATIC_CHUNKS[key] = self.chunks[-1]
+            return True
+        self.chunks.append(chunk)
+        return True
 
     def send_columns(self, entity: str, indexes: Any, columns: Any) -> None:
         self.chunks.append(Chunk.from_columns(entity, indexes, columns))
@@ -722,6 +744,17 @@ class _Writer:
     def _static(self, entity: str, archetype: Any, *extra: Any) -> None:
         self.s.log(entity, archetype, *extra, static=True)
 
+    def _static_cached(self, key: tuple, entity: str, build: Any, log: Any = None) -> None:
+        """Static data that is the same in many episodes (room, body shapes, styles):
+        with the chunk sink its chunk is built once per process and reused."""
+        cached = getattr(self.s, "static_cached", None)
+        if cached is not None and cached((entity, *key), entity, build, log):
+            return
+        if log is not None:
+            log()
+        else:
+            self._static(entity, *build())
+
     # -- everything ------------------------------------------------------------------------
     def write_all(self) -> None:
         self._properties()
@@ -751,26 +784,32 @@ class _Writer:
     def _static_scene(self) -> None:
         lay, env, planner = self.layout, self.params.env, self.params.planner
         W, H = float(lay.room_width_m), float(lay.room_height_m)
-        self._static("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP)
+        self._static_cached(("vc",), "world", lambda: [rr.ViewCoordinates.RIGHT_HAND_Z_UP])
         floor = ([W / 2, H / 2, -0.01], [W / 2, H / 2, 0.01])
         if self.mj is not None and self.mj.static_geoms:
             for spec in self.mj.static_geoms:
-                self._log_geom(spec)
-            self._static(
+                self._geom(spec)
+            self._static_cached(
+                ("room-mjcf", W, H),
                 "world/room",
-                rr.Boxes3D(centers=[floor[0]], half_sizes=[floor[1]], colors=[_C_FLOOR], fill_mode="solid"),
-                rr.LineStrips3D([[[0, 0, 0.01], [W, 0, 0.01], [W, H, 0.01], [0, H, 0.01], [0, 0, 0.01]]], colors=[_C_WALL]),
+                lambda: [
+                    rr.Boxes3D(centers=[floor[0]], half_sizes=[floor[1]], colors=[_C_FLOOR], fill_mode="solid"),
+                    rr.LineStrips3D([[[0, 0, 0.01], [W, 0, 0.01], [W, H, 0.01], [0, H, 0.01], [0, 0, 0.01]]], colors=[_C_WALL]),
+                ],
             )
         else:
             t, h = 0.1, 0.5
-            self._static(
+            self._static_cached(
+                ("room", W, H),
                 "world/room",
-                rr.Boxes3D(
-                    centers=[floor[0], [W / 2, -t / 2, h / 2], [W / 2, H + t / 2, h / 2], [-t / 2, H / 2, h / 2], [W + t / 2, H / 2, h / 2]],
-                    half_sizes=[floor[1], [W / 2 + t, t / 2, h / 2], [W / 2 + t, t / 2, h / 2], [t / 2, H / 2, h / 2], [t / 2, H / 2, h / 2]],
-                    colors=[_C_FLOOR] + [_C_WALL] * 4,
-                    fill_mode="solid",
-                ),
+                lambda: [
+                    rr.Boxes3D(
+                        centers=[floor[0], [W / 2, -t / 2, h / 2], [W / 2, H + t / 2, h / 2], [-t / 2, H / 2, h / 2], [W + t / 2, H / 2, h / 2]],
+                        half_sizes=[floor[1], [W / 2 + t, t / 2, h / 2], [W / 2 + t, t / 2, h / 2], [t / 2, H / 2, h / 2], [t / 2, H / 2, h / 2]],
+                        colors=[_C_FLOOR] + [_C_WALL] * 4,
+                        fill_mode="solid",
+                    )
+                ],
             )
         gx, gy = lay.goal
         self._static(
@@ -816,6 +855,14 @@ class _Writer:
             arch = rr.Mesh3D(vertex_positions=spec.mesh[0], triangle_indices=spec.mesh[1], albedo_factor=spec.color)
         self._static(spec.entity, rr.Transform3D(translation=spec.translation, quaternion=spec.quat_xyzw), arch)
 
+    def _geom(self, spec: _GeomSpec) -> None:
+        """A geom's static shape; identical geoms (same entity, pose, shape) are built once."""
+        if spec.mesh is not None:
+            self._log_geom(spec)
+            return
+        key = ("geom", spec.translation, spec.quat_xyzw, spec.kind, spec.size, spec.color)
+        self._static_cached(key, spec.entity, lambda: None, lambda: self._log_geom(spec))
+
     # -- bodies --------------------------------------------------------------------------------
     def _bodies(self) -> None:
         env = self.params.env
@@ -826,13 +873,20 @@ class _Writer:
         r = env.r_wc_m
         if WHEELCHAIR in tracked:
             self._tracked_body(tracked[WHEELCHAIR], mj_poses)
-            self._static(f"{WHEELCHAIR}/label", rr.Points3D([[0, 0, _WC_HEIGHT_M + 0.3]], radii=[0.01], labels=["wheelchair"], colors=[_C_WC]))
+            self._static_cached(
+                ("label",),
+                f"{WHEELCHAIR}/label",
+                lambda: [rr.Points3D([[0, 0, _WC_HEIGHT_M + 0.3]], radii=[0.01], labels=["wheelchair"], colors=[_C_WC])],
+            )
         else:
             self._send(WHEELCHAIR, rr.Transform3D.columns(translation=np.c_[wc[:, :2], np.zeros(T)], quaternion=_yaw_quat(wc[:, 2])))
-            self._static(
+            self._static_cached(
+                ("wc", r),
                 f"{WHEELCHAIR}/body",
-                rr.Cylinders3D(lengths=[_WC_HEIGHT_M], radii=[r], centers=[[0, 0, _WC_HEIGHT_M / 2]], colors=[_C_WC], fill_mode="solid", labels=["wheelchair"]),
-                rr.Arrows3D(vectors=[[1.5 * r, 0, 0]], origins=[[0, 0, _WC_HEIGHT_M + 0.02]], colors=[(250, 250, 250, 255)], radii=[0.05]),
+                lambda: [
+                    rr.Cylinders3D(lengths=[_WC_HEIGHT_M], radii=[r], centers=[[0, 0, _WC_HEIGHT_M / 2]], colors=[_C_WC], fill_mode="solid", labels=["wheelchair"]),
+                    rr.Arrows3D(vectors=[[1.5 * r, 0, 0]], origins=[[0, 0, _WC_HEIGHT_M + 0.02]], colors=[(250, 250, 250, 255)], radii=[0.05]),
+                ],
             )
         # pedestrians: (T, N, 5) = x, y, vx, vy, yaw, in the layout's id order
         ids = [p.id for p in self.layout.pedestrians] or [p.id for p in self.obs[0].pedestrians]
@@ -853,7 +907,11 @@ class _Writer:
             ent = f"{PEDESTRIANS}/p{pid}"
             if ent in tracked:
                 self._tracked_body(tracked[ent], mj_poses)
-                self._static(f"{ent}/label", rr.Points3D([[0, 0, _PED_HEIGHT_M + 0.25]], radii=[0.01], labels=[f"p{pid}"], colors=[_C_PED]))
+                self._static_cached(
+                    ("label",),
+                    f"{ent}/label",
+                    lambda pid=pid: [rr.Points3D([[0, 0, _PED_HEIGHT_M + 0.25]], radii=[0.01], labels=[f"p{pid}"], colors=[_C_PED])],
+                )
                 continue
             yaw = P[:, j, 4]
             c, sn = np.cos(yaw), np.sin(yaw)
@@ -875,12 +933,15 @@ class _Writer:
                 color_kw: dict[str, Any] = {}
             else:
                 color_kw = {"colors": [int(colors[0, j])]}
-            self._static(
+            self._static_cached(
+                ("ped", rj, tuple(color_kw.get("colors", ()))),
                 body,
-                rr.Capsules3D.from_fields(
-                    lengths=[_PED_HEIGHT_M - 2 * rj], radii=[rj], translations=[[0, 0, rj]], fill_mode="solid", labels=[f"p{pid}"], **color_kw
-                ),
-                rr.Arrows3D(vectors=[[1.5 * rj, 0, 0]], origins=[[0, 0, 1.2]], colors=[(250, 250, 250, 255)], radii=[0.03]),
+                lambda rj=rj, pid=pid, color_kw=color_kw: [
+                    rr.Capsules3D.from_fields(
+                        lengths=[_PED_HEIGHT_M - 2 * rj], radii=[rj], translations=[[0, 0, rj]], fill_mode="solid", labels=[f"p{pid}"], **color_kw
+                    ),
+                    rr.Arrows3D(vectors=[[1.5 * rj, 0, 0]], origins=[[0, 0, 1.2]], colors=[(250, 250, 250, 255)], radii=[0.03]),
+                ],
             )
 
     def _tracked_body(self, tb: _TrackedBody, poses: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
@@ -890,7 +951,7 @@ class _Writer:
             cp, cq = poses[ent]
             self._send(ent, rr.Transform3D.columns(translation=cp, quaternion=cq))
         for spec in tb.geoms:
-            self._log_geom(spec)
+            self._geom(spec)
 
     def _intent_colors(self, ped_ids: list[int]) -> np.ndarray:
         """(T, N) packed RGBA per observation and pedestrian: SAATT's chosen intent, else orange."""
@@ -1000,7 +1061,7 @@ class _Writer:
                 tt,
             )
             # (a per-row fill mode converts every row's enum in Python: static is cheaper)
-            self._static("world/plan/bubbles", rr.Cylinders3D.from_fields(fill_mode="majorwireframe"))
+            self._static_cached(("wire",), "world/plan/bubbles", lambda: [rr.Cylinders3D.from_fields(fill_mode="majorwireframe")])
 
     # -- decisions as text --------------------------------------------------------------------
     def _decision_text(self) -> None:
@@ -1063,7 +1124,7 @@ class _Writer:
             self._send(HYPOTHESES, rr.TextLog.columns(text=hyp_rows, level=hyp_levels), st[hyp_idx], tt[hyp_idx])
         if doc_idx:
             self._send(HYPOTHESIS_TABLE, rr.TextDocument.columns(text=doc_rows), st[doc_idx], tt[doc_idx])
-            self._static(HYPOTHESIS_TABLE, rr.TextDocument.from_fields(media_type="text/markdown"))
+            self._static_cached(("md",), HYPOTHESIS_TABLE, lambda: [rr.TextDocument.from_fields(media_type="text/markdown")])
 
     # -- time series ------------------------------------------------------------------------------
     def _series(self) -> None:
@@ -1097,7 +1158,11 @@ class _Writer:
                     lat.append(float(value))
         if lat_idx:
             self._send("series/llm_latency", rr.Scalars.columns(scalars=lat), self.d_steps[lat_idx], self.d_times[lat_idx])
-            self._static("series/llm_latency", rr.SeriesPoints(markers=["circle"], marker_sizes=[4.0], colors=[(250, 200, 60, 255)]))
+            self._static_cached(
+                ("points",),
+                "series/llm_latency",
+                lambda: [rr.SeriesPoints(markers=["circle"], marker_sizes=[4.0], colors=[(250, 200, 60, 255)])],
+            )
 
 
 def _style(archetype: Any, rows: int, **fields: Any) -> Any:
