@@ -198,3 +198,16 @@ def test_user_suite_file_and_suite_timing(tmp_path):
     meta = json.loads((out / "run.json").read_text())
     assert meta["suite"] == "tiny" and meta["config"]["params"]["env"]["max_steps"] == 400
     assert (out / "report.md").is_file() and (out / "table.tex").is_file()
+
+
+def test_scenario_path_and_bad_params_file(tmp_path, capsys):
+    spec = (REPO / "tasks" / "C.toml").read_text().replace('name = "C"', 'name = "Cmine"', 1)
+    path = tmp_path / "mine.toml"
+    path.write_text(spec)
+    cfg = resolve(load_suite("paper"), scenarios=f"A,{path}", methods="astar")
+    assert cfg.scenario_names == ["A", "Cmine"]
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[rollout]\nhorizon = 3\n")
+    assert main(["--params", str(bad), "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err
+    assert "bad.toml" in err and "horizon" in err
