@@ -27,8 +27,9 @@ class PhysicsOptions:
             tipped over (the episode ends with a failure_reason).
         pedestrian_push_limit_n: most force (N) a pedestrian's walking drive exerts
             per axis when something blocks them; None keeps the MJCF value (250 N).
-        pedestrian_return_s: time constant (s) with which a pushed pedestrian walks
-            back onto their script.
+        pedestrian_return_s: time constant (s) with which a pushed pedestrian, once
+            out of contact, walks back onto their path.
+        pedestrian_return_speed_mps: the most extra speed (m/s) of that walk back.
         pedestrian_snap_m: a pedestrian out of contact and within this distance (m)
             of their script is put exactly back on it (kinematic again).
         fused_substeps: composer runs one substep per control step and the task
@@ -46,6 +47,7 @@ class PhysicsOptions:
     tip_limit_deg: float = 45.0
     pedestrian_push_limit_n: float | None = None
     pedestrian_return_s: float = 1.0
+    pedestrian_return_speed_mps: float = 0.5
     pedestrian_snap_m: float = 0.02
     fused_substeps: bool = True
 

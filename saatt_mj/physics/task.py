@@ -119,6 +119,7 @@ class SocialNavTask(composer.Task):
         self._free_dof_adr = 0
         self._wheelchair_radius_m = float(wheelchair_radius_m)
         self._motions: list[PedestrianMotion] = []
+        self._poses_now = np.zeros((0, 3))  # the motions' (x, y, yaw) now
         self._wc_ctrl_idx = np.zeros(2, dtype=int)
         self._ped_ctrl_idx = np.zeros((0, 2), dtype=int)
         n_ped = len(self._pedestrians)
@@ -248,7 +249,8 @@ class SocialNavTask(composer.Task):
         self._motions = [
             PedestrianMotion(s, self._wheelchair_radius_m) for s in self._layout.pedestrians
         ]
-        for ped, pose in zip(self._pedestrians, self.pedestrian_poses(), strict=True):
+        self._poses_now = self.pedestrian_poses()
+        for ped, pose in zip(self._pedestrians, self._poses_now, strict=True):
             ped.set_state(physics, pose, np.zeros(3))
         n_settle = int(round(opts.settle_s / physics.model.opt.timestep))
         if n_settle > 0:
@@ -299,21 +301,24 @@ class SocialNavTask(composer.Task):
         self.step_wall_contact = False
         self.step_peak_force_n = 0.0
         self._ped_touched[:] = False
-        for j, slot in enumerate(self._contact_hist):
-            samples = self._history(physics, slot, 4)
-            found = samples[:, 0] > 0.0
-            if found.any():
+        history = physics.data.ptr.history
+        for j, (start, n) in enumerate(self._contact_hist):
+            samples = history[start : start + 4 * n]
+            found = samples[0::4]
+            if found.max() > 0.0:
                 self._ped_touched[j] = True
                 self.step_ped_contact = True
-                force = np.sqrt(np.sum(samples[found, 1:4] ** 2, axis=1))
-                self.step_peak_force_n = max(self.step_peak_force_n, float(force.max()))
+                block = samples.reshape(n, 4)
+                force = np.sqrt(np.einsum("ij,ij->i", block[:, 1:], block[:, 1:]))
+                peak = float(force[found > 0.0].max())
+                self.step_peak_force_n = max(self.step_peak_force_n, peak)
         self._scan_wall_contacts(physics)
         if self._pedestrians:
-            target = self.pedestrian_poses()
+            target = self._poses_now
             qpos, snap = physics.data.qpos, self._options.pedestrian_snap_m
             for j in range(len(self._pedestrians)):
-                qa = self._ped_qpos_adr[j]
-                err = math.hypot(qpos[qa[0]] - target[j, 0], qpos[qa[1]] - target[j, 1])
+                ix, iy, _ = self._ped_qpos_adr[j]
+                err = math.hypot(qpos[ix] - target[j, 0], qpos[iy] - target[j, 1])
                 self._on_script[j] = (not self._ped_touched[j]) and err < snap
 
     def measured_pedestrian(self, physics, index: int) -> tuple[float, float, float, float]:
@@ -361,41 +366,57 @@ class SocialNavTask(composer.Task):
 
         On the script: pose at t_k and the velocity that reaches t_k+1 exactly, walking
         drive at that velocity (no force). Pushed off it: the body keeps its physical
-        state and the drive walks it back (velocity error / ``pedestrian_return_s``).
-        The yaw joint follows the script in both cases.
+        state; its drive walks at the motion's velocity (while in contact it does not
+        push back towards the path) and, once free, drifts back to the path
+        (offset / ``pedestrian_return_s``, at most ``pedestrian_return_speed_mps``).
+        The yaw joint is set to the motion's facing in both cases, never spun: the
+        body is symmetric about its axis, and a spinning capsule would drag whatever
+        it touches through friction.
         """
         if not self._pedestrians:
             return
         dt = self.control_timestep
-        pose0 = self.pedestrian_poses()
+        pose0 = self._poses_now
         # Exactly the 2D world's order: each motion reacts to the wheelchair where it
         # is at the start of the step.
         chair_xy = physics.data.site_xpos[self._ref_site_id, :2].copy()
         t_s = self._control_step * dt
         for motion in self._motions:
             motion.step(t_s, dt, chair_xy)
-        pose1 = self.pedestrian_poses()
-        vel = (pose1 - pose0) / dt
-        vel[:, 2] = (np.mod(pose1[:, 2] - pose0[:, 2] + np.pi, 2 * np.pi) - np.pi) / dt
+        pose1 = self._poses_now = self.pedestrian_poses()
         qpos, qvel, ctrl = physics.data.qpos, physics.data.qvel, physics.data.ctrl
+        return_s = self._options.pedestrian_return_s
+        limit = self._options.pedestrian_return_speed_mps
         changed = False
         for j in range(len(self._pedestrians)):
-            qa, va = self._ped_qpos_adr[j], self._ped_qvel_adr[j]
+            ix, iy, iyaw = self._ped_qpos_adr[j]
+            vx_i, vy_i, vyaw_i = self._ped_qvel_adr[j]
+            cx, cy = self._ped_ctrl_idx[j]
+            x0, y0, yaw0 = pose0[j]
+            vx, vy = (pose1[j, 0] - x0) / dt, (pose1[j, 1] - y0) / dt
             if self._on_script[j]:
-                target_q, target_v = pose0[j], vel[j]
-                ctrl[self._ped_ctrl_idx[j]] = vel[j, :2]
+                qx, qy, qvx, qvy = x0, y0, vx, vy
+                wx, wy = vx, vy
             else:
-                target_q = np.array([qpos[qa[0]], qpos[qa[1]], pose0[j, 2]])
-                target_v = np.array([qvel[va[0]], qvel[va[1]], vel[j, 2]])
-                back = (
-                    vel[j, :2] + (pose0[j, :2] - target_q[:2]) / self._options.pedestrian_return_s
-                )
-                ctrl[self._ped_ctrl_idx[j]] = np.clip(back, -3.0, 3.0)
-            if np.any(np.abs(qpos[qa] - target_q) > 1e-9) or np.any(
-                np.abs(qvel[va] - target_v) > 1e-12
+                qx, qy, qvx, qvy = qpos[ix], qpos[iy], qvel[vx_i], qvel[vy_i]
+                wx, wy = vx, vy
+                if not self._ped_touched[j]:  # free again: drift back to the path, gently
+                    bx, by = (x0 - qx) / return_s, (y0 - qy) / return_s
+                    speed = math.hypot(bx, by)
+                    scale = limit / speed if speed > limit else 1.0
+                    wx, wy = wx + bx * scale, wy + by * scale
+            ctrl[cx] = min(max(wx, -3.0), 3.0)
+            ctrl[cy] = min(max(wy, -3.0), 3.0)
+            if (
+                abs(qpos[ix] - qx) > 1e-9
+                or abs(qpos[iy] - qy) > 1e-9
+                or abs(qpos[iyaw] - yaw0) > 1e-9
+                or abs(qvel[vx_i] - qvx) > 1e-12
+                or abs(qvel[vy_i] - qvy) > 1e-12
+                or qvel[vyaw_i] != 0.0
             ):
-                qpos[qa] = target_q
-                qvel[va] = target_v
+                qpos[ix], qpos[iy], qpos[iyaw] = qx, qy, yaw0
+                qvel[vx_i], qvel[vy_i], qvel[vyaw_i] = qvx, qvy, 0.0
                 changed = True
         if changed:  # position/velocity-dependent quantities must see the new state
             mujoco.mj_step1(physics.model.ptr, physics.data.ptr)

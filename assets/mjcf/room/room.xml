@@ -4,7 +4,7 @@
 <mujoco model="room">
   <compiler angle="radian" autolimits="true"/>
 
-  <option timestep="0.005" integrator="implicitfast"/>
+  <option timestep="0.005" integrator="implicitfast" cone="elliptic"/>
 
   <visual>
     <headlight ambient="0.35 0.35 0.35" diffuse="0.5 0.5 0.5" specular="0 0 0"/>
