@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from saatt_mj.errors import ConfigError
-from saatt_mj.pedestrians import PedestrianPoser, PedSample, facing_of, facing_targets
+from saatt_mj.pedestrians import Facing, PedestrianPoser, PedSample, facing_of, facing_targets
 from saatt_mj.pedestrians import constants as C
 from saatt_mj.pedestrians.bench import measure_ped_ik
 from saatt_mj.pedestrians.gait import Gait
@@ -168,14 +168,15 @@ def test_back_to_back_pair_faces_away(seed: int) -> None:
 
 
 def test_facing_targets_for_groups_walkers_and_states() -> None:
-    # Three standing friends: bodies to the group centre, heads to the others' centre.
+    # Three standing friends: body and head to the group centre, whatever the script says.
     pts = {0: (0.0, 0.0), 1: (2.0, 0.0), 2: (1.0, 2.0)}
-    peds = [PedSample(i, np.array(p), np.zeros(2), 0.0) for i, p in pts.items()]
+    peds = [PedSample(i, np.array(p), np.zeros(2), 1.0) for i, p in pts.items()]
     walker = PedSample(3, np.array([5.0, 5.0]), np.array([0.0, -1.0]), 0.0)
     f = facing_targets([*peds, walker], groups=[(0, 1, 2), (3, 99)])
     centre = np.mean(list(pts.values()), axis=0)
-    assert f[0].body_yaw == pytest.approx(math.atan2(centre[1], centre[0]))
-    assert f[0].head_yaw == pytest.approx(math.atan2(1.0, 1.5))
+    for i, p in pts.items():
+        toward = math.atan2(centre[1] - p[1], centre[0] - p[0])
+        assert f[i].body_yaw == pytest.approx(toward) == f[i].head_yaw
     assert f[0].in_group and not f[3].in_group  # 99 is not present: no group for 3
     assert f[3].body_yaw == pytest.approx(-math.pi / 2) == f[3].head_yaw
     # Observation states work too (the 2D world's path); a moving state faces its velocity.
@@ -187,6 +188,26 @@ def test_facing_targets_for_groups_walkers_and_states() -> None:
     assert yaws[7][0] == pytest.approx(math.pi / 4) and yaws[8] == (2.0, 2.0)
     with pytest.raises(ConfigError, match="PedestrianMotion"):
         facing_targets([object()])
+
+
+@pytest.mark.parametrize("speed", [0.0, 1.3])
+def test_head_turns_to_a_gaze_target_off_the_body_axis(speed: float) -> None:
+    poser = PedestrianPoser()
+    check = _Check(poser)
+    body = 0.4
+    worst = 0.0
+    for k in range(40):
+        offset = math.radians(45.0) * math.sin(0.3 * k)  # look around, within the neck range
+        xy = np.array(
+            [1.0 + speed * DT * k * math.cos(body), 1.0 + speed * DT * k * math.sin(body)]
+        )
+        vel = speed * np.array([math.cos(body), math.sin(body)])
+        pose = poser.pose(DT, PedSample(0, xy, vel, body), Facing(body, body + offset))
+        if k:
+            _, head = check.assert_on_target(pose)
+            worst = max(worst, head)
+            assert abs(math.degrees(_wrap(pose.body_yaw - body))) < 5.0  # the torso stays
+    assert worst < 3.0
 
 
 def test_same_inputs_same_pose() -> None:

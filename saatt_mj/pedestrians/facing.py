@@ -6,8 +6,9 @@ Pure geometry, no IK, so the 2D world can report the same facing as the MuJoCo w
 * Walking (speed at least ``still_speed_mps``): body and head face the walking
   direction.
 * Standing member of a true group (``Layout.groups``) with at least one other member
-  present: the body faces the group centre (mean position of all members) and the head
-  the centre of the *other* members; in a pair both point at the other person.
+  present: body and head face the group centre (the mean position of the members;
+  from any member that is also the direction of the other members' mean), so in a pair
+  each faces the other.
 * Any other standing person: the script's facing (``PedestrianScript.facing_rad``, via
   :meth:`PedestrianMotion.yaw`), so a ``back_to_back_pair`` faces away from each other.
 """
@@ -109,9 +110,8 @@ def facing_targets(
             out[s.id] = Facing(s.yaw, s.yaw, False)
             continue
         centre = np.mean([by_id[i].xy for i in group], axis=0)
-        others = np.mean([by_id[i].xy for i in group if i != s.id], axis=0)
-        body = _toward(s.xy, centre, s.yaw)
-        out[s.id] = Facing(body, _toward(s.xy, others, body), True)
+        yaw = _toward(s.xy, centre, s.yaw)
+        out[s.id] = Facing(yaw, yaw, True)
     return out
 
 

@@ -148,6 +148,7 @@ class Gait:
     ) -> None:
         self.geometry = geometry or LegGeometry()
         self.params = params or GaitParams()
+        self._offsets: dict[float, float] = {}
 
     # ------------------------------------------------------------------ speed laws
     def step_length_m(self, speed_mps: float) -> float:
@@ -176,7 +177,7 @@ class Gait:
         to_x, to_z = _rot(-a_to, g.ball_x_m, sole)
         ankle_hs = (-hs_x, -hs_z)  # heel at x = 0
         ankle_to = (-p.duty_factor * stride + (g.ball_x_m - g.heel_x_m) - to_x, -to_z)
-        heel0 = -0.5 * (ankle_hs[0] + ankle_to[0])  # centre the stance under the hip
+        heel0 = self._heel_offset(step_m, ankle_hs, ankle_to)
         if phase < p.duty_factor:
             s = phase / p.duty_factor
             heel = heel0 - stride * phase
@@ -197,6 +198,36 @@ class Gait:
         x1, z1 = heel0 + ankle_hs[0], ankle_hs[1]
         lift = p.swing_lift_m * k * math.sin(math.pi * u)
         return x0 + w * (x1 - x0), z0 + w * (z1 - z0) + lift, -a_to + w * (a_hs + a_to), None, 0.0
+
+    def _heel_offset(
+        self, step_m: float, ankle_hs: tuple[float, float], ankle_to: tuple[float, float]
+    ) -> float:
+        """Where the heel strikes relative to the hip (m): the stance placed so that the
+        pelvis may be equally high over the leading ankle at heel strike and over the
+        trailing one at toe-off (whose heel is up), i.e. as high as possible."""
+        key = round(step_m, 4)
+        cached = self._offsets.get(key)
+        if cached is not None:
+            return cached
+        g, p = self.geometry, self.params
+        reach2 = (p.reach * g.leg_m) ** 2 - (g.hip_half_width_m - p.step_half_width_m) ** 2
+
+        def height(x: float, z: float) -> float:
+            return z + math.sqrt(max(reach2 - x * x, 0.0))
+
+        lo = -0.5 * (ankle_hs[0] + ankle_to[0]) - 0.3
+        hi = lo + 0.6
+        for _ in range(40):  # height at heel strike falls, at toe-off rises, with the offset
+            mid = 0.5 * (lo + hi)
+            if height(mid + ankle_hs[0], ankle_hs[1]) > height(mid + ankle_to[0], ankle_to[1]):
+                lo = mid
+            else:
+                hi = mid
+        offset = 0.5 * (lo + hi)
+        if len(self._offsets) > 4096:
+            self._offsets.clear()
+        self._offsets[key] = offset
+        return offset
 
     def _about_pivot(
         self, pivot_x: float, pivot_foot_x: float, alpha: float
