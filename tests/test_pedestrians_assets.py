@@ -153,6 +153,12 @@ def test_entity_root_mapping_and_options() -> None:
     assert all(physics.bind(g).conaffinity == 0 for g in ped.segment_geoms)
     assert physics.bind(ped.footprint_geom).conaffinity == 2
     assert len(ped.all_joints) == 6 + len(C.HINGES) and len(ped.joints) == 3
+    # The interface SocialNavTask uses on Pedestrian, so one can replace the other.
+    assert len(ped.actuators) == 2 and ped.collision_geom is ped.footprint_geom
+    ped.set_state(physics, np.array([1.0, 2.0, 0.5]), np.array([0.1, 0.0, 0.0]))
+    assert np.allclose(physics.bind(ped.joints).qpos, [1.0, 2.0, 0.5])
+    names = {k.split("/")[-1] for k in ped.observables.as_dict()}
+    assert {"pose", "position", "body_axis", "gaze_axis"} <= names
     qadr, dadr = ped.indices(physics)
     assert len(qadr) == len(dadr) == len(ped.all_joints)
     wide = ArticulatedPedestrian(name="wide", radius_m=0.35)

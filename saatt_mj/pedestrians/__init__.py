@@ -11,7 +11,18 @@ from saatt_mj.pedestrians.facing import Facing, PedSample, as_sample, facing_of,
 from saatt_mj.pedestrians.gait import Gait, GaitParams, GaitState, LegGeometry
 from saatt_mj.pedestrians.poser import PedestrianPoser, SegmentPoses
 
+
+def __getattr__(name: str):
+    """``ArticulatedPedestrian`` on first use (it imports dm_control; the poser does not)."""
+    if name == "ArticulatedPedestrian":
+        from saatt_mj.pedestrians.entity import ArticulatedPedestrian
+
+        return ArticulatedPedestrian
+    raise AttributeError(f"module 'saatt_mj.pedestrians' has no attribute {name!r}")
+
+
 __all__ = [
+    "ArticulatedPedestrian",
     "Facing",
     "Gait",
     "GaitParams",
