@@ -150,3 +150,16 @@ def test_web_viewer_serves_on_loopback_only(run_dir):
         proc.terminate()
         out, _ = proc.communicate(timeout=20)
     assert web_url(web, grpc) in out
+
+
+def test_verify_checks_every_recording(run_dir, tmp_path, capsys):
+    assert main([str(run_dir), "--verify"]) == 0
+    assert "4 file(s) checked, 0 problem(s)" in capsys.readouterr().out  # 3 episodes + layout.rbl
+    bad = tmp_path / "bad_run"
+    (bad / "recordings").mkdir(parents=True)
+    good = run_dir / "recordings" / "A_astar_0.rrd"
+    (bad / "recordings" / "A_astar_0.rrd").write_bytes(good.read_bytes())
+    (bad / "recordings" / "C_astar_2.rrd").write_bytes(good.read_bytes()[:3000])
+    assert main([str(bad), "--verify"]) == 1
+    err = capsys.readouterr().err
+    assert "C_astar_2.rrd" in err and "A_astar_0.rrd is" not in err

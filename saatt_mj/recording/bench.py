@@ -43,8 +43,9 @@ def measure(
 
     Each episode runs back to back with and without a recorder (alternating which goes
     first), ``repeats`` times; the headline ``recording_overhead_ratio`` is the median of
-    these paired ratios, which is robust to other load on the machine. Returns a dict of
-    ``recording_*`` fields.
+    these paired wall-time ratios. ``recording_overhead_ratio_cpu`` is the ratio of the
+    process CPU time, which other load on a shared machine does not inflate. Returns a
+    dict of ``recording_*`` fields.
     """
     from saatt_mj import scenarios as scen
     from saatt_mj.world2d import World2D
@@ -52,10 +53,13 @@ def measure(
     params = params or Params()
     layouts = [scen.load(s).sample(seed) for s in scenarios for seed in seeds]
 
+    cpu: dict[bool, list[float]] = {True: [], False: []}
+
     def episode(layout: Any, rec_path: Path | None) -> float:
         observer = EpisodeRecorder(rec_path, "2d", params) if rec_path is not None else None
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         run_episode(World2D(params.env), _make_method(method, params), layout, params, observer)
+        cpu[rec_path is not None].append(time.process_time() - c0)
         return time.perf_counter() - t0
 
     with tempfile.TemporaryDirectory(prefix="saatt_rec_bench_") as tmp:
@@ -65,6 +69,8 @@ def measure(
         episode(layouts[0], warm)
         first = time.perf_counter() - t0
         base = episode(layouts[0], None)  # warm the method's own caches as well
+        cpu[True].clear()
+        cpu[False].clear()
         ratios: list[float] = []
         with_s: list[float] = []
         without_s: list[float] = []
@@ -88,6 +94,9 @@ def measure(
     out_fields = {
         "recording_overhead_ratio": round(statistics.median(ratios), 3),
         "recording_overhead_ratio_of_totals": round(sum(with_s) / sum(without_s), 3),
+        # the same ratio in process CPU time: what the recording costs, whatever else
+        # runs on the machine
+        "recording_overhead_ratio_cpu": round(sum(cpu[True]) / sum(cpu[False]), 3),
         "recording_episode_wall_s_with": round(statistics.median(with_s), 4),
         "recording_episode_wall_s_without": round(statistics.median(without_s), 4),
         "recording_ms_per_episode": round(1000 * statistics.median(w - wo for w, wo in zip(with_s, without_s, strict=True)), 2),

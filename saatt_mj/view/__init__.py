@@ -136,11 +136,53 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--port", type=int, default=None, help="gRPC port of rerun's server (default: 9876 or a free one)")
     p.add_argument("--web-port", type=int, default=None, help="HTTP port of the web viewer (default: 9090 or a free one)")
     p.add_argument("--print-command", action="store_true", help="print the rerun command instead of running it")
+    p.add_argument(
+        "--verify",
+        action="store_true",
+        help="check every recording of the run (or the one file) with rerun's reader and `rerun rrd verify`, then exit",
+    )
     return p
+
+
+def verify(path: Path) -> tuple[list[Path], list[str]]:
+    """Validate a recording, or every recording and the layout of a run directory.
+
+    Returns the files checked and one message per problem (empty when all are good).
+    """
+    from saatt_mj.recording.reader import validate_recording
+
+    if path.is_dir():
+        files = [e.path for e in list_episodes(path)]
+        layout = (path / "recordings" if (path / "recordings").is_dir() else path) / "layout.rbl"
+        extra = [layout] if layout.is_file() else []
+        problems = [] if files else [f"no recordings in {path}"]
+    else:
+        files, extra, problems = [path], [], []
+    for f in files:
+        try:
+            validate_recording(f)
+        except RecordingError as exc:
+            problems.append(str(exc))
+    checked = files + extra
+    if checked:
+        proc = subprocess.run([*rerun_executable(), "rrd", "verify", *map(str, checked)], capture_output=True, text=True)
+        if proc.returncode != 0:
+            problems.append(f"rerun rrd verify failed: {(proc.stderr or proc.stdout).strip()}")
+    return checked, problems
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    if args.verify:
+        try:
+            checked, problems = verify(args.path)
+        except RecordingError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        for msg in problems:
+            print(f"error: {msg}", file=sys.stderr)
+        print(f"{len(checked)} file(s) checked, {len(problems)} problem(s)")
+        return 1 if problems else 0
     try:
         path: Path = args.path
         if path.is_dir() and (args.list or args.episode is None):
