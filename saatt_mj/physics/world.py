@@ -84,6 +84,8 @@ class MujocoWorld:
     def __init__(self, params: Params | None = None, options: PhysicsOptions | None = None) -> None:
         self.params = params or Params()
         self.options = options or PhysicsOptions()
+        self._envs: dict[tuple, tuple[composer.Environment, DiffDriveAdapter]] = {}
+        self._broken: list[composer.Environment] = []
         self._env: composer.Environment | None = None
         self._structure: tuple | None = None
         self._adapter: DiffDriveAdapter | None = None
@@ -116,6 +118,12 @@ class MujocoWorld:
         self._step = 0
         self._failure = None
         self._reset_accumulators()
+        for broken in self._broken:
+            try:
+                broken.close()
+            except Exception:  # noqa: BLE001
+                pass
+        self._broken = []
         env = self._env_for(layout)
         env.random_state.seed(physics_seed(layout.seed))
         try:
@@ -184,43 +192,50 @@ class MujocoWorld:
         }
 
     def close(self) -> None:
-        if self._env is not None:
+        envs, self._envs = list(self._envs.values()), {}
+        self._env = None
+        self._structure = None
+        for env, _ in envs:
             try:
-                self._env.close()
-            finally:
-                self._env = None
-                self._structure = None
+                env.close()
+            except Exception:  # noqa: BLE001 - closing a broken physics must not raise
+                pass
 
     # ------------------------------------------------------------------ internals
     def _env_for(self, layout: Layout) -> composer.Environment:
+        """The compiled environment for the layout's structure (built once, then reused)."""
         structure = layout_structure(layout)
-        if self._env is not None and structure == self._structure:
-            self._env.task.set_layout(layout)
-            return self._env
-        self.close()
-        env = make_environment(
-            layout,
-            self.options,
-            control_timestep_s=self.params.env.dt_s,
-            goal_tolerance_m=self.params.env.goal_tolerance_m,
-            wheelchair_radius_m=self.params.env.r_wc_m,
-        )
-        wc = env.task.wheelchair
-        self._adapter = DiffDriveAdapter(
-            wheel_radius_m=wc.wheel_radius_m,
-            track_m=wc.track_m,
-            dt_s=self.params.env.dt_s,
-            v_max_mps=self.params.env.v_max_mps,
-            omega_max_radps=self.params.env.omega_max_radps,
-            max_wheel_speed_radps=wc.max_wheel_speed_radps(env.physics),
-        )
+        cached = self._envs.get(structure)
+        if cached is None:
+            env = make_environment(
+                layout,
+                self.options,
+                control_timestep_s=self.params.env.dt_s,
+                goal_tolerance_m=self.params.env.goal_tolerance_m,
+                wheelchair_radius_m=self.params.env.r_wc_m,
+            )
+            wc = env.task.wheelchair
+            adapter = DiffDriveAdapter(
+                wheel_radius_m=wc.wheel_radius_m,
+                track_m=wc.track_m,
+                dt_s=self.params.env.dt_s,
+                v_max_mps=self.params.env.v_max_mps,
+                omega_max_radps=self.params.env.omega_max_radps,
+                max_wheel_speed_radps=wc.max_wheel_speed_radps(env.physics),
+            )
+            cached = self._envs[structure] = (env, adapter)
+        env, self._adapter = cached
+        env.task.set_layout(layout)
         self._env, self._structure = env, structure
         return env
 
     def _fail(self, reason: str) -> None:
         self._failure = reason
-        # A broken physics is rebuilt at the next reset so it cannot poison other episodes.
-        self._structure = ("broken",)
+        # A broken physics is rebuilt at the next reset so it cannot poison other episodes
+        # (the object stays reachable until then for failure_reason and debugging).
+        broken = self._envs.pop(self._structure, None) if self._structure else None
+        if broken is not None:
+            self._broken.append(broken[0])
 
     def _reset_accumulators(self) -> None:
         self._contact_steps = 0
