@@ -241,11 +241,14 @@ class ArticulatedPedestrian(composer.Entity):
         new state (``mujoco.mj_step1`` / ``physics.forward()``), as the task does after
         ``Pedestrian.set_state``. With ``root_xy=False`` the horizontal position and
         velocity (root_x, root_y) are left to the physics (a person pushed off their
-        path); everything else still follows the pose. The walking drives are not
-        touched: set their ``ctrl`` (m/s) as for ``Pedestrian``.
+        path); everything else still follows the pose. The root's yaw, pitch and roll
+        get no velocity (like ``Pedestrian``'s yaw, the person is never spun between
+        control steps; a walker's 180 deg turn is one jump, not a spin). The walking
+        drives are not touched: set their ``ctrl`` (m/s) as for ``Pedestrian``.
         """
         q = entity_qpos(pose)
         v = entity_qvel(pose) if with_velocity else np.zeros_like(q)
+        v[3:6] = 0.0  # the root never spins: a turning footprint would drag what it touches
         joints = self.all_joints if root_xy else self.all_joints[2:]
         if not root_xy:
             q, v = q[2:], v[2:]
