@@ -19,10 +19,10 @@ $(STAMP): pyproject.toml Makefile
 	touch $(STAMP)
 
 eval: setup
-	$(PY) -m saatt_mj.eval --out runs/paper
+	$(PY) -m saatt_mj.eval --out runs/paper --resume
 
 quick: setup
-	$(PY) -m saatt_mj.eval --suite quick --out runs/quick
+	$(PY) -m saatt_mj.eval --suite quick --out runs/quick --resume
 
 test: setup
 	$(PY) -m pytest

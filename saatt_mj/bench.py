@@ -84,9 +84,9 @@ def _pedestrian_ik() -> dict[str, Any]:
 
 
 def _suite_timing() -> dict[str, Any]:
-    from saatt_mj.eval.runner import time_paper_suite
+    from saatt_mj.eval.timing import paper_suite_wall_s
 
-    return time_paper_suite()
+    return {"paper_suite_wall_s": round(paper_suite_wall_s(), 1)}
 
 
 SECTIONS: dict[str, Callable[[], dict[str, Any]]] = {
