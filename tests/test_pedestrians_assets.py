@@ -120,6 +120,7 @@ def test_entity_follows_the_poser_and_is_pushed_as_a_body() -> None:
         # MuJoCo world does for a pedestrian pushed off their script.
         ped.apply(physics, pose, root_xy=touched_at is None)
         physics.forward()
+        assert not np.any(physics.bind(ped.all_joints[3:6]).qvel)  # never spun
         if touched_at is None:  # the bodies sit exactly where the poser put them
             assert np.allclose(physics.bind(ped.segment_bodies).xpos, pose.pos, atol=1e-9)
             xquat = physics.bind(ped.segment_bodies).xquat
