@@ -78,7 +78,7 @@ def _recording() -> dict[str, Any]:
 
 
 def _pedestrian_ik() -> dict[str, Any]:
-    from saatt_mj.physics.bench import measure_ped_ik
+    from saatt_mj.pedestrians.bench import measure_ped_ik
 
     return measure_ped_ik()
 
