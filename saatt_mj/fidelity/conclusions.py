@@ -4,7 +4,9 @@ Both runs are analysed with :func:`saatt_mj.eval.stats.analyze` on the *paired*
 episodes only (the same scenario, method, seed present and not errored in both), so a
 cell differs only because the world differs. Per cell: the ranking and colour on each
 world, Kendall's tau between the two worlds' mean within-seed ranks of the methods, and
-whether the cell changed (its colour, or its grouped ranking).
+whether the cell changed (its colour, or its grouped ranking), and how: ``colour`` (the
+conclusion about SAATT changes), ``order`` (same colour, the methods' best-to-worst order
+differs), ``grouping`` (same order, only which neighbours differ significantly).
 """
 
 from __future__ import annotations
@@ -76,6 +78,10 @@ def compare_tables(pairs: list[Pair], world_name: str, model_name: str) -> dict[
             else:
                 defined = True
             same = _same_ranking(a, b)
+            oa, ob = a.get("order"), b.get("order")
+            order_changed = (oa != ob) if (oa and ob) else (a["class"] != b["class"])
+            kind = ("colour" if a["class"] != b["class"] else "order" if order_changed
+                    else "grouping" if not same else "")
             cells.append({
                 "scenario": sc, "metric": m.key, "label": m.label, "defined": defined,
                 "class_world": a["class"], "class_model": b["class"],
@@ -86,6 +92,8 @@ def compare_tables(pairs: list[Pair], world_name: str, model_name: str) -> dict[
                 "kendall_tau": kendall_tau(a.get("mean_ranks"), b.get("mean_ranks")),
                 "class_changed": a["class"] != b["class"],
                 "changed": not same,
+                "order_changed": bool(order_changed),
+                "change": kind,
             })
     defined = [c for c in cells if c["defined"]]
     taus = np.array([c["kendall_tau"] for c in defined], float)
@@ -96,6 +104,8 @@ def compare_tables(pairs: list[Pair], world_name: str, model_name: str) -> dict[
         "n_cells": len(defined),
         "n_changed": sum(c["changed"] for c in defined),
         "n_class_changed": sum(c["class_changed"] for c in defined),
+        "n_order_changed": sum(c["change"] == "order" for c in defined),
+        "n_grouping_changed": sum(c["change"] == "grouping" for c in defined),
         "median_tau": float(np.nanmedian(taus)) if np.any(np.isfinite(taus)) else math.nan,
         "stats_world": stats_world,
         "stats_model": stats_model,

@@ -119,6 +119,8 @@ def calibration_gain(res: Any) -> dict[str, Any] | None:
     ta, tb = comps["2d"].table, comps["2d-calibrated"].table
     out["cells_changed_before"] = ta["n_changed"]
     out["cells_changed_after"] = tb["n_changed"]
+    out["colour_changed_before"] = ta["n_class_changed"]
+    out["colour_changed_after"] = tb["n_class_changed"]
     out["n_cells"] = ta["n_cells"]
     return out
 
@@ -166,7 +168,8 @@ def build_markdown(res: Any, summaries: dict[str, Any], figs: list[Path]) -> str
             f"median Fréchet {_num(_median([r['frechet_m'] for r in rows]))} m, median travel-time difference "
             f"{_num(_median([r['travel_time_diff_s'] for r in rows]), 2)} s; success flips "
             f"{sum(r['success_flip'] != '' for r in rows)}, collision-free flips {sum(r['collision_free_flip'] != '' for r in rows)}; "
-            f"Table I cells changed: **{t['n_changed']} of {t['n_cells']}** ({t['n_class_changed']} change colour), "
+            f"Table I cells changed: **{t['n_changed']} of {t['n_cells']}** ({t['n_class_changed']} colour, "
+            f"{t.get('n_order_changed', 0)} method order only, {t.get('n_grouping_changed', 0)} significance grouping only), "
             f"median Kendall tau {_num(t.get('median_tau'), 2)}"
         )
     cg = summaries.get("calibration")
@@ -174,7 +177,8 @@ def build_markdown(res: Any, summaries: dict[str, Any], figs: list[Path]) -> str
         a = cg["per_scenario"]["all"]["pos_err_mean_m"]
         L.append(f"- **calibration** closes {_num(100 * a['closed'], 0)} % of the median position error "
                  f"({_num(a['before'])} m -> {_num(a['after'])} m); Table I cells changed "
-                 f"{cg['cells_changed_before']} -> {cg['cells_changed_after']} of {cg['n_cells']}")
+                 f"{cg['cells_changed_before']} -> {cg['cells_changed_after']} of {cg['n_cells']}, colour changes "
+                 f"{cg['colour_changed_before']} -> {cg['colour_changed_after']}")
     L.append("")
 
     for comp in res.comparisons:
@@ -239,20 +243,22 @@ def build_markdown(res: Any, summaries: dict[str, Any], figs: list[Path]) -> str
         L += [f"## Do the conclusions survive? Table I on {w} and on {comp.model}", "",
               f"Each world's cells from `saatt_mj.eval.stats.analyze` on the {len(comp.pairs)} paired episodes. "
               "τ = Kendall's tau between the two worlds' mean within-seed method ranks. "
-              f"**{t['n_changed']} of {t['n_cells']} defined cells change** (colour or grouped ranking); "
-              f"{t['n_class_changed']} change colour.", "",
-              f"| Scenario | Metric | {w} | {comp.model} | τ | changed |", "|---|---|---|---|---|---|"]
+              f"**{t['n_changed']} of {t['n_cells']} defined cells change** (colour or grouped ranking): "
+              f"{t['n_class_changed']} change colour (the conclusion about SAATT), {t.get('n_order_changed', 0)} keep "
+              f"the colour but order the methods differently, {t.get('n_grouping_changed', 0)} keep the order and "
+              "differ only in which neighbours are significantly apart.", "",
+              f"| Scenario | Metric | {w} | {comp.model} | τ | change |", "|---|---|---|---|---|---|"]
         for c in t["cells"]:
             if not c["defined"]:
                 continue
             L.append(f"| {c['scenario']} | {c['label']} | {_cell(c['class_world'], c['ranking_world'])} | "
                      f"{_cell(c['class_model'], c['ranking_model'])} | {_num(c['kendall_tau'], 2)} | "
-                     f"{'**yes**' if c['changed'] else ''} |")
+                     f"{('**' + c['change'] + '**') if c['change'] == 'colour' else c['change']} |")
         changed = [c for c in t["cells"] if c["defined"] and c["changed"]]
         L += ["", "Cells that change:" if changed else "No cell changes.", ""]
         for c in changed:
-            L.append(f"- {c['scenario']} / {c['label']}: {_cell(c['class_world'], c['ranking_world'])} on {w} "
-                     f"vs {_cell(c['class_model'], c['ranking_model'])} on {comp.model}")
+            L.append(f"- ({c['change']}) {c['scenario']} / {c['label']}: {_cell(c['class_world'], c['ranking_world'])} "
+                     f"on {w} vs {_cell(c['class_model'], c['ranking_model'])} on {comp.model}")
         L.append("")
 
     if res.calibration is not None:
