@@ -114,6 +114,10 @@ class _TokenInfo:
             }
         )
         self.vocab_size = vocab_size
+        self.is_eos = torch.zeros(vocab_size, dtype=torch.bool)
+        self.is_eos[self.eos_ids] = True
+        self.max_token_len = max(len(t[1]) for t in regular)
+        self.free_ids = torch.cat([self.regular_ids, torch.tensor(self.eos_ids, dtype=torch.long)])
         self.data = TokenEnforcerTokenizerData(
             regular,
             lambda ids: tokenizer.decode(ids, clean_up_tokenization_spaces=False),
@@ -207,15 +211,19 @@ def engine_state(backend: Backend) -> EngineState:
 def _draw(
     logits: torch.Tensor, allowed: torch.Tensor | None, n: int, temperature: float, gen: torch.Generator
 ) -> list[tuple[int, int]]:
-    """``n`` draws of a next token; returns [(token, how many draws)], token ascending."""
-    if allowed is not None:
-        masked = torch.full_like(logits, float("-inf"))
-        masked[allowed] = logits[allowed]
-        logits = masked
+    """``n`` draws of a next token; returns [(token, how many draws)], token ascending.
+
+    Inverse-CDF sampling over the allowed tokens with uniforms from ``gen``.
+    """
+    sub = logits if allowed is None else logits[allowed]
     if temperature <= 0.0:
-        return [(int(torch.argmax(logits)), n)]
-    probs = torch.softmax(logits / temperature, dim=-1)
-    picks = torch.multinomial(probs, n, replacement=True, generator=gen)
+        j = int(torch.argmax(sub))
+        return [(int(allowed[j]) if allowed is not None else j, n)]
+    probs = torch.softmax(sub.double() / temperature, dim=-1)
+    cdf = torch.cumsum(probs, dim=0)
+    u = torch.rand(n, generator=gen, dtype=torch.float64) * cdf[-1]
+    j = torch.searchsorted(cdf, u).clamp_(max=sub.numel() - 1)
+    picks = allowed[j] if allowed is not None else j
     toks, counts = torch.unique(picks, return_counts=True)
     return [(int(t), int(c)) for t, c in zip(toks.tolist(), counts.tolist(), strict=True)]
 
@@ -231,6 +239,24 @@ def _forced_walk(parser: Any) -> tuple[str, Any, bool]:
             return text, parser, False
         text += allowed[0]
         parser = parser.add_character(allowed[0])
+
+
+def _allowed_ids(enforcer: Any, row: _Row, info: _TokenInfo, memo: dict[Any, torch.Tensor]) -> torch.Tensor:
+    """Allowed next-token ids of ``row`` as a tensor (end-of-text removed), memoised."""
+    token_list = enforcer.get_allowed_tokens(row.tokens)
+    parser = enforcer.prefix_states[tuple(row.tokens)].parser
+    sk = parser.shortcut_key()
+    if isinstance(sk, tuple) and len(sk) == 4 and sk[0] == "json_freetext":
+        # the free-text list depends only on how many characters may still follow
+        _, cur, lo, hi = sk
+        key: Any = ("freetext", min(info.max_token_len, max(0, lo - cur)), min(info.max_token_len, hi - cur))
+    else:
+        key = ("list", id(token_list))
+    hit = memo.get(key)
+    if hit is None:
+        ids = torch.tensor(token_list.allowed_tokens, dtype=torch.long)
+        hit = memo[key] = ids[~info.is_eos[ids]]
+    return hit
 
 
 class SampleSettings:
@@ -364,7 +390,7 @@ def _generate(
     rows = [root]
     finished: list[_Row] = []
     row_logits = logits
-    not_quote = None
+    allowed_cache: dict[Any, torch.Tensor] = {}
     t1 = time.perf_counter()
     steps = 0
     while rows:
@@ -375,23 +401,16 @@ def _generate(
             lg = row_logits[r_idx]
             in_rationale = row.rationale_start is not None
             if enforcer is not None:
-                allowed_list = enforcer.get_allowed_tokens(row.tokens).allowed_tokens
-                allowed = torch.tensor(allowed_list, dtype=torch.long)
-                if info.eos_ids:
-                    allowed = allowed[~torch.isin(allowed, torch.tensor(info.eos_ids))]
+                allowed = _allowed_ids(enforcer, row, info, allowed_cache)
                 if in_rationale and len(row.text) == row.rationale_start:
                     # no empty rationale: the first token may not close the string
-                    if not_quote is None:
-                        not_quote = ~info.quote_start
-                    allowed = allowed[not_quote[allowed]]
+                    allowed = allowed[~info.quote_start[allowed]]
                 if allowed.numel() == 0:
                     row.done = True
                     finished.append(row)
                     continue
             else:
-                allowed = info.regular_ids if not info.eos_ids else torch.cat(
-                    [info.regular_ids, torch.tensor(info.eos_ids)]
-                )
+                allowed = info.free_ids
             draws = 1 if in_rationale else row.count
             for tok_id, cnt in _draw(lg, allowed, draws, settings.temperature, gen):
                 child = _Row(

@@ -37,24 +37,34 @@ Answer with JSON only, then one short sentence in "rationale"."""
 # Few-shot examples: (scene text, answer). Written in the same format build_user_text uses.
 FEW_SHOT: tuple[tuple[str, str], ...] = (
     (
-        "Wheelchair W: at (2.0, 1.0), heading 80 deg, speed 0.8 m/s; goal (3.0, 9.0), 8.1 m ahead.\n"
-        "P0: at (1.6, 4.6), standing still, facing P1; 3.6 m from W, 0.8 m left of W's path; "
-        "closest approach 0.8 m in 2.4 s.\n"
-        "P1: at (3.2, 4.8), standing still, facing P0; 3.9 m from W, 0.8 m right of W's path; "
-        "closest approach 0.8 m in 2.6 s.\n"
-        "Between pedestrians: P0-P1 1.6 m, facing each other.",
-        '{"P0":{"intent":"constant_velocity","with":"P1"},"P1":{"intent":"constant_velocity",'
-        '"with":"P0"},"rationale":"P0 and P1 stand face to face in conversation, a group to '
-        'pass around."}',
-    ),
-    (
         "Wheelchair W: at (5.0, 1.5), heading 90 deg, speed 1.2 m/s; goal (5.0, 8.5), 7.0 m ahead.\n"
         "P0: at (8.5, 5.0), walking 0.5 m/s toward -x, slowing down (0.9 to 0.5 m/s), "
         "facing W; 4.9 m from W, 3.5 m right of W's path; closest approach 1.3 m in 2.9 s.\n"
         "P1: at (1.0, 7.5), walking 1.1 m/s toward +x, speeding up (0.7 to 1.1 m/s), "
-        "facing away from W; 7.2 m from W, 4.0 m left of W's path; closest approach 0.4 m in 4.0 s.",
+        "facing away from W; 7.2 m from W, 4.0 m left of W's path; closest approach 0.4 m in 4.0 s.\n"
+        "Between pedestrians: P0-P1 7.9 m.",
         '{"P0":{"intent":"yield","with":"none"},"P1":{"intent":"rush","with":"none"},'
-        '"rationale":"P0 slows down as W comes, while P1 speeds up to cross first."}',
+        '"rationale":"P0 slows down for W, and P1 hurries to cross first."}',
+    ),
+    (
+        "Wheelchair W: at (3.0, 2.0), heading 60 deg, speed 1.5 m/s; goal (7.0, 9.0), 8.1 m ahead.\n"
+        "P0: at (6.5, 6.0), standing still, facing 200 deg, away from W; 5.3 m from W, "
+        "1.1 m right of W's path; closest approach 1.1 m in 3.5 s.\n"
+        "P1: at (2.0, 7.0), walking 0.8 m/s toward -x, steady, facing 180 deg, away from W; "
+        "5.1 m from W, 4.6 m left of W's path; closest approach 5.6 m in 0.0 s.\n"
+        "Between pedestrians: P0-P1 5.1 m.",
+        '{"P0":{"intent":"constant_velocity","with":"none"},"P1":{"intent":"constant_velocity",'
+        '"with":"none"},"rationale":"P0 stands alone and P1 walks on at a steady pace."}',
+    ),
+    (
+        "Wheelchair W: at (2.0, 1.0), heading 80 deg, speed 0.8 m/s; goal (3.0, 9.0), 8.1 m ahead.\n"
+        "P0: at (1.2, 4.6), standing still, facing P1; 3.7 m from W, 1.2 m left of W's path; "
+        "closest approach 1.2 m in 2.4 s.\n"
+        "P1: at (3.6, 4.8), standing still, facing P0; 4.1 m from W, 1.2 m right of W's path; "
+        "closest approach 1.2 m in 2.6 s.\n"
+        "Between pedestrians: P0-P1 2.4 m, facing each other.",
+        '{"P0":{"intent":"constant_velocity","with":"P1"},"P1":{"intent":"constant_velocity",'
+        '"with":"P0"},"rationale":"P0 and P1 talk face to face, so W passes around them."}',
     ),
 )
 
