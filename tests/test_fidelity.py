@@ -52,8 +52,11 @@ def test_frechet_known_values():
         c = np.zeros_like(d)
         for i in range(len(p)):
             for j in range(len(q)):
-                prev = [c[i - 1, j] if i else np.inf, c[i, j - 1] if j else np.inf,
-                        c[i - 1, j - 1] if i and j else np.inf]
+                prev = [
+                    c[i - 1, j] if i else np.inf,
+                    c[i, j - 1] if j else np.inf,
+                    c[i - 1, j - 1] if i and j else np.inf,
+                ]
                 c[i, j] = d[i, j] if i == j == 0 else max(d[i, j], min(prev))
         assert discrete_frechet(p, q) == pytest.approx(c[-1, -1])
 
@@ -97,7 +100,9 @@ def slow_world(tmp_path_factory):
     kw = dict(scenarios=SCEN, seeds=SEEDS, hypotheses="heuristic")
     ideal = ensure_run(make_config("paper", "2d", **kw), root / "ideal", workers=0, log=QUIET)
     again = ensure_run(make_config("paper", "2d", **kw), root / "again", workers=0, log=QUIET)
-    slow = ensure_run(make_config("paper", "2d-calibrated", **kw), root / "slow", workers=0, log=QUIET)
+    slow = ensure_run(
+        make_config("paper", "2d-calibrated", **kw), root / "slow", workers=0, log=QUIET
+    )
     yield {"root": root, "ideal": ideal, "again": again, "slow": slow, "cal": cal}
     mp.undo()
 
@@ -137,11 +142,21 @@ def test_slower_chair_deviates_with_expected_sign_and_size(slow_world):
     from saatt_mj.fidelity.core import _trajectories
 
     env = slow.cfg.params.env
-    t_slow = [episode_tracking(tr, env.dt_s, env.v_max_mps, env.omega_max_radps) for _, tr in _trajectories(slow)]
-    t_ideal = [episode_tracking(tr, env.dt_s, env.v_max_mps, env.omega_max_radps) for _, tr in _trajectories(ideal)]
+    t_slow = [
+        episode_tracking(tr, env.dt_s, env.v_max_mps, env.omega_max_radps)
+        for _, tr in _trajectories(slow)
+    ]
+    t_ideal = [
+        episode_tracking(tr, env.dt_s, env.v_max_mps, env.omega_max_radps)
+        for _, tr in _trajectories(ideal)
+    ]
     assert all(t["track_rmse_v_mps"] < 1e-9 for t in t_ideal)
     assert np.median([t["track_rmse_v_mps"] for t in t_slow]) > 0.1
-    lat = [t["track_latency_omega_steps"] for t in t_slow if math.isfinite(t["track_latency_omega_steps"])]
+    lat = [
+        t["track_latency_omega_steps"]
+        for t in t_slow
+        if math.isfinite(t["track_latency_omega_steps"])
+    ]
     assert lat and np.median(lat) == 2
 
 
@@ -150,8 +165,9 @@ def test_calibration_recovers_the_slow_chair(slow_world):
 
     slow = slow_world["slow"]
     env = slow.cfg.params.env
-    resp, fit = fit_response([tr for _, tr in _trajectories(slow)], env.dt_s, env.v_max_mps,
-                             env.omega_max_radps)
+    resp, fit = fit_response(
+        [tr for _, tr in _trajectories(slow)], env.dt_s, env.v_max_mps, env.omega_max_radps
+    )
     assert resp.delay_steps == SLOW.delay_steps
     assert resp.tau_v_s == pytest.approx(SLOW.tau_v_s, abs=1e-3)
     assert resp.tau_omega_s == pytest.approx(SLOW.tau_omega_s, abs=1e-3)
@@ -161,10 +177,9 @@ def test_calibration_recovers_the_slow_chair(slow_world):
 
 
 def test_cli_pipeline_writes_report_and_figures(slow_world, monkeypatch):
+    import saatt_mj.fidelity.runs as runs
     from saatt_mj.fidelity import run_fidelity, write_report
     from saatt_mj.fidelity.runs import CALIB_COPY
-
-    import saatt_mj.fidelity.runs as runs
 
     monkeypatch.setattr(worlds, "calibration_path", lambda: slow_world["cal"])
     # other sessions may edit sources while this runs; the reuse logic is tested on a fixed stamp
@@ -176,8 +191,13 @@ def test_cli_pipeline_writes_report_and_figures(slow_world, monkeypatch):
     paths = write_report(res)
     names = {p.name for p in paths}
     assert {"fidelity.md", "fidelity.csv", "fidelity.json"} <= names
-    for fig in ("traj_A.png", "traj_C.png", "deviation_box.png", "tracking_2d-calibrated.png",
-                "tracking_summary.png"):
+    for fig in (
+        "traj_A.png",
+        "traj_C.png",
+        "deviation_box.png",
+        "tracking_2d-calibrated.png",
+        "tracking_summary.png",
+    ):
         assert (out / "figures" / fig).stat().st_size > 1000, fig
     with open(out / "fidelity.csv") as f:
         rows = list(csv.DictReader(f))
@@ -210,8 +230,22 @@ def test_self_check_via_cli(tmp_path):
     from saatt_mj.fidelity.cli import main
 
     out = tmp_path / "self"
-    rc = main(["--backends", "2d,2d", "--scenarios", "A", "--methods", "astar,sfm", "--seeds", "0-2",
-               "--workers", "0", "--out", str(out)])
+    rc = main(
+        [
+            "--backends",
+            "2d,2d",
+            "--scenarios",
+            "A",
+            "--methods",
+            "astar,sfm",
+            "--seeds",
+            "0-2",
+            "--workers",
+            "0",
+            "--out",
+            str(out),
+        ]
+    )
     assert rc == 0
     with open(out / "fidelity.csv") as f:
         rows = list(csv.DictReader(f))

@@ -21,8 +21,13 @@ from saatt_mj.world2d.response import FirstOrderResponse, fit_time_constant
 MAX_DELAY_STEPS = 5
 
 
-def _stack(trajs: list[dict[str, np.ndarray]], dt_s: float, v_max_mps: float,
-           omega_max_radps: float, max_delay: int) -> dict[str, np.ndarray]:
+def _stack(
+    trajs: list[dict[str, np.ndarray]],
+    dt_s: float,
+    v_max_mps: float,
+    omega_max_radps: float,
+    max_delay: int,
+) -> dict[str, np.ndarray]:
     gap = np.full(max_delay + 2, np.nan)
     parts: dict[str, list[np.ndarray]] = {"u_v": [], "x_v": [], "u_w": [], "x_w": []}
     for tr in trajs:
@@ -44,8 +49,14 @@ def _spread(x: np.ndarray) -> float:
     return float(np.std(dx)) if len(dx) > 2 else 0.0
 
 
-def fit_series(u_v: np.ndarray, x_v: np.ndarray, u_w: np.ndarray, x_w: np.ndarray, dt_s: float,
-               max_delay: int = MAX_DELAY_STEPS) -> dict[str, Any]:
+def fit_series(
+    u_v: np.ndarray,
+    x_v: np.ndarray,
+    u_w: np.ndarray,
+    x_w: np.ndarray,
+    dt_s: float,
+    max_delay: int = MAX_DELAY_STEPS,
+) -> dict[str, Any]:
     """Joint fit of tau_v, tau_omega and one dead time from per-command series."""
     sv, sw = _spread(x_v), _spread(x_w)
     trials = []
@@ -58,15 +69,28 @@ def fit_series(u_v: np.ndarray, x_v: np.ndarray, u_w: np.ndarray, x_w: np.ndarra
             if math.isfinite(r) and s > 0:
                 score += r / s
                 used += 1
-        trials.append({"delay_steps": d, "tau_v_s": tv, "tau_omega_s": tw, "rmse_v": rv,
-                       "rmse_omega": rw, "score": score if used else math.inf})
+        trials.append(
+            {
+                "delay_steps": d,
+                "tau_v_s": tv,
+                "tau_omega_s": tw,
+                "rmse_v": rv,
+                "rmse_omega": rw,
+                "score": score if used else math.inf,
+            }
+        )
     best = min(trials, key=lambda t: (t["score"], t["delay_steps"]))
     return {**best, "trials": trials}
 
 
-def fit_response(trajs: list[dict[str, np.ndarray]], dt_s: float, v_max_mps: float,
-                 omega_max_radps: float, source: str = "fidelity fit",
-                 max_delay: int = MAX_DELAY_STEPS) -> tuple[FirstOrderResponse, dict[str, Any]]:
+def fit_response(
+    trajs: list[dict[str, np.ndarray]],
+    dt_s: float,
+    v_max_mps: float,
+    omega_max_radps: float,
+    source: str = "fidelity fit",
+    max_delay: int = MAX_DELAY_STEPS,
+) -> tuple[FirstOrderResponse, dict[str, Any]]:
     """The FirstOrderResponse that best maps commanded to measured v and omega."""
     s = _stack(trajs, dt_s, v_max_mps, omega_max_radps, max_delay)
     fit = fit_series(s["u_v"], s["x_v"], s["u_w"], s["x_w"], dt_s, max_delay)
@@ -81,8 +105,9 @@ def fit_response(trajs: list[dict[str, np.ndarray]], dt_s: float, v_max_mps: flo
     return resp, fit
 
 
-def simulate_response(u: np.ndarray, tau_s: float, delay_steps: int, dt_s: float,
-                      x0: float = 0.0) -> np.ndarray:
+def simulate_response(
+    u: np.ndarray, tau_s: float, delay_steps: int, dt_s: float, x0: float = 0.0
+) -> np.ndarray:
     """The measured series a first-order lag with dead time gives for targets ``u``
     (the World2D convention: x[k+1] = x[k] + g (u[k - d] - x[k]), zero target before)."""
     g = 1.0 if tau_s <= 0 else 1.0 - math.exp(-dt_s / tau_s)
@@ -97,9 +122,11 @@ def simulate_response(u: np.ndarray, tau_s: float, delay_steps: int, dt_s: float
 
 
 def same_response(a: FirstOrderResponse, b: FirstOrderResponse) -> bool:
-    return (math.isclose(a.tau_v_s, b.tau_v_s, abs_tol=1e-9)
-            and math.isclose(a.tau_omega_s, b.tau_omega_s, abs_tol=1e-9)
-            and a.delay_steps == b.delay_steps)
+    return (
+        math.isclose(a.tau_v_s, b.tau_v_s, abs_tol=1e-9)
+        and math.isclose(a.tau_omega_s, b.tau_omega_s, abs_tol=1e-9)
+        and a.delay_steps == b.delay_steps
+    )
 
 
 def load_or_none(path: Path) -> FirstOrderResponse | None:

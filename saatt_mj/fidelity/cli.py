@@ -27,32 +27,65 @@ DIR/fidelity.json, DIR/figures/*.png.  Exit codes: 0 done, 1 failure, 2 bad inpu
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m saatt_mj.fidelity",
-        description=("Run a suite on the MuJoCo world and on the paper's 2D world, pair the episodes, "
-                     "and report trajectory and metric deviations, command tracking, whether Table I "
-                     "survives, and a calibrated 2D drive response."),
+        description=(
+            "Run a suite on the MuJoCo world and on the paper's 2D world, pair the episodes, "
+            "and report trajectory and metric deviations, command tracking, whether Table I "
+            "survives, and a calibrated 2D drive response."
+        ),
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--suite", default="paper", metavar="NAME|PATH", help="suite name or TOML (default: paper)")
-    p.add_argument("--out", default="runs/fidelity", metavar="DIR", help="output folder (default: runs/fidelity)")
-    p.add_argument("--backends", default="mujoco,2d", metavar="LIST",
-                   help="world under test first, then its models (default: mujoco,2d)")
-    p.add_argument("--workers", type=int, default=1, metavar="N",
-                   help="worker processes per run (default 1; 0: in this process)")
-    p.add_argument("--calibrate", action="store_true",
-                   help="fit the 2D drive response to the first backend's run, write it to "
-                        "calibration_path(), run 2d-calibrated and report what it closes")
+    p.add_argument(
+        "--suite", default="paper", metavar="NAME|PATH", help="suite name or TOML (default: paper)"
+    )
+    p.add_argument(
+        "--out",
+        default="runs/fidelity",
+        metavar="DIR",
+        help="output folder (default: runs/fidelity)",
+    )
+    p.add_argument(
+        "--backends",
+        default="mujoco,2d",
+        metavar="LIST",
+        help="world under test first, then its models (default: mujoco,2d)",
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        metavar="N",
+        help="worker processes per run (default 1; 0: in this process)",
+    )
+    p.add_argument(
+        "--calibrate",
+        action="store_true",
+        help="fit the 2D drive response to the first backend's run, write it to "
+        "calibration_path(), run 2d-calibrated and report what it closes",
+    )
     p.add_argument("--scenarios", metavar="LIST", help="override the suite's scenarios")
     p.add_argument("--methods", metavar="LIST", help="override the suite's methods")
     p.add_argument("--seeds", metavar="SPEC", help="override the suite's seeds (0-29, 0,3,5)")
-    p.add_argument("--hypotheses", default="heuristic", metavar="SOURCE",
-                   help="SAATT's hypothesis source on every world: heuristic (default) or llm")
+    p.add_argument(
+        "--hypotheses",
+        default="heuristic",
+        metavar="SOURCE",
+        help="SAATT's hypothesis source on every world: heuristic (default) or llm",
+    )
     p.add_argument("--llm", metavar="PATH", help="LLM weights for --hypotheses llm")
     p.add_argument("--params", metavar="FILE.toml", help="parameter overrides for every world")
-    p.add_argument("--reuse", action="append", default=[], metavar="BACKEND=DIR",
-                   help="use a finished run directory for a backend (its config must match)")
-    p.add_argument("--keep-stale", action="store_true",
-                   help="reuse DIR/<backend> runs even if the world/method sources or MJCF changed since")
+    p.add_argument(
+        "--reuse",
+        action="append",
+        default=[],
+        metavar="BACKEND=DIR",
+        help="use a finished run directory for a backend (its config must match)",
+    )
+    p.add_argument(
+        "--keep-stale",
+        action="store_true",
+        help="reuse DIR/<backend> runs even if the world/method sources or MJCF changed since",
+    )
     p.add_argument("--progress", action="store_true", help="progress bars on stderr")
     return p
 
@@ -75,11 +108,22 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     t0 = time.perf_counter()
     try:
-        res = run_fidelity(Path(args.out), suite=args.suite, backends=backends, calibrate=args.calibrate,
-                           workers=args.workers, scenarios=args.scenarios, methods=args.methods,
-                           seeds=args.seeds, hypotheses=args.hypotheses, llm=args.llm,
-                           params_file=args.params, reuse=reuse, progress=args.progress,
-                           keep_stale=args.keep_stale)
+        res = run_fidelity(
+            Path(args.out),
+            suite=args.suite,
+            backends=backends,
+            calibrate=args.calibrate,
+            workers=args.workers,
+            scenarios=args.scenarios,
+            methods=args.methods,
+            seeds=args.seeds,
+            hypotheses=args.hypotheses,
+            llm=args.llm,
+            params_file=args.params,
+            reuse=reuse,
+            progress=args.progress,
+            keep_stale=args.keep_stale,
+        )
         paths = write_report(res)
     except KeyboardInterrupt:
         print("interrupted: run the same command again to resume", file=sys.stderr)
@@ -89,7 +133,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     for comp in res.comparisons:
         t = comp.table
-        print(f"{comp.world} vs {comp.model}: {len(comp.rows)} pairs, Table I cells changed "
-              f"{t['n_changed']}/{t['n_cells']}", file=sys.stderr)
-    print(f"wrote {paths[1]} ({len(paths) - 3} figures) in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+        print(
+            f"{comp.world} vs {comp.model}: {len(comp.rows)} pairs, Table I cells changed "
+            f"{t['n_changed']}/{t['n_cells']}",
+            file=sys.stderr,
+        )
+    print(
+        f"wrote {paths[1]} ({len(paths) - 3} figures) in {time.perf_counter() - t0:.1f} s",
+        file=sys.stderr,
+    )
     return 0

@@ -62,8 +62,16 @@ def compare_tables(pairs: list[Pair], world_name: str, model_name: str) -> dict[
     """Per-cell comparison of Table I between the world under test and the model world."""
     world_rows, model_rows = paired_rows(pairs)
     if not pairs:
-        return {"world": world_name, "model": model_name, "cells": [], "n_changed": 0,
-                "n_class_changed": 0, "n_cells": 0, "stats_world": None, "stats_model": None}
+        return {
+            "world": world_name,
+            "model": model_name,
+            "cells": [],
+            "n_changed": 0,
+            "n_class_changed": 0,
+            "n_cells": 0,
+            "stats_world": None,
+            "stats_model": None,
+        }
     stats_world = analyze(world_rows)
     methods = stats_world["methods"]
     scenarios = stats_world["scenarios"]
@@ -80,21 +88,38 @@ def compare_tables(pairs: list[Pair], world_name: str, model_name: str) -> dict[
             same = _same_ranking(a, b)
             oa, ob = a.get("order"), b.get("order")
             order_changed = (oa != ob) if (oa and ob) else (a["class"] != b["class"])
-            kind = ("colour" if a["class"] != b["class"] else "order" if order_changed
-                    else "grouping" if not same else "")
-            cells.append({
-                "scenario": sc, "metric": m.key, "label": m.label, "defined": defined,
-                "class_world": a["class"], "class_model": b["class"],
-                "ranking_world": a.get("ranking"), "ranking_model": b.get("ranking"),
-                "order_world": a.get("order"), "order_model": b.get("order"),
-                "p_world": (a.get("test") or {}).get("p"), "p_model": (b.get("test") or {}).get("p"),
-                "reason_world": a.get("reason", ""), "reason_model": b.get("reason", ""),
-                "kendall_tau": kendall_tau(a.get("mean_ranks"), b.get("mean_ranks")),
-                "class_changed": a["class"] != b["class"],
-                "changed": not same,
-                "order_changed": bool(order_changed),
-                "change": kind,
-            })
+            kind = (
+                "colour"
+                if a["class"] != b["class"]
+                else "order"
+                if order_changed
+                else "grouping"
+                if not same
+                else ""
+            )
+            cells.append(
+                {
+                    "scenario": sc,
+                    "metric": m.key,
+                    "label": m.label,
+                    "defined": defined,
+                    "class_world": a["class"],
+                    "class_model": b["class"],
+                    "ranking_world": a.get("ranking"),
+                    "ranking_model": b.get("ranking"),
+                    "order_world": a.get("order"),
+                    "order_model": b.get("order"),
+                    "p_world": (a.get("test") or {}).get("p"),
+                    "p_model": (b.get("test") or {}).get("p"),
+                    "reason_world": a.get("reason", ""),
+                    "reason_model": b.get("reason", ""),
+                    "kendall_tau": kendall_tau(a.get("mean_ranks"), b.get("mean_ranks")),
+                    "class_changed": a["class"] != b["class"],
+                    "changed": not same,
+                    "order_changed": bool(order_changed),
+                    "change": kind,
+                }
+            )
     defined = [c for c in cells if c["defined"]]
     taus = np.array([c["kendall_tau"] for c in defined], float)
     return {

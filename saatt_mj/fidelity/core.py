@@ -25,10 +25,20 @@ from saatt_mj.fidelity.tracking import episode_tracking, pooled_xcorr
 
 # Columns the 2D world's rows have too; anything else in a run's episodes.csv is reported
 # as a world-specific column (e.g. MuJoCo tracking or saturation figures).
-_KNOWN_COLUMNS = set(REQUIRED_COLUMNS) | set(STANDARD_TAIL) | {
-    "wall_contact_steps", "llm_fallbacks", "source_calls", "detour_steps", "intent_accuracy",
-    "group_precision", "group_recall", "needless_detours",
-}
+_KNOWN_COLUMNS = (
+    set(REQUIRED_COLUMNS)
+    | set(STANDARD_TAIL)
+    | {
+        "wall_contact_steps",
+        "llm_fallbacks",
+        "source_calls",
+        "detour_steps",
+        "intent_accuracy",
+        "group_precision",
+        "group_recall",
+        "needless_detours",
+    }
+)
 
 
 @dataclass
@@ -76,7 +86,9 @@ def _trajectories(run: BackendRun) -> list[tuple[dict[str, Any], dict[str, np.nd
 CONTACT_COLUMNS = ("contact_steps", "wall_contact_steps")
 
 
-def calibration_set(run: BackendRun) -> tuple[list[tuple[dict[str, Any], dict[str, np.ndarray]]], int]:
+def calibration_set(
+    run: BackendRun,
+) -> tuple[list[tuple[dict[str, Any], dict[str, np.ndarray]]], int]:
     """Episodes to fit the drive response on: those without contact with a pedestrian or a
     wall (a pinned chair's commanded speed runs away from its measured one, which is not the
     drive's response). Falls back to every episode when fewer than 5 are contact-free."""
@@ -105,8 +117,12 @@ def _xcorr(run: BackendRun, env: Any) -> dict[str, dict[str, list[float]]]:
         by_method.setdefault(r["method"], []).append(tr)
     out = {}
     for m, trs in by_method.items():
-        out[m] = {w: [float(x) for x in pooled_xcorr(trs, env.dt_s, env.v_max_mps, env.omega_max_radps, w)]
-                  for w in ("v", "omega")}
+        out[m] = {
+            w: [
+                float(x) for x in pooled_xcorr(trs, env.dt_s, env.v_max_mps, env.omega_max_radps, w)
+            ]
+            for w in ("v", "omega")
+        }
     return out
 
 
@@ -145,7 +161,9 @@ def run_fidelity(
     if len(backends) < 2 and not (calibrate and backends and backends[0] != "2d-calibrated"):
         raise ConfigError(f"--backends needs a world and at least one model, got {list(backends)}")
     if calibrate and backends[0] == "2d-calibrated":
-        raise ConfigError("--calibrate fits 2d-calibrated to the first backend; it cannot be 2d-calibrated itself")
+        raise ConfigError(
+            "--calibrate fits 2d-calibrated to the first backend; it cannot be 2d-calibrated itself"
+        )
     models = list(dict.fromkeys(backends[1:]))  # a model may be the world itself (self-check)
     if calibrate and "2d-calibrated" not in models:
         models.append("2d-calibrated")
@@ -153,8 +171,14 @@ def run_fidelity(
     unknown = sorted(set(reuse) - {backends[0], *models})
     if unknown:
         raise ConfigError(f"--reuse names backend(s) {unknown} not in --backends {list(backends)}")
-    opts = dict(scenarios=scenarios, methods=methods, seeds=seeds, hypotheses=hypotheses, llm=llm,
-                params_file=params_file)
+    opts = dict(
+        scenarios=scenarios,
+        methods=methods,
+        seeds=seeds,
+        hypotheses=hypotheses,
+        llm=llm,
+        params_file=params_file,
+    )
     cfgs = {b: make_config(suite, b, **opts) for b in (backends[0], *models)}
     env = cfgs[backends[0]].params.env
 
@@ -162,8 +186,9 @@ def run_fidelity(
         if b in reuse:
             log(f"reusing {b} run in {reuse[b]}")
             return check_existing(reuse[b], cfgs[b])
-        return ensure_run(cfgs[b], out / b, workers=workers, progress=progress, log=log,
-                          keep_stale=keep_stale)
+        return ensure_run(
+            cfgs[b], out / b, workers=workers, progress=progress, log=log, keep_stale=keep_stale
+        )
 
     out.mkdir(parents=True, exist_ok=True)
     world = get(backends[0])
@@ -180,10 +205,17 @@ def run_fidelity(
         chosen, n_excluded = calibration_set(world)
         trajs = [tr for _, tr in chosen]
         if not trajs:
-            raise ConfigError(f"--calibrate: the {world.backend} run in {world.path} has no usable trajectories")
-        resp, fit = fit_response(trajs, env.dt_s, env.v_max_mps, env.omega_max_radps,
-                                 source=f"saatt_mj.fidelity fit to the {world.backend} run {world.path} "
-                                        f"({len(trajs)} contact-free episodes, config {world.run_json.get('config_hash') if world.run_json else '?'})")
+            raise ConfigError(
+                f"--calibrate: the {world.backend} run in {world.path} has no usable trajectories"
+            )
+        resp, fit = fit_response(
+            trajs,
+            env.dt_s,
+            env.v_max_mps,
+            env.omega_max_radps,
+            source=f"saatt_mj.fidelity fit to the {world.backend} run {world.path} "
+            f"({len(trajs)} contact-free episodes, config {world.run_json.get('config_hash') if world.run_json else '?'})",
+        )
         fit["n_excluded_contact"] = n_excluded
         per_method = {}
         by_m: dict[str, list[dict[str, np.ndarray]]] = {}
@@ -191,12 +223,18 @@ def run_fidelity(
             by_m.setdefault(r["method"], []).append(tr)
         for m, trs in by_m.items():
             rm, fm = fit_response(trs, env.dt_s, env.v_max_mps, env.omega_max_radps)
-            per_method[m] = {"tau_v_s": rm.tau_v_s, "tau_omega_s": rm.tau_omega_s,
-                             "delay_steps": rm.delay_steps, "n_steps": fm["n_steps"]}
+            per_method[m] = {
+                "tau_v_s": rm.tau_v_s,
+                "tau_omega_s": rm.tau_omega_s,
+                "delay_steps": rm.delay_steps,
+                "n_steps": fm["n_steps"],
+            }
         path = worlds.calibration_path()
         resp.save(path)
-        log(f"calibration: tau_v = {resp.tau_v_s:.3f} s, tau_omega = {resp.tau_omega_s:.3f} s, "
-            f"delay = {resp.delay_steps} steps -> {path}")
+        log(
+            f"calibration: tau_v = {resp.tau_v_s:.3f} s, tau_omega = {resp.tau_omega_s:.3f} s, "
+            f"delay = {resp.delay_steps} steps -> {path}"
+        )
         calibration = {"response": resp, "fit": fit, "per_method": per_method, "path": str(path)}
     if "2d-calibrated" in models:
         runs["2d-calibrated"] = get("2d-calibrated")
@@ -204,8 +242,12 @@ def run_fidelity(
             from saatt_mj import worlds
             from saatt_mj.world2d.response import FirstOrderResponse
 
-            calibration = {"response": FirstOrderResponse.load(worlds.calibration_path()),
-                           "fit": None, "per_method": {}, "path": str(worlds.calibration_path())}
+            calibration = {
+                "response": FirstOrderResponse.load(worlds.calibration_path()),
+                "fit": None,
+                "per_method": {},
+                "path": str(worlds.calibration_path()),
+            }
     comparisons = []
     for b in models:
         run = runs[b]
@@ -214,8 +256,9 @@ def run_fidelity(
         keys = {(r["scenario"], r["method"], r["seed"]) for r in rows}
         pairs = [p for p in pairs if (p.scenario, p.method, p.seed) in keys]
         log(f"{world.backend} vs {b}: {len(rows)} paired episodes")
-        comparisons.append(Comparison(world.backend, b, pairs, rows,
-                                      compare_tables(pairs, world.backend, b)))
+        comparisons.append(
+            Comparison(world.backend, b, pairs, rows, compare_tables(pairs, world.backend, b))
+        )
     all_runs = {world.backend: world, **runs}
     tracking = {b: _tracking_rows(r, env) for b, r in all_runs.items()}
     xcorr = {b: _xcorr(r, env) for b, r in all_runs.items()}
@@ -231,9 +274,21 @@ def run_fidelity(
     notes = []
     hyp = cfgs[backends[0]].hypotheses
     if hyp != "llm" and "saatt" in cfgs[backends[0]].methods:
-        notes.append(f"SAATT ran with the {hyp!r} hypothesis source on every world "
-                     "(the paper suite's LLM would add decoder noise to both sides; pass --hypotheses llm)")
-    return FidelityResult(out=out, world=world, models=runs, comparisons=comparisons,
-                          tracking=tracking, xcorr=xcorr, extra_columns=extra,
-                          calibration=calibration, notes=notes, dt_s=env.dt_s,
-                          v_max_mps=env.v_max_mps, omega_max_radps=env.omega_max_radps)
+        notes.append(
+            f"SAATT ran with the {hyp!r} hypothesis source on every world "
+            "(the paper suite's LLM would add decoder noise to both sides; pass --hypotheses llm)"
+        )
+    return FidelityResult(
+        out=out,
+        world=world,
+        models=runs,
+        comparisons=comparisons,
+        tracking=tracking,
+        xcorr=xcorr,
+        extra_columns=extra,
+        calibration=calibration,
+        notes=notes,
+        dt_s=env.dt_s,
+        v_max_mps=env.v_max_mps,
+        omega_max_radps=env.omega_max_radps,
+    )

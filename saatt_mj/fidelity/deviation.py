@@ -27,7 +27,9 @@ RESAMPLE_SPACING_M = 0.05
 RESAMPLE_MAX_POINTS = 600
 
 
-def load_trajectory(run_dir: Path, scenario: str, method: str, seed: int) -> dict[str, np.ndarray] | None:
+def load_trajectory(
+    run_dir: Path, scenario: str, method: str, seed: int
+) -> dict[str, np.ndarray] | None:
     """The arrays of one episode's ``trajectories/<name>.npz`` (None if missing)."""
     path = Path(run_dir) / "trajectories" / f"{episode_name(scenario, method, seed)}.npz"
     if not path.is_file():
@@ -139,7 +141,9 @@ def _flip(a: bool, b: bool) -> str:
     return "lost" if a and not b else "gained"
 
 
-def episode_deviation(pair: Pair, world_traj: dict[str, np.ndarray], model_traj: dict[str, np.ndarray]) -> dict[str, Any]:
+def episode_deviation(
+    pair: Pair, world_traj: dict[str, np.ndarray], model_traj: dict[str, np.ndarray]
+) -> dict[str, Any]:
     """The deviation row of one paired episode (differences are world minus model)."""
     xa, xb = _xy(world_traj), _xy(model_traj)
     err = aligned_position_error(xa, xb)
@@ -149,7 +153,9 @@ def episode_deviation(pair: Pair, world_traj: dict[str, np.ndarray], model_traj:
         "seed": pair.seed,
         "pos_err_mean_m": float(err.mean()) if len(err) else math.nan,
         "pos_err_max_m": float(err.max()) if len(err) else math.nan,
-        "pos_err_final_m": float(np.linalg.norm(xa[-1] - xb[-1])) if len(xa) and len(xb) else math.nan,
+        "pos_err_final_m": float(np.linalg.norm(xa[-1] - xb[-1]))
+        if len(xa) and len(xb)
+        else math.nan,
         "frechet_m": path_shape_distance(xa, xb),
         "travel_time_world_s": as_float(pair.world_row.get("travel_time")),
         "travel_time_model_s": as_float(pair.model_row.get("travel_time")),
@@ -158,7 +164,10 @@ def episode_deviation(pair: Pair, world_traj: dict[str, np.ndarray], model_traj:
     for key in METRIC_KEYS:
         a, b = as_float(pair.world_row.get(key)), as_float(pair.model_row.get(key))
         out[f"d_{key}"] = a - b if (math.isfinite(a) and math.isfinite(b)) else math.nan
-    sa, sb = as_float(pair.world_row.get("success")) > 0.5, as_float(pair.model_row.get("success")) > 0.5
+    sa, sb = (
+        as_float(pair.world_row.get("success")) > 0.5,
+        as_float(pair.model_row.get("success")) > 0.5,
+    )
     ca = as_float(pair.world_row.get("collision_count")) == 0
     cb = as_float(pair.model_row.get("collision_count")) == 0
     out["success_world"], out["success_model"] = int(sa), int(sb)

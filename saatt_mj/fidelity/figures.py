@@ -24,7 +24,11 @@ from saatt_mj.eval.store import as_float
 from saatt_mj.fidelity.deviation import load_trajectory
 from saatt_mj.fidelity.tracking import commanded_series
 
-MODEL_STYLE = {"2d": ("#1f77b4", "--"), "2d-calibrated": ("#2ca02c", ":"), "mujoco": ("#d62728", "-.")}
+MODEL_STYLE = {
+    "2d": ("#1f77b4", "--"),
+    "2d-calibrated": ("#2ca02c", ":"),
+    "mujoco": ("#d62728", "-."),
+}
 WORLD_COLOR = "#222222"
 
 
@@ -54,7 +58,9 @@ def representative_seeds(rows: list[dict[str, Any]]) -> dict[str, int]:
     """Per scenario, the seed whose mean (over methods) position error is nearest the median."""
     by: dict[str, dict[int, list[float]]] = {}
     for r in rows:
-        by.setdefault(r["scenario"], {}).setdefault(int(r["seed"]), []).append(as_float(r["pos_err_mean_m"]))
+        by.setdefault(r["scenario"], {}).setdefault(int(r["seed"]), []).append(
+            as_float(r["pos_err_mean_m"])
+        )
     out = {}
     for sc, seeds in by.items():
         means = {s: float(np.nanmean(v)) for s, v in seeds.items() if np.any(np.isfinite(v))}
@@ -92,16 +98,28 @@ def trajectory_figures(res: Any, fig_dir: Path) -> list[Path]:
                 c, ls = _style(comp.model, i)
                 ax.plot(tm["x"], tm["y"], color=c, ls=ls, lw=1.5, label=comp.model)
             ax.plot(tw["x"][0], tw["y"][0], "s", color="k", ms=5)
-            row = next((r for r in comp0.rows if r["scenario"] == sc and r["method"] == m
-                        and int(r["seed"]) == seed), None)
-            sub = f"\nerr {row['pos_err_mean_m']:.2f} m, Fréchet {row['frechet_m']:.2f} m" if row else ""
+            row = next(
+                (
+                    r
+                    for r in comp0.rows
+                    if r["scenario"] == sc and r["method"] == m and int(r["seed"]) == seed
+                ),
+                None,
+            )
+            sub = (
+                f"\nerr {row['pos_err_mean_m']:.2f} m, Fréchet {row['frechet_m']:.2f} m"
+                if row
+                else ""
+            )
             ax.set_title(f"{display(m)}{sub}", fontsize=9)
             ax.set_aspect("equal")
             ax.set_xlim(0, 10)
             ax.set_ylim(0, 10)
             ax.tick_params(labelsize=7)
         axes[0][0].legend(fontsize=7, loc="lower right")
-        fig.suptitle(f"Scenario {sc}, seed {seed}: {res.world.backend} (solid) vs models", fontsize=10)
+        fig.suptitle(
+            f"Scenario {sc}, seed {seed}: {res.world.backend} (solid) vs models", fontsize=10
+        )
         paths.append(_save(fig, fig_dir / f"traj_{sc}.png"))
     return paths
 
@@ -110,26 +128,41 @@ def deviation_box(res: Any, fig_dir: Path) -> list[Path]:
     plt = _plt()
     if not res.comparisons or not any(c.rows for c in res.comparisons):
         return []
-    keys = [("pos_err_mean_m", "mean position error (m)"), ("frechet_m", "Fréchet distance (m)"),
-            ("travel_time_diff_s", f"travel time {res.world.backend} - model (s)")]
+    keys = [
+        ("pos_err_mean_m", "mean position error (m)"),
+        ("frechet_m", "Fréchet distance (m)"),
+        ("travel_time_diff_s", f"travel time {res.world.backend} - model (s)"),
+    ]
     rows0 = res.comparisons[0].rows
     groups = list(dict.fromkeys((r["scenario"], r["method"]) for r in rows0))
-    fig, axes = plt.subplots(len(keys), 1, figsize=(max(6, 0.55 * len(groups) * len(res.comparisons) + 2), 2.6 * len(keys)),
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        len(keys),
+        1,
+        figsize=(max(6, 0.55 * len(groups) * len(res.comparisons) + 2), 2.6 * len(keys)),
+        squeeze=False,
+    )
     n = len(res.comparisons)
     width = 0.8 / n
     for ax, (key, label) in zip(axes[:, 0], keys, strict=True):
         for i, comp in enumerate(res.comparisons):
             data = []
             for g in groups:
-                v = np.array([as_float(r[key]) for r in comp.rows if (r["scenario"], r["method"]) == g])
+                v = np.array(
+                    [as_float(r[key]) for r in comp.rows if (r["scenario"], r["method"]) == g]
+                )
                 data.append(v[np.isfinite(v)] if len(v) else np.array([]))
             pos = np.arange(len(groups)) + (i - (n - 1) / 2) * width
             c, _ = _style(comp.model, i)
             keep = [k for k, d in enumerate(data) if len(d)]
             if keep:
-                bp = ax.boxplot([data[k] for k in keep], positions=pos[keep], widths=width * 0.9,
-                                patch_artist=True, showfliers=True, flierprops={"markersize": 2})
+                bp = ax.boxplot(
+                    [data[k] for k in keep],
+                    positions=pos[keep],
+                    widths=width * 0.9,
+                    patch_artist=True,
+                    showfliers=True,
+                    flierprops={"markersize": 2},
+                )
                 for b in bp["boxes"]:
                     b.set_facecolor(c)
                     b.set_alpha(0.55)
@@ -148,7 +181,9 @@ def deviation_box(res: Any, fig_dir: Path) -> list[Path]:
 
 def _rep_episode(rows: list[dict[str, Any]], method: str) -> dict[str, Any] | None:
     """The method's episode with the median v tracking rmse (prefer ones with pedestrians)."""
-    cand = [r for r in rows if r["method"] == method and math.isfinite(as_float(r["track_rmse_v_mps"]))]
+    cand = [
+        r for r in rows if r["method"] == method and math.isfinite(as_float(r["track_rmse_v_mps"]))
+    ]
     if not cand:
         return None
     cand.sort(key=lambda r: (as_float(r["track_rmse_v_mps"]), r["scenario"], r["seed"]))
@@ -161,7 +196,9 @@ def tracking_figure(res: Any, backend: str, run_path: Path, fig_dir: Path) -> li
     methods = list(dict.fromkeys(r["method"] for r in rows))
     if not methods:
         return []
-    fig, axes = plt.subplots(len(methods), 3, figsize=(13, 2.4 * len(methods)), squeeze=False, layout="constrained")
+    fig, axes = plt.subplots(
+        len(methods), 3, figsize=(13, 2.4 * len(methods)), squeeze=False, layout="constrained"
+    )
     for row_ax, m in zip(axes, methods, strict=True):
         ep = _rep_episode(rows, m)
         if ep is None:
@@ -176,7 +213,9 @@ def tracking_figure(res: Any, backend: str, run_path: Path, fig_dir: Path) -> li
         row_ax[0].plot(tc, s["u_v"], color="#1f77b4", lw=1.2, label="commanded")
         row_ax[0].plot(t, s["x_v"], color="#d62728", lw=1.2, label="achieved")
         row_ax[0].set_ylabel(f"{display(m)}\nv (m/s)", fontsize=8)
-        row_ax[0].set_title(f"{ep['scenario']} seed {ep['seed']}: rmse {ep['track_rmse_v_mps']:.3f} m/s", fontsize=8)
+        row_ax[0].set_title(
+            f"{ep['scenario']} seed {ep['seed']}: rmse {ep['track_rmse_v_mps']:.3f} m/s", fontsize=8
+        )
         row_ax[1].plot(tc, s["u_w"], color="#1f77b4", lw=1.2, label="commanded")
         row_ax[1].plot(t, s["x_w"], color="#d62728", lw=1.2, label="achieved")
         row_ax[1].set_ylabel("omega (rad/s)", fontsize=8)
@@ -185,8 +224,14 @@ def tracking_figure(res: Any, backend: str, run_path: Path, fig_dir: Path) -> li
         for w, c in (("v", "#1f77b4"), ("omega", "#ff7f0e")):
             vals = np.asarray(xc.get(w, []), float)
             if len(vals):
-                row_ax[2].plot(np.arange(len(vals)) * res.dt_s, vals, "o-", color=c, ms=3,
-                               label=f"d{w} (all episodes)")
+                row_ax[2].plot(
+                    np.arange(len(vals)) * res.dt_s,
+                    vals,
+                    "o-",
+                    color=c,
+                    ms=3,
+                    label=f"d{w} (all episodes)",
+                )
         row_ax[2].set_ylabel("cross-corr.", fontsize=8)
         row_ax[2].set_ylim(-0.2, 1.05)
         for ax in row_ax:
@@ -207,8 +252,11 @@ def tracking_summary(res: Any, fig_dir: Path) -> list[Path]:
     methods = list(dict.fromkeys(r["method"] for b in backends for r in res.tracking[b]))
     if not methods:
         return []
-    keys = [("track_rmse_v_mps", "v rmse (m/s)"), ("track_rmse_omega_radps", "omega rmse (rad/s)"),
-            ("track_latency_omega_steps", "omega latency (steps)")]
+    keys = [
+        ("track_rmse_v_mps", "v rmse (m/s)"),
+        ("track_rmse_omega_radps", "omega rmse (rad/s)"),
+        ("track_latency_omega_steps", "omega latency (steps)"),
+    ]
     fig, axes = plt.subplots(1, len(keys), figsize=(4.2 * len(keys), 3.0), squeeze=False)
     width = 0.8 / max(1, len(backends))
     for ax, (key, label) in zip(axes[0], keys, strict=True):
@@ -219,8 +267,14 @@ def tracking_summary(res: Any, fig_dir: Path) -> list[Path]:
                 v = v[np.isfinite(v)]
                 med.append(float(np.median(v)) if len(v) else 0.0)
             c = WORLD_COLOR if b == res.world.backend else _style(b, i)[0]
-            ax.bar(np.arange(len(methods)) + (i - (len(backends) - 1) / 2) * width, med, width * 0.9,
-                   color=c, alpha=0.7, label=b)
+            ax.bar(
+                np.arange(len(methods)) + (i - (len(backends) - 1) / 2) * width,
+                med,
+                width * 0.9,
+                color=c,
+                alpha=0.7,
+                label=b,
+            )
         ax.set_xticks(np.arange(len(methods)))
         ax.set_xticklabels([display(m) for m in methods], fontsize=8)
         ax.set_title(f"median {label}", fontsize=9)
@@ -239,10 +293,14 @@ def calibration_figure(res: Any, fig_dir: Path) -> list[Path]:
     for i, name in enumerate(("2d", "2d-calibrated")):
         data = []
         for sc in scen:
-            v = np.array([as_float(r["pos_err_mean_m"]) for r in comps[name].rows if r["scenario"] == sc])
+            v = np.array(
+                [as_float(r["pos_err_mean_m"]) for r in comps[name].rows if r["scenario"] == sc]
+            )
             data.append(v[np.isfinite(v)])
         pos = np.arange(len(scen)) + (i - 0.5) * 0.38
-        bp = ax.boxplot(data, positions=pos, widths=0.34, patch_artist=True, flierprops={"markersize": 2})
+        bp = ax.boxplot(
+            data, positions=pos, widths=0.34, patch_artist=True, flierprops={"markersize": 2}
+        )
         for b in bp["boxes"]:
             b.set_facecolor(_style(name, i)[0])
             b.set_alpha(0.6)

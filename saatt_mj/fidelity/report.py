@@ -111,8 +111,16 @@ def calibration_gain(res: Any) -> dict[str, Any] | None:
         for key in ("pos_err_mean_m", "frechet_m", "travel_time_diff_s"):
             f = (lambda r: True) if sc == "all" else (lambda r, sc=sc: r["scenario"] == sc)  # noqa: E731
             absval = key == "travel_time_diff_s"
-            before = _median([abs(as_float(r[key])) if absval else r[key] for r in comps["2d"].rows if f(r)])
-            after = _median([abs(as_float(r[key])) if absval else r[key] for r in comps["2d-calibrated"].rows if f(r)])
+            before = _median(
+                [abs(as_float(r[key])) if absval else r[key] for r in comps["2d"].rows if f(r)]
+            )
+            after = _median(
+                [
+                    abs(as_float(r[key])) if absval else r[key]
+                    for r in comps["2d-calibrated"].rows
+                    if f(r)
+                ]
+            )
             closed = 1.0 - after / before if before > 1e-12 else math.nan
             item[key] = {"before": before, "after": after, "closed": closed}
         out["per_scenario"][sc] = item
@@ -140,7 +148,10 @@ def _cell(cls: str, ranking: str | None) -> str:
 
 def build_markdown(res: Any, summaries: dict[str, Any], figs: list[Path]) -> str:
     w = res.world.backend
-    L: list[str] = [f"# Physics fidelity: {w} against {', '.join(c.model for c in res.comparisons)}", ""]
+    L: list[str] = [
+        f"# Physics fidelity: {w} against {', '.join(c.model for c in res.comparisons)}",
+        "",
+    ]
     cfg = res.world.cfg
     L += [
         f"- suite **{cfg.suite}**, scenarios {', '.join(cfg.scenario_names)}, methods "
@@ -150,9 +161,14 @@ def build_markdown(res: Any, summaries: dict[str, Any], figs: list[Path]) -> str
         f"config `{cfg.config_hash()}`)",
     ]
     for b, run in res.models.items():
-        L.append(f"- model: **{b}** (`{run.path}`, {'reused' if run.reused else 'run now'}, config `{run.cfg.config_hash()}`)")
-    L += [f"- differences are **{w} minus model**; a success or collision-free flip is *lost* where the "
-          f"model has it and {w} does not", ""]
+        L.append(
+            f"- model: **{b}** (`{run.path}`, {'reused' if run.reused else 'run now'}, config `{run.cfg.config_hash()}`)"
+        )
+    L += [
+        f"- differences are **{w} minus model**; a success or collision-free flip is *lost* where the "
+        f"model has it and {w} does not",
+        "",
+    ]
     for n in res.notes:
         L.append(f"> note: {n}")
     if res.notes:
@@ -175,132 +191,205 @@ def build_markdown(res: Any, summaries: dict[str, Any], figs: list[Path]) -> str
     cg = summaries.get("calibration")
     if cg:
         a = cg["per_scenario"]["all"]["pos_err_mean_m"]
-        L.append(f"- **calibration** closes {_num(100 * a['closed'], 0)} % of the median position error "
-                 f"({_num(a['before'])} m -> {_num(a['after'])} m); Table I cells changed "
-                 f"{cg['cells_changed_before']} -> {cg['cells_changed_after']} of {cg['n_cells']}, colour changes "
-                 f"{cg['colour_changed_before']} -> {cg['colour_changed_after']}")
+        L.append(
+            f"- **calibration** closes {_num(100 * a['closed'], 0)} % of the median position error "
+            f"({_num(a['before'])} m -> {_num(a['after'])} m); Table I cells changed "
+            f"{cg['cells_changed_before']} -> {cg['cells_changed_after']} of {cg['n_cells']}, colour changes "
+            f"{cg['colour_changed_before']} -> {cg['colour_changed_after']}"
+        )
     L.append("")
 
     for comp in res.comparisons:
-        L += [f"## Deviation per scenario and method: {w} vs {comp.model}", "",
-              "Medians over the paired seeds. Position error is time-aligned (the shorter run padded with "
-              "its last pose); Fréchet is the discrete Fréchet distance of the paths resampled every 5 cm "
-              "(timing-free).", "",
-              "| Scenario | Method | n | pos. err mean (m) | pos. err max (m) | Fréchet (m) | Δ travel time (s) | "
-              "success lost/gained | collision-free lost/gained |",
-              "|---|---|---|---|---|---|---|---|---|"]
+        L += [
+            f"## Deviation per scenario and method: {w} vs {comp.model}",
+            "",
+            "Medians over the paired seeds. Position error is time-aligned (the shorter run padded with "
+            "its last pose); Fréchet is the discrete Fréchet distance of the paths resampled every 5 cm "
+            "(timing-free).",
+            "",
+            "| Scenario | Method | n | pos. err mean (m) | pos. err max (m) | Fréchet (m) | Δ travel time (s) | "
+            "success lost/gained | collision-free lost/gained |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
         for s in summaries["deviation"][comp.model]:
-            L.append(f"| {s['scenario']} | {display(s['method'])} | {s['n']} | {_num(s['pos_err_mean_m'])} | "
-                     f"{_num(s['pos_err_max_m'])} | {_num(s['frechet_m'])} | {_num(s['travel_time_diff_s'], 2)} | "
-                     f"{s['success_lost']}/{s['success_gained']} | {s['cfree_lost']}/{s['cfree_gained']} |")
-        L += ["", f"Median difference of each Table I metric ({w} minus {comp.model}):", "",
-              "| Scenario | Method | " + " | ".join(m.label for m in METRICS) + " |",
-              "|---|---|" + "---|" * len(METRICS)]
+            L.append(
+                f"| {s['scenario']} | {display(s['method'])} | {s['n']} | {_num(s['pos_err_mean_m'])} | "
+                f"{_num(s['pos_err_max_m'])} | {_num(s['frechet_m'])} | {_num(s['travel_time_diff_s'], 2)} | "
+                f"{s['success_lost']}/{s['success_gained']} | {s['cfree_lost']}/{s['cfree_gained']} |"
+            )
+        L += [
+            "",
+            f"Median difference of each Table I metric ({w} minus {comp.model}):",
+            "",
+            "| Scenario | Method | " + " | ".join(m.label for m in METRICS) + " |",
+            "|---|---|" + "---|" * len(METRICS),
+        ]
         for s in summaries["deviation"][comp.model]:
-            L.append(f"| {s['scenario']} | {display(s['method'])} | "
-                     + " | ".join(_num(s[f'd_{m.key}']) for m in METRICS) + " |")
+            L.append(
+                f"| {s['scenario']} | {display(s['method'])} | "
+                + " | ".join(_num(s[f"d_{m.key}"]) for m in METRICS)
+                + " |"
+            )
         L.append("")
 
-    L += ["## What causes it: command tracking", "",
-          "Commanded speed = the integral of the commanded acceleration clipped to [0, v_max] (as the "
-          "kinematic model and the MuJoCo adapter do); commanded yaw rate = the clipped omega command. "
-          "rmse compares the achieved state one step after each command with its target (0 on the ideal "
-          "2D world). Latency = the lag of the peak cross-correlation of commanded and achieved increments "
-          "(steps of 0.1 s). Cruise ratio = achieved / commanded speed where the command is above half "
-          "v_max (slip, speed limits); turn ratio likewise for |omega| commands above 20 % of omega_max; "
-          "'v short' = share of steps more than 0.1 m/s below the commanded speed; 'accel short' = share of "
-          "steps whose achieved acceleration is under half the commanded one (acceleration or torque limit).", ""]
+    L += [
+        "## What causes it: command tracking",
+        "",
+        "Commanded speed = the integral of the commanded acceleration clipped to [0, v_max] (as the "
+        "kinematic model and the MuJoCo adapter do); commanded yaw rate = the clipped omega command. "
+        "rmse compares the achieved state one step after each command with its target (0 on the ideal "
+        "2D world). Latency = the lag of the peak cross-correlation of commanded and achieved increments "
+        "(steps of 0.1 s). Cruise ratio = achieved / commanded speed where the command is above half "
+        "v_max (slip, speed limits); turn ratio likewise for |omega| commands above 20 % of omega_max; "
+        "'v short' = share of steps more than 0.1 m/s below the commanded speed; 'accel short' = share of "
+        "steps whose achieved acceleration is under half the commanded one (acceleration or torque limit).",
+        "",
+    ]
     for b, tsum in summaries["tracking"].items():
-        L += [f"### {b}", "",
-              "| Method | n | v rmse (m/s) | v bias (m/s) | ω rmse (rad/s) | v latency | ω latency | "
-              "pooled v peak lag (corr.) | pooled ω peak lag (corr.) | cruise ratio | turn ratio | v short | ω off | accel short |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        L += [
+            f"### {b}",
+            "",
+            "| Method | n | v rmse (m/s) | v bias (m/s) | ω rmse (rad/s) | v latency | ω latency | "
+            "pooled v peak lag (corr.) | pooled ω peak lag (corr.) | cruise ratio | turn ratio | v short | ω off | accel short |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        ]
         for m, t in tsum.items():
             xc = res.xcorr.get(b, {}).get(m, {})
-            L.append(f"| {display(m)} | {t['n']} | {_num(t['track_rmse_v_mps'])} | {_num(t['track_bias_v_mps'])} | "
-                     f"{_num(t['track_rmse_omega_radps'])} | {_num(t['track_latency_v_steps'], 1)} | "
-                     f"{_num(t['track_latency_omega_steps'], 1)} | {_lag_peak(xc.get('v', []))} | "
-                     f"{_lag_peak(xc.get('omega', []))} | {_num(t['cruise_speed_ratio'], 2)} | "
-                     f"{_num(t['turn_rate_ratio'], 2)} | {_num(t['share_v_short'], 2)} | "
-                     f"{_num(t['share_omega_off'], 2)} | {_num(t['share_accel_short'], 2)} |")
+            L.append(
+                f"| {display(m)} | {t['n']} | {_num(t['track_rmse_v_mps'])} | {_num(t['track_bias_v_mps'])} | "
+                f"{_num(t['track_rmse_omega_radps'])} | {_num(t['track_latency_v_steps'], 1)} | "
+                f"{_num(t['track_latency_omega_steps'], 1)} | {_lag_peak(xc.get('v', []))} | "
+                f"{_lag_peak(xc.get('omega', []))} | {_num(t['cruise_speed_ratio'], 2)} | "
+                f"{_num(t['turn_rate_ratio'], 2)} | {_num(t['share_v_short'], 2)} | "
+                f"{_num(t['share_omega_off'], 2)} | {_num(t['share_accel_short'], 2)} |"
+            )
         L.append("")
     for b, cols in res.extra_columns.items():
         if not cols:
             continue
         run = res.world if b == res.world.backend else res.models[b]
-        L += [f"World-specific columns of the {b} run's episodes.csv (median per method):", "",
-              "| Method | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
+        L += [
+            f"World-specific columns of the {b} run's episodes.csv (median per method):",
+            "",
+            "| Method | " + " | ".join(cols) + " |",
+            "|---|" + "---|" * len(cols),
+        ]
         for m in dict.fromkeys(r["method"] for r in run.rows):
             rs = [r for r in run.rows if r["method"] == m]
-            L.append(f"| {display(m)} | " + " | ".join(_num(_median([r.get(c) for r in rs])) for c in cols) + " |")
+            L.append(
+                f"| {display(m)} | "
+                + " | ".join(_num(_median([r.get(c) for r in rs])) for c in cols)
+                + " |"
+            )
         L.append("")
     if not any(res.extra_columns.values()):
-        L += [f"The {w} run's episodes.csv has no world-specific columns (e.g. saturation shares, caster "
-              "swivel, wheel slip); the shares above are inferred from the trajectories.", ""]
+        L += [
+            f"The {w} run's episodes.csv has no world-specific columns (e.g. saturation shares, caster "
+            "swivel, wheel slip); the shares above are inferred from the trajectories.",
+            "",
+        ]
 
     for comp in res.comparisons:
         t = comp.table
-        L += [f"## Do the conclusions survive? Table I on {w} and on {comp.model}", "",
-              f"Each world's cells from `saatt_mj.eval.stats.analyze` on the {len(comp.pairs)} paired episodes. "
-              "τ = Kendall's tau between the two worlds' mean within-seed method ranks. "
-              f"**{t['n_changed']} of {t['n_cells']} defined cells change** (colour or grouped ranking): "
-              f"{t['n_class_changed']} change colour (the conclusion about SAATT), {t.get('n_order_changed', 0)} keep "
-              f"the colour but order the methods differently, {t.get('n_grouping_changed', 0)} keep the order and "
-              "differ only in which neighbours are significantly apart.", "",
-              f"| Scenario | Metric | {w} | {comp.model} | τ | change |", "|---|---|---|---|---|---|"]
+        L += [
+            f"## Do the conclusions survive? Table I on {w} and on {comp.model}",
+            "",
+            f"Each world's cells from `saatt_mj.eval.stats.analyze` on the {len(comp.pairs)} paired episodes. "
+            "τ = Kendall's tau between the two worlds' mean within-seed method ranks. "
+            f"**{t['n_changed']} of {t['n_cells']} defined cells change** (colour or grouped ranking): "
+            f"{t['n_class_changed']} change colour (the conclusion about SAATT), {t.get('n_order_changed', 0)} keep "
+            f"the colour but order the methods differently, {t.get('n_grouping_changed', 0)} keep the order and "
+            "differ only in which neighbours are significantly apart.",
+            "",
+            f"| Scenario | Metric | {w} | {comp.model} | τ | change |",
+            "|---|---|---|---|---|---|",
+        ]
         for c in t["cells"]:
             if not c["defined"]:
                 continue
-            L.append(f"| {c['scenario']} | {c['label']} | {_cell(c['class_world'], c['ranking_world'])} | "
-                     f"{_cell(c['class_model'], c['ranking_model'])} | {_num(c['kendall_tau'], 2)} | "
-                     f"{('**' + c['change'] + '**') if c['change'] == 'colour' else c['change']} |")
+            L.append(
+                f"| {c['scenario']} | {c['label']} | {_cell(c['class_world'], c['ranking_world'])} | "
+                f"{_cell(c['class_model'], c['ranking_model'])} | {_num(c['kendall_tau'], 2)} | "
+                f"{('**' + c['change'] + '**') if c['change'] == 'colour' else c['change']} |"
+            )
         changed = [c for c in t["cells"] if c["defined"] and c["changed"]]
         L += ["", "Cells that change:" if changed else "No cell changes.", ""]
         for c in changed:
-            L.append(f"- ({c['change']}) {c['scenario']} / {c['label']}: {_cell(c['class_world'], c['ranking_world'])} "
-                     f"on {w} vs {_cell(c['class_model'], c['ranking_model'])} on {comp.model}")
+            L.append(
+                f"- ({c['change']}) {c['scenario']} / {c['label']}: {_cell(c['class_world'], c['ranking_world'])} "
+                f"on {w} vs {_cell(c['class_model'], c['ranking_model'])} on {comp.model}"
+            )
         L.append("")
 
     if res.calibration is not None:
         resp = res.calibration["response"]
         fit = res.calibration.get("fit")
-        L += ["## Calibrated 2D model", "",
-              f"`{res.calibration['path']}`: tau_v = {resp.tau_v_s:.3f} s, tau_omega = {resp.tau_omega_s:.3f} s, "
-              f"dead time {resp.delay_steps} step(s) ({resp.source})."]
+        L += [
+            "## Calibrated 2D model",
+            "",
+            f"`{res.calibration['path']}`: tau_v = {resp.tau_v_s:.3f} s, tau_omega = {resp.tau_omega_s:.3f} s, "
+            f"dead time {resp.delay_steps} step(s) ({resp.source}).",
+        ]
         if fit:
-            L += ["", f"Fitted on {fit['n_episodes']} {w} episodes ({fit['n_steps']} steps; "
-                  f"{fit.get('n_excluded_contact', 0)} episodes with pedestrian or wall contact left out, since a "
-                  "pinned chair's commanded speed runs away from its measured one) with "
-                  "`saatt_mj.world2d.response.fit_time_constant` per candidate dead time; relative residual "
-                  "(rmse / sd of the measured increments) summed over v and omega:", "",
-                  "| dead time (steps) | tau_v (s) | tau_omega (s) | rmse v | rmse ω | score |",
-                  "|---|---|---|---|---|---|"]
+            L += [
+                "",
+                f"Fitted on {fit['n_episodes']} {w} episodes ({fit['n_steps']} steps; "
+                f"{fit.get('n_excluded_contact', 0)} episodes with pedestrian or wall contact left out, since a "
+                "pinned chair's commanded speed runs away from its measured one) with "
+                "`saatt_mj.world2d.response.fit_time_constant` per candidate dead time; relative residual "
+                "(rmse / sd of the measured increments) summed over v and omega:",
+                "",
+                "| dead time (steps) | tau_v (s) | tau_omega (s) | rmse v | rmse ω | score |",
+                "|---|---|---|---|---|---|",
+            ]
             for tr in fit["trials"]:
-                L.append(f"| {tr['delay_steps']} | {_tau(tr['tau_v_s'])} | {_tau(tr['tau_omega_s'])} | "
-                         f"{_num(tr['rmse_v'], 4)} | {_num(tr['rmse_omega'], 4)} | {_num(tr['score'])} |")
+                L.append(
+                    f"| {tr['delay_steps']} | {_tau(tr['tau_v_s'])} | {_tau(tr['tau_omega_s'])} | "
+                    f"{_num(tr['rmse_v'], 4)} | {_num(tr['rmse_omega'], 4)} | {_num(tr['score'])} |"
+                )
         pm = res.calibration.get("per_method") or {}
         if pm:
-            L += ["", "The same fit per method (does the response depend on how a method drives?):", "",
-                  "| Method | tau_v (s) | tau_omega (s) | dead time | steps |", "|---|---|---|---|---|"]
+            L += [
+                "",
+                "The same fit per method (does the response depend on how a method drives?):",
+                "",
+                "| Method | tau_v (s) | tau_omega (s) | dead time | steps |",
+                "|---|---|---|---|---|",
+            ]
             for m, f in pm.items():
-                L.append(f"| {display(m)} | {_tau(f['tau_v_s'])} | {_tau(f['tau_omega_s'])} | {f['delay_steps']} | {f['n_steps']} |")
-        L += ["", "The response model has no limits beyond the 2D world's v_max and omega_max; the cruise "
-              "and turn ratios above show whether the physics chair reaches them.", "",
-              f"Two offsets bound what a drive-response fit can close. The fitted lag makes the chair trail "
-              f"the ideal 2D chair, once both cruise at v_max, by v_max dt (1 - g) / g = "
-              f"{_trail(res, resp):.3f} m (g = 1 - exp(-dt / tau_v), the per-step gain; this the calibration "
-              f"models). The 2D world's semi-implicit Euler step (x += v[k+1] dt) leads a continuously "
-              f"integrated chair by v_max dt / 2 = {res.v_max_mps * res.dt_s / 2:.3f} m once it has "
-              "accelerated to v_max (this it does not).", ""]
+                L.append(
+                    f"| {display(m)} | {_tau(f['tau_v_s'])} | {_tau(f['tau_omega_s'])} | {f['delay_steps']} | {f['n_steps']} |"
+                )
+        L += [
+            "",
+            "The response model has no limits beyond the 2D world's v_max and omega_max; the cruise "
+            "and turn ratios above show whether the physics chair reaches them.",
+            "",
+            f"Two offsets bound what a drive-response fit can close. The fitted lag makes the chair trail "
+            f"the ideal 2D chair, once both cruise at v_max, by v_max dt (1 - g) / g = "
+            f"{_trail(res, resp):.3f} m (g = 1 - exp(-dt / tau_v), the per-step gain; this the calibration "
+            f"models). The 2D world's semi-implicit Euler step (x += v[k+1] dt) leads a continuously "
+            f"integrated chair by v_max dt / 2 = {res.v_max_mps * res.dt_s / 2:.3f} m once it has "
+            "accelerated to v_max (this it does not).",
+            "",
+        ]
         if cg:
-            L += ["How much of the deviation the calibration removes (medians; travel time as |Δ|):", "",
-                  "| Scenario | pos. err before (m) | after (m) | closed | Fréchet before | after | closed | "
-                  "abs. Δ travel time before (s) | after | closed |", "|---|---|---|---|---|---|---|---|---|---|"]
+            L += [
+                "How much of the deviation the calibration removes (medians; travel time as |Δ|):",
+                "",
+                "| Scenario | pos. err before (m) | after (m) | closed | Fréchet before | after | closed | "
+                "abs. Δ travel time before (s) | after | closed |",
+                "|---|---|---|---|---|---|---|---|---|---|",
+            ]
             for sc, item in cg["per_scenario"].items():
                 cells = []
                 for k in ("pos_err_mean_m", "frechet_m", "travel_time_diff_s"):
                     v = item[k]
-                    cells += [_num(v["before"]), _num(v["after"]), f"{_num(100 * v['closed'], 0)} %"]
+                    cells += [
+                        _num(v["before"]),
+                        _num(v["after"]),
+                        f"{_num(100 * v['closed'], 0)} %",
+                    ]
                 L.append(f"| {sc} | " + " | ".join(cells) + " |")
             L.append("")
 
@@ -328,12 +417,27 @@ def write_report(res: Any) -> list[Path]:
     calib = None
     if res.calibration is not None:
         r = res.calibration["response"]
-        calib = {"tau_v_s": r.tau_v_s, "tau_omega_s": r.tau_omega_s, "delay_steps": r.delay_steps,
-                 "source": r.source, "path": res.calibration["path"], "fit": res.calibration.get("fit"),
-                 "per_method": res.calibration.get("per_method")}
-    write_json(out / "fidelity.json", {
-        "world": res.world.backend, "models": list(res.models), "n_pairs": {c.model: len(c.rows) for c in res.comparisons},
-        "summaries": summaries, "tables": tables, "calibration": calib, "xcorr": res.xcorr,
-        "extra_columns": res.extra_columns, "notes": res.notes,
-    })
+        calib = {
+            "tau_v_s": r.tau_v_s,
+            "tau_omega_s": r.tau_omega_s,
+            "delay_steps": r.delay_steps,
+            "source": r.source,
+            "path": res.calibration["path"],
+            "fit": res.calibration.get("fit"),
+            "per_method": res.calibration.get("per_method"),
+        }
+    write_json(
+        out / "fidelity.json",
+        {
+            "world": res.world.backend,
+            "models": list(res.models),
+            "n_pairs": {c.model: len(c.rows) for c in res.comparisons},
+            "summaries": summaries,
+            "tables": tables,
+            "calibration": calib,
+            "xcorr": res.xcorr,
+            "extra_columns": res.extra_columns,
+            "notes": res.notes,
+        },
+    )
     return [out / "fidelity.csv", out / "fidelity.md", out / "fidelity.json", *figs]

@@ -27,8 +27,15 @@ CODE_STAMP = "fidelity_code.json"
 # What decides an episode's result besides the run config: the worlds, the methods, the
 # metrics and the episode loop (sources), and the MJCF models.
 _CODE_GLOBS = (
-    "world2d/**/*.py", "physics/**/*.py", "nav/**/*.py", "hypotheses/**/*.py",
-    "scenarios/**/*.py", "metrics/**/*.py", "worlds.py", "params.py", "types.py",
+    "world2d/**/*.py",
+    "physics/**/*.py",
+    "nav/**/*.py",
+    "hypotheses/**/*.py",
+    "scenarios/**/*.py",
+    "metrics/**/*.py",
+    "worlds.py",
+    "params.py",
+    "types.py",
     "eval/episode.py",
 )
 
@@ -64,7 +71,9 @@ def _stamp(path: Path) -> str | None:
 def _write_stamp(path: Path, code: str) -> None:
     from saatt_mj.eval.store import write_json
 
-    write_json(path / CODE_STAMP, {"code": code, "what": list(_CODE_GLOBS) + ["assets/mjcf/**/*.xml"]})
+    write_json(
+        path / CODE_STAMP, {"code": code, "what": list(_CODE_GLOBS) + ["assets/mjcf/**/*.xml"]}
+    )
 
 
 @dataclass
@@ -77,9 +86,17 @@ class BackendRun:
     run_json: dict[str, Any] | None
 
 
-def make_config(suite: str, backend: str, *, scenarios: Any = None, methods: Any = None,
-                seeds: Any = None, hypotheses: str | None = None, llm: str | None = None,
-                params_file: str | None = None) -> RunConfig:
+def make_config(
+    suite: str,
+    backend: str,
+    *,
+    scenarios: Any = None,
+    methods: Any = None,
+    seeds: Any = None,
+    hypotheses: str | None = None,
+    llm: str | None = None,
+    params_file: str | None = None,
+) -> RunConfig:
     """The suite resolved for ``backend`` (recordings off: fidelity does not need them).
 
     ``saatt_mj.eval.suite`` may not list ``2d-calibrated`` among its backends yet; the
@@ -94,9 +111,17 @@ def make_config(suite: str, backend: str, *, scenarios: Any = None, methods: Any
     as_backend = backend
     if backend == "2d-calibrated" and backend not in suite_mod.BACKENDS:
         as_backend = "2d"
-    cfg = resolve(load_suite(suite), backend=as_backend, scenarios=scenarios, methods=methods,
-                  seeds=seeds, hypotheses=hypotheses, llm=llm, params_file=params_file,
-                  record=False)
+    cfg = resolve(
+        load_suite(suite),
+        backend=as_backend,
+        scenarios=scenarios,
+        methods=methods,
+        seeds=seeds,
+        hypotheses=hypotheses,
+        llm=llm,
+        params_file=params_file,
+        record=False,
+    )
     if as_backend != backend:
         cfg = replace(cfg, backend=backend)
     return cfg
@@ -108,8 +133,15 @@ def _calibration_now() -> Any:
     return load_or_none(worlds.calibration_path())
 
 
-def ensure_run(cfg: RunConfig, path: Path, *, workers: int | None = 1, progress: bool = False,
-               log: Any = None, keep_stale: bool = False) -> BackendRun:
+def ensure_run(
+    cfg: RunConfig,
+    path: Path,
+    *,
+    workers: int | None = 1,
+    progress: bool = False,
+    log: Any = None,
+    keep_stale: bool = False,
+) -> BackendRun:
     """Reuse, resume or start the run of ``cfg`` in ``path``; returns its rows.
 
     A run made by other code (``fidelity_code.json``, see :func:`code_fingerprint`) is
@@ -153,10 +185,11 @@ def ensure_run(cfg: RunConfig, path: Path, *, workers: int | None = 1, progress:
         _write_stamp(path, code)
         n = len(cfg.episodes())
         log(f"running {n} episodes on {cfg.backend} in {path} ({'resume' if old else 'new'})")
-        outcome = run_suite(cfg, path, workers=workers, resume=True,
-                            progress=progress)
-        log(f"{cfg.backend}: {outcome.done}/{outcome.total} episodes ({outcome.ran} run now, "
-            f"{outcome.wall_s:.1f} s)")
+        outcome = run_suite(cfg, path, workers=workers, resume=True, progress=progress)
+        log(
+            f"{cfg.backend}: {outcome.done}/{outcome.total} episodes ({outcome.ran} run now, "
+            f"{outcome.wall_s:.1f} s)"
+        )
         if outcome.interrupted:
             raise KeyboardInterrupt
     else:

@@ -109,15 +109,25 @@ def episode_tracking(
         "share_v_short": float(np.mean(ev[okv] < -0.1)) if okv.any() else math.nan,
         "share_omega_off": float(np.mean(np.abs(ew[okw]) > 0.1)) if okw.any() else math.nan,
         "share_accel_short": (
-            float(np.mean(np.abs(a_ach[oka]) < 0.5 * np.abs(a_cmd[oka]) - 1e-9)
-                  if np.any(np.abs(a_cmd[oka]) > 1e-6) else 0.0)
-            if oka.any() else math.nan
+            float(
+                np.mean(np.abs(a_ach[oka]) < 0.5 * np.abs(a_cmd[oka]) - 1e-9)
+                if np.any(np.abs(a_cmd[oka]) > 1e-6)
+                else 0.0
+            )
+            if oka.any()
+            else math.nan
         ),
     }
 
 
-def pooled_xcorr(trajs: list[dict[str, np.ndarray]], dt_s: float, v_max_mps: float,
-                 omega_max_radps: float, which: str, max_lag: int = MAX_LAG_STEPS) -> np.ndarray:
+def pooled_xcorr(
+    trajs: list[dict[str, np.ndarray]],
+    dt_s: float,
+    v_max_mps: float,
+    omega_max_radps: float,
+    which: str,
+    max_lag: int = MAX_LAG_STEPS,
+) -> np.ndarray:
     """Cross-correlation by lag of many episodes (``which`` = "v" or "omega"), pooled."""
     us, xs = [], []
     gap = np.full(max_lag + 2, np.nan)
