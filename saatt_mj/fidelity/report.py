@@ -232,6 +232,34 @@ def build_markdown(res: Any, summaries: dict[str, Any], figs: list[Path]) -> str
             )
         L.append("")
 
+    for comp in res.comparisons:
+        flips = [r for r in comp.rows if r["success_flip"] or r["collision_free_flip"]]
+        if not flips:
+            continue
+        wrows = {(r["scenario"], r["method"], int(r["seed"])): r for r in res.world.rows}
+        mrun = res.models[comp.model]
+        mrows = {(r["scenario"], r["method"], int(r["seed"])): r for r in mrun.rows}
+        L += [
+            f"### Episodes whose outcome flips: {w} vs {comp.model}",
+            "",
+            f"| Scenario | Method | Seed | success | collision-free | travel time {w} / {comp.model} (s) | "
+            f"collisions {w} / {comp.model} | wall-contact steps {w} / {comp.model} | contact steps {w} | failure {w} |",
+            "|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        for r in flips[:40]:
+            k = (r["scenario"], r["method"], int(r["seed"]))
+            a, b = wrows.get(k, {}), mrows.get(k, {})
+            L.append(
+                f"| {r['scenario']} | {display(r['method'])} | {r['seed']} | {r['success_flip'] or '='} | "
+                f"{r['collision_free_flip'] or '='} | {_num(a.get('travel_time'), 1)} / {_num(b.get('travel_time'), 1)} | "
+                f"{_num(a.get('collision_count'), 0)} / {_num(b.get('collision_count'), 0)} | "
+                f"{_num(a.get('wall_contact_steps'), 0)} / {_num(b.get('wall_contact_steps'), 0)} | "
+                f"{_num(a.get('contact_steps'), 0)} | {a.get('failure_reason') or '–'} |"
+            )
+        if len(flips) > 40:
+            L.append(f"| ... | {len(flips) - 40} more in fidelity.csv | | | | | | | | |")
+        L.append("")
+
     L += [
         "## What causes it: command tracking",
         "",
