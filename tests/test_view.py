@@ -163,3 +163,21 @@ def test_verify_checks_every_recording(run_dir, tmp_path, capsys):
     assert main([str(bad), "--verify"]) == 1
     err = capsys.readouterr().err
     assert "C_astar_2.rrd" in err and "A_astar_0.rrd is" not in err
+
+
+def test_screenshot_command(run_dir, tmp_path, monkeypatch):
+    rrd = run_dir / "recordings" / "A_astar_0.rrd"
+    layout = run_dir / "recordings" / "layout.rbl"
+    monkeypatch.setenv("DISPLAY", ":99")
+    cmd = build_command(rrd, layout, screenshot=tmp_path / "shot.png")
+    assert "--screenshot-to" in cmd.argv and cmd.argv[cmd.argv.index("--bind") + 1] == HOST
+    monkeypatch.delenv("DISPLAY")
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    import shutil
+
+    if shutil.which("xvfb-run"):
+        headless = build_command(rrd, layout, screenshot=tmp_path / "shot.png")
+        assert headless.argv[0].endswith("xvfb-run") and headless.argv[-2:] == ["--renderer", "vulkan"]
+    else:
+        with pytest.raises(RecordingError, match="xvfb-run"):
+            build_command(rrd, layout, screenshot=tmp_path / "shot.png")

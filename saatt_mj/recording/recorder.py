@@ -112,7 +112,7 @@ def default_blueprint(room_width_m: float = 10.0, room_height_m: float = 10.0) -
     """
     W, H = float(room_width_m), float(room_height_m)
     centre = (W / 2, H / 2, 0.0)
-    height = 1.15 * max(W, H) + 2.0
+    height = 0.85 * max(W, H) + 2.0
     series_views = [
         rrb.TimeSeriesView(name="Speed v, v_ref (m/s)", origin="/series", contents=["/series/v", "/series/v_ref"]),
         rrb.TimeSeriesView(name="Yaw rate omega (rad/s)", origin="/series", contents=["/series/omega"]),
@@ -129,9 +129,10 @@ def default_blueprint(room_width_m: float = 10.0, room_height_m: float = 10.0) -
                     origin="/world",
                     eye_controls=rrb.EyeControls3D(
                         kind=rrb.Eye3DKind.Orbital,
-                        position=(W / 2, H / 2 - 0.01, height),
+                        # straight down, with +y as the eye's up: +x right, +y up on screen
+                        position=(W / 2, H / 2, height),
                         look_target=centre,
-                        eye_up=(0.0, 0.0, 1.0),
+                        eye_up=(0.0, 1.0, 0.0),
                     ),
                     line_grid=rrb.LineGrid3D(visible=True, spacing=1.0),
                 ),
@@ -140,7 +141,7 @@ def default_blueprint(room_width_m: float = 10.0, room_height_m: float = 10.0) -
                     origin="/world",
                     eye_controls=rrb.EyeControls3D(
                         kind=rrb.Eye3DKind.Orbital,
-                        position=(W / 2, -0.6 * H, 0.7 * max(W, H)),
+                        position=(W / 2, -0.45 * H, 0.6 * max(W, H)),
                         look_target=centre,
                         eye_up=(0.0, 0.0, 1.0),
                     ),
@@ -155,7 +156,9 @@ def default_blueprint(room_width_m: float = 10.0, room_height_m: float = 10.0) -
             ),
             row_shares=[3, 2],
         ),
-        rrb.TimePanel(timeline="step", expanded=True),
+        rrb.TimePanel(timeline="step", state="expanded"),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
         collapse_panels=False,
     )
 

@@ -106,6 +106,7 @@ def build_command(
     web: bool = False,
     grpc_port: int | None = None,
     web_port: int | None = None,
+    screenshot: Path | None = None,
 ) -> ViewCommand:
     """The rerun command line that shows ``recording`` with ``layout``.
 
@@ -121,6 +122,15 @@ def build_command(
         return ViewCommand(argv, recording, layout, web_url(w, g))
     port = str(grpc_port) if grpc_port is not None else "auto"
     argv = exe + ["--bind", HOST, "--port", port, *files]
+    if screenshot is not None:
+        # one frame of the native viewer, then quit; without a display, inside xvfb-run
+        # (a software renderer needs Vulkan: Mesa's lavapipe, package mesa-vulkan-drivers)
+        argv = exe + ["--bind", HOST, "--port", port, "--window-size", "1800x1000", "--screenshot-to", str(screenshot), *files]
+        if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
+            xvfb = shutil.which("xvfb-run")
+            if xvfb is None:
+                raise RecordingError("--screenshot needs a display, or xvfb-run (package xvfb) to make one")
+            argv = [xvfb, "-a", "-s", "-screen 0 1920x1080x24", *argv, "--renderer", "vulkan"]
     return ViewCommand(argv, recording, layout)
 
 
@@ -136,6 +146,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--port", type=int, default=None, help="gRPC port of rerun's server (default: 9876 or a free one)")
     p.add_argument("--web-port", type=int, default=None, help="HTTP port of the web viewer (default: 9090 or a free one)")
     p.add_argument("--print-command", action="store_true", help="print the rerun command instead of running it")
+    p.add_argument("--screenshot", type=Path, metavar="PNG", help="save a screenshot of the viewer with the layout, then exit")
     p.add_argument(
         "--verify",
         action="store_true",
@@ -194,7 +205,11 @@ def main(argv: list[str] | None = None) -> int:
             raise RecordingError(f"--list needs a run directory, but {path} is not a directory")
         recording = resolve_episode(path, args.episode)
         layout = ensure_layout(recording)
-        cmd = build_command(recording, layout, web=args.web, grpc_port=args.port, web_port=args.web_port)
+        if args.screenshot is not None and args.web:
+            raise RecordingError("--screenshot and --web exclude each other")
+        cmd = build_command(
+            recording, layout, web=args.web, grpc_port=args.port, web_port=args.web_port, screenshot=args.screenshot
+        )
     except RecordingError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
