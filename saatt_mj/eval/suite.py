@@ -4,7 +4,7 @@ A suite file holds (every key optional except ``name``)::
 
     name = "paper"                 # shown in reports; default output runs/<name>
     description = "..."
-    backend = "mujoco"             # "2d" | "mujoco"
+    backend = "mujoco"             # "2d" | "mujoco" | "2d-calibrated"
     scenarios = ["A", "B", "C"]    # names from tasks/ or paths to scenario TOML files
     methods = ["saatt", "astar", "sfm", "ablation"]
     seeds = "0-29"                 # "0-29", "0,3,5", "0-4,10", an integer or a list
@@ -32,12 +32,11 @@ from pathlib import Path
 from typing import Any
 
 from saatt_mj.errors import ConfigError, SaattError
+from saatt_mj.hypotheses import SOURCES
+from saatt_mj.nav import METHODS
 from saatt_mj.params import Params, params_from_dict, params_to_dict
 from saatt_mj.paths import suites_dir
-
-BACKENDS: tuple[str, ...] = ("2d", "mujoco")
-METHODS: tuple[str, ...] = ("saatt", "astar", "sfm", "ablation")
-SOURCES: tuple[str, ...] = ("llm", "heuristic")
+from saatt_mj.worlds import BACKENDS, calibration_path
 
 _SUITE_KEYS = {
     "name",
@@ -340,6 +339,7 @@ class RunConfig:
             "hypotheses": self.hypotheses if "saatt" in self.methods else None,
             "llm": (self.llm or "default") if self.uses_llm else None,
             "params": params_to_dict(self.params),
+            "drive_response": _drive_response(self.backend),
         }
 
     def config_hash(self) -> str:
@@ -355,6 +355,17 @@ class RunConfig:
             "record": self.record,
             "param_overrides": self.param_overrides,
         }
+
+
+def _drive_response(backend: str) -> dict[str, Any] | None:
+    """The calibrated 2D world's fitted response (part of its identity), else None."""
+    if backend != "2d-calibrated":
+        return None
+    from dataclasses import asdict
+
+    from saatt_mj.world2d.response import FirstOrderResponse
+
+    return asdict(FirstOrderResponse.load(calibration_path()))
 
 
 def hash_of(obj: Any) -> str:

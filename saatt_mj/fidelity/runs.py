@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import shutil
 import sys
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -97,23 +97,14 @@ def make_config(
     llm: str | None = None,
     params_file: str | None = None,
 ) -> RunConfig:
-    """The suite resolved for ``backend`` (recordings off: fidelity does not need them).
-
-    ``saatt_mj.eval.suite`` may not list ``2d-calibrated`` among its backends yet; the
-    config is then resolved for ``2d`` and renamed (the runner builds worlds with
-    :func:`saatt_mj.worlds.make_world`, which knows it).
-    """
-    from saatt_mj.eval import suite as suite_mod
+    """The suite resolved for ``backend`` (recordings off: fidelity does not need them)."""
     from saatt_mj.worlds import BACKENDS
 
     if backend not in BACKENDS:
         raise ConfigError(f"unknown backend {backend!r}; valid: {list(BACKENDS)}")
-    as_backend = backend
-    if backend == "2d-calibrated" and backend not in suite_mod.BACKENDS:
-        as_backend = "2d"
-    cfg = resolve(
+    return resolve(
         load_suite(suite),
-        backend=as_backend,
+        backend=backend,
         scenarios=scenarios,
         methods=methods,
         seeds=seeds,
@@ -122,9 +113,6 @@ def make_config(
         params_file=params_file,
         record=False,
     )
-    if as_backend != backend:
-        cfg = replace(cfg, backend=backend)
-    return cfg
 
 
 def _calibration_now() -> Any:
