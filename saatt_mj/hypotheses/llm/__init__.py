@@ -178,6 +178,7 @@ class LLMSource:
                 return self._replay(entry, record)
 
         t0 = time.perf_counter()
+        c0 = time.process_time()
         errors: list[str] = []
         hyps: list[Hypothesis] = []
         counts: list[int] = []
@@ -214,6 +215,7 @@ class LLMSource:
             fallbacks = int(k)
             cacheable = False
         latency = time.perf_counter() - t0
+        cpu_s = time.process_time() - c0
         order = sorted(range(len(hyps)), key=lambda i: -counts[i])
         hyps = [hyps[i] for i in order]
         counts = [counts[i] for i in order]
@@ -226,6 +228,7 @@ class LLMSource:
             raw=raw,
             hypotheses=[{**h.to_dict(), "count": c} for h, c in zip(hyps, counts, strict=True)],
             latency_s=latency,
+            cpu_s=cpu_s,
             tokens_per_s=(gen_tokens / latency) if latency > 0 else 0.0,
             fallbacks=fallbacks,
             errors=errors,

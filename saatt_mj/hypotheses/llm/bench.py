@@ -9,6 +9,7 @@ Run it as ``python -m saatt_mj.hypotheses.llm.bench``.
 from __future__ import annotations
 
 import json
+import os
 import time
 from typing import Any
 
@@ -58,10 +59,12 @@ def measure(
     t0 = time.perf_counter()
     src.warm_up(scenes[0])
     warm_s = time.perf_counter() - t0
-    lat, toks, forwards, distinct, fallbacks = [], [], [], [], 0
+    load_before = os.getloadavg()[0]
+    lat, cpu, toks, forwards, distinct, fallbacks = [], [], [], [], [], 0
     for i, scene in enumerate(scenes):
         res = src.generate(scene, k, temperature, np.random.default_rng(1000 + i), use_cache=False)
         lat.append(res.record["latency_s"])
+        cpu.append(res.record.get("cpu_s", 0.0))
         toks.append(res.record.get("generated_tokens", 0))
         forwards.append(res.record.get("forward_calls", 0))
         distinct.append(len(res.hypotheses))
@@ -78,6 +81,8 @@ def measure(
         "llm_forward_passes_mean": float(np.mean(forwards)),
         "llm_distinct_hypotheses_mean": float(np.mean(distinct)),
         "llm_fallbacks": int(fallbacks),
+        "llm_call_cpu_p50_s": float(np.percentile(cpu, 50)),
+        "load_average_1min": [load_before, os.getloadavg()[0]],
         "llm_warmup_s": warm_s,
         "llm_model": src.model_id,
         "llm_dtype": llm_dtype,

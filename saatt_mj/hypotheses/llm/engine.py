@@ -60,6 +60,8 @@ class EngineStats:
     prefill_s: float = 0.0
     decode_s: float = 0.0
     prefix_cache_hit: bool = False
+    draft_tokens: int = 0
+    draft_accepted: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -77,6 +79,8 @@ class _Row:
     done: bool = False
     complete: bool = False
     parser: Any = None
+    draft: list[int] = field(default_factory=list)  # fed speculatively in the last forward
+    draft_col: int = 0  # mask column of the first draft token
 
 
 # ------------------------------------------------------------------ tokenizer data
@@ -160,9 +164,14 @@ class _Runner:
         return DynamicCache(config=self.model.config)
 
     def forward(
-        self, chunks: list[list[int]], start_pos: list[int], attn: torch.Tensor | None, cache: Any
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Feed each row its chunk; returns (logits at each row's last token, new mask)."""
+        self,
+        chunks: list[list[int]],
+        start_pos: list[int],
+        attn: torch.Tensor | None,
+        cache: Any,
+        n_out: list[int] | None = None,
+    ) -> tuple[list[torch.Tensor], torch.Tensor]:
+        """Feed each row its chunk; returns (per row: logits at its last ``n_out`` tokens, mask)."""
         b = len(chunks)
         width = max(len(c) for c in chunks)
         ids = torch.full((b, width), self.pad_id, dtype=torch.long)
@@ -177,10 +186,14 @@ class _Runner:
             input_ids=ids, attention_mask=mask, position_ids=pos, use_cache=True, **{self.kw: cache}
         )
         hidden = out.last_hidden_state
-        last = torch.tensor([len(c) - 1 for c in chunks])
-        h = hidden[torch.arange(b), last]
-        logits = self.head(h).float()
-        return logits, mask
+        n_out = n_out or [1] * b
+        rows_idx, cols_idx = [], []
+        for r, chunk in enumerate(chunks):
+            for j in range(len(chunk) - n_out[r], len(chunk)):
+                rows_idx.append(r)
+                cols_idx.append(j)
+        logits = self.head(hidden[torch.tensor(rows_idx), torch.tensor(cols_idx)]).float()
+        return list(torch.split(logits, n_out)), mask
 
 
 @dataclass
@@ -241,10 +254,12 @@ def _forced_walk(parser: Any) -> tuple[str, Any, bool]:
         parser = parser.add_character(allowed[0])
 
 
-def _allowed_ids(enforcer: Any, row: _Row, info: _TokenInfo, memo: dict[Any, torch.Tensor]) -> torch.Tensor:
-    """Allowed next-token ids of ``row`` as a tensor (end-of-text removed), memoised."""
-    token_list = enforcer.get_allowed_tokens(row.tokens)
-    parser = enforcer.prefix_states[tuple(row.tokens)].parser
+def _allowed_ids(
+    enforcer: Any, tokens: list[int], info: _TokenInfo, memo: dict[Any, torch.Tensor]
+) -> torch.Tensor:
+    """Allowed next-token ids after ``tokens`` as a tensor (end-of-text removed), memoised."""
+    token_list = enforcer.get_allowed_tokens(tokens)
+    parser = enforcer.prefix_states[tuple(tokens)].parser
     sk = parser.shortcut_key()
     if isinstance(sk, tuple) and len(sk) == 4 and sk[0] == "json_freetext":
         # the free-text list depends only on how many characters may still follow
@@ -259,6 +274,119 @@ def _allowed_ids(enforcer: Any, row: _Row, info: _TokenInfo, memo: dict[Any, tor
     return hit
 
 
+class _NgramIndex:
+    """Prompt-lookup drafts: what followed the latest earlier occurrence of the last n-gram.
+
+    The small model often copies phrases of the few-shot rationales and of the scene
+    text; a draft of those continuations is verified in one forward pass.
+    """
+
+    def __init__(self, corpus: list[int], info: _TokenInfo, orders: tuple[int, ...] = (3, 2)) -> None:
+        self.corpus = corpus
+        self.orders = orders
+        self.index: dict[tuple[int, ...], int] = {}
+        for n in orders:
+            for i in range(len(corpus) - n):
+                self.index[tuple(corpus[i : i + n])] = i + n  # latest occurrence wins
+        bad = torch.zeros(info.vocab_size, dtype=torch.bool)
+        for i, st in enumerate(info.strs):
+            if '"' in st or "\\" in st or "\n" in st or "\ufffd" in st:
+                bad[i] = True
+        bad[info.eos_ids] = True
+        self.bad = bad
+
+    def propose(self, tokens: list[int], length: int) -> list[int]:
+        for n in self.orders:
+            if len(tokens) < n:
+                continue
+            end = self.index.get(tuple(tokens[-n:]))
+            if end is None:
+                continue
+            draft = []
+            for t in self.corpus[end : end + length]:
+                if t >= self.bad.numel() or self.bad[t]:
+                    break
+                draft.append(t)
+            return draft
+        return []
+
+
+def _target_probs(logits: torch.Tensor, allowed: torch.Tensor, temperature: float) -> torch.Tensor:
+    full = torch.zeros(logits.numel(), dtype=torch.float64)
+    sub = logits[allowed].double()
+    if temperature <= 0.0:
+        full[allowed[int(torch.argmax(sub))]] = 1.0
+    else:
+        full[allowed] = torch.softmax(sub / temperature, dim=-1)
+    return full
+
+
+def _sample_full(probs: torch.Tensor, gen: torch.Generator) -> int:
+    cdf = torch.cumsum(probs, dim=0)
+    u = torch.rand(1, generator=gen, dtype=torch.float64) * cdf[-1]
+    return int(torch.searchsorted(cdf, u).clamp_(max=probs.numel() - 1))
+
+
+def _rationale_step(
+    row: _Row,
+    logits: torch.Tensor,
+    enforcer: Any,
+    info: _TokenInfo,
+    tokenizer: Any,
+    settings: SampleSettings,
+    gen: torch.Generator,
+    memo: dict[Any, torch.Tensor],
+) -> tuple[_Row, int]:
+    """One rationale step: verify the row's draft, draw one more token.
+
+    Speculative sampling with a point-mass draft is exact: draft token d is kept with
+    probability p(d); at the first rejection the token is drawn from p without d, and
+    after a fully kept draft one more token is drawn. Returns (child, draft tokens used).
+    """
+    child = _Row(
+        tokens=list(row.tokens),
+        pending=[],
+        count=row.count,
+        next_pos=row.next_pos,
+        text=row.text,
+        rationale_start=row.rationale_start,
+        rationale_tokens=row.rationale_tokens,
+    )
+    out: list[int] = []
+    final: int | None = None
+    for j in range(len(row.draft) + 1):
+        prefix = row.tokens + out
+        allowed = _allowed_ids(enforcer, prefix, info, memo)
+        if row.rationale_start is not None and j == 0 and len(row.text) == row.rationale_start:
+            allowed = allowed[~info.quote_start[allowed]]  # no empty rationale
+        if allowed.numel() == 0:
+            break
+        probs = _target_probs(logits[j], allowed, settings.temperature)
+        if j < len(row.draft):
+            d = row.draft[j]
+            u = float(torch.rand(1, generator=gen, dtype=torch.float64))
+            if u < float(probs[d]):
+                out.append(d)
+                continue
+            probs[d] = 0.0
+            if float(probs.sum()) <= 0.0:
+                break
+        final = _sample_full(probs, gen)
+        break
+    used = 0
+    for d in out:
+        _advance(child, d, enforcer, info, tokenizer, settings, fed=True)
+        used += 1
+        if child.done or child.pending:
+            # the answer ended (or forced text follows) inside the draft: drop the rest
+            return child, used
+    if final is not None:
+        _advance(child, final, enforcer, info, tokenizer, settings)
+    elif not child.done and not child.pending:
+        child.done = True  # no allowed continuation: the answer stays incomplete
+    return child, used
+
+
 class SampleSettings:
     """What a call decodes; part of the replay-cache key (see :meth:`key`)."""
 
@@ -270,6 +398,7 @@ class SampleSettings:
         max_new_tokens: int = 160,
         constrained: bool = True,
         one_sentence: bool = True,
+        speculative: int = 5,
     ) -> None:
         self.k = int(k)
         self.temperature = float(temperature)
@@ -277,6 +406,7 @@ class SampleSettings:
         self.max_new_tokens = int(max_new_tokens)
         self.constrained = bool(constrained)
         self.one_sentence = bool(one_sentence)
+        self.speculative = int(speculative)  # draft length of prompt-lookup decoding (0: off)
 
     def key(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -356,7 +486,7 @@ def _generate(
         cache = runner.new_cache()
         logits, _ = runner.forward([prefix_ids], [0], None, cache)
         stats.forward_calls += 1
-        entry = _PrefixEntry(prefix_ids, cache, logits)
+        entry = _PrefixEntry(prefix_ids, cache, logits[0])
         st.prefixes.clear()
         st.prefixes[key] = entry
     else:
@@ -391,36 +521,44 @@ def _generate(
     finished: list[_Row] = []
     row_logits = logits
     allowed_cache: dict[Any, torch.Tensor] = {}
+    lookup = _NgramIndex(full_ids + start_ids, info) if settings.speculative > 0 else None
     t1 = time.perf_counter()
-    steps = 0
     while rows:
-        steps += 1
         children: list[_Row] = []
         parents: list[int] = []
         for r_idx, row in enumerate(rows):
             lg = row_logits[r_idx]
             in_rationale = row.rationale_start is not None
+            if in_rationale and enforcer is not None:
+                # one draw per row (its samples share the hypothesis), drafts verified
+                child, used = _rationale_step(row, lg, enforcer, info, tok, settings, gen, allowed_cache)
+                stats.draft_tokens += len(row.draft)
+                stats.draft_accepted += used
+                if used < len(row.draft):  # forget the rejected draft tokens
+                    attn[r_idx, row.draft_col + used : row.draft_col + len(row.draft)] = 0
+                if child.done:
+                    finished.append(child)
+                else:
+                    children.append(child)
+                    parents.append(r_idx)
+                continue
             if enforcer is not None:
-                allowed = _allowed_ids(enforcer, row, info, allowed_cache)
-                if in_rationale and len(row.text) == row.rationale_start:
-                    # no empty rationale: the first token may not close the string
-                    allowed = allowed[~info.quote_start[allowed]]
+                allowed = _allowed_ids(enforcer, row.tokens, info, allowed_cache)
                 if allowed.numel() == 0:
                     row.done = True
                     finished.append(row)
                     continue
             else:
                 allowed = info.free_ids
-            draws = 1 if in_rationale else row.count
-            for tok_id, cnt in _draw(lg, allowed, draws, settings.temperature, gen):
+            for tok_id, cnt in _draw(lg[-1], allowed, row.count, settings.temperature, gen):
                 child = _Row(
-                    tokens=[*row.tokens, tok_id],
-                    pending=[tok_id],
-                    count=cnt if not in_rationale else row.count,
+                    tokens=list(row.tokens),
+                    pending=[],
+                    count=cnt,
                     next_pos=row.next_pos,
                     text=row.text,
                     rationale_start=row.rationale_start,
-                    rationale_tokens=row.rationale_tokens + (1 if in_rationale else 0),
+                    rationale_tokens=row.rationale_tokens,
                 )
                 _advance(child, tok_id, enforcer, info, tok, settings)
                 if child.done:
@@ -434,9 +572,19 @@ def _generate(
         if len(parents) != len(rows) or parents != list(range(len(rows))):
             cache.batch_select_indices(sel)
             attn = attn[sel]
+        width0 = attn.shape[1]
+        for c in children:
+            c.draft = []
+            if lookup is not None and c.rationale_start is not None and c.rationale_start >= 0:
+                c.draft = lookup.propose(c.tokens, settings.speculative)
+            c.draft_col = width0 + len(c.pending)
         stats.max_batch = max(stats.max_batch, len(children))
         row_logits, attn = runner.forward(
-            [c.pending for c in children], [c.next_pos for c in children], attn, cache
+            [c.pending + c.draft for c in children],
+            [c.next_pos for c in children],
+            attn,
+            cache,
+            [1 + len(c.draft) for c in children],
         )
         stats.forward_calls += 1
         for c in children:
@@ -465,8 +613,17 @@ def _advance(
     info: _TokenInfo,
     tokenizer: Any,
     settings: SampleSettings,
+    fed: bool = False,
 ) -> None:
-    """Apply a sampled token to ``row``: forced text after it, end of answer, limits."""
+    """Append a token to ``row``: forced text after it, end of answer, limits.
+
+    ``fed``: the token is already in the KV cache (an accepted draft token).
+    """
+    row.tokens.append(tok_id)
+    if not fed:
+        row.pending.append(tok_id)
+    if row.rationale_start is not None:
+        row.rationale_tokens += 1
     if enforcer is None:
         if tok_id in info.eos_ids:
             row.done = True
