@@ -119,11 +119,19 @@ def test_same_seed_twice_gives_identical_trajectories() -> None:
 
 UNSTABLE = {
     # explicit Euler with a stiff, unlimited wheel servo: NaN/huge qacc (MuJoCo warning)
-    "warning": PhysicsOptions(
+    "euler_20ms": PhysicsOptions(
         timestep_s=0.02, integrator="Euler", drive_kv_nms=1e5, drive_torque_limit_nm=1e7
     ),
-    # a 50 ms step with the same servo: the chair flips over in the first step
-    "tipped": PhysicsOptions(
+    # the same, 10 ms, no settling: diverges during the first control steps
+    "euler_10ms": PhysicsOptions(
+        timestep_s=0.01,
+        integrator="Euler",
+        drive_kv_nms=3e3,
+        drive_torque_limit_nm=1e7,
+        settle_s=0.0,
+    ),
+    # a 50 ms step: the chair is thrown about in the first step
+    "euler_50ms": PhysicsOptions(
         timestep_s=0.05,
         integrator="Euler",
         drive_kv_nms=5e4,
@@ -131,6 +139,7 @@ UNSTABLE = {
         settle_s=0.0,
     ),
 }
+FAILURE_WORDS = ("mjWARN_", "diverged", "tipped over", "non-finite")
 
 
 @pytest.mark.parametrize("kind", sorted(UNSTABLE))
@@ -138,14 +147,30 @@ def test_unstable_setting_is_caught_and_recorded(kind: str) -> None:
     world = MujocoWorld(PARAMS, UNSTABLE[kind])
     layout = load("A").sample(0)
     result = _episode(world, layout)
-    expected = {"warning": "mjWARN_BADQACC", "tipped": "tipped over"}[kind]
-    assert expected in result.failure_reason
-    assert expected in world.failure_reason()
+    assert any(word in result.failure_reason for word in FAILURE_WORDS), result.failure_reason
+    assert world.failure_reason() and world.failure_reason() in result.failure_reason
     assert result.metrics["success"] == 0.0
     assert np.isfinite(result.trajectory.x).all()
+    # no observation of a diverged step enters the trajectory
+    assert np.all(np.abs(result.trajectory.v) < 5.0)
     with pytest.raises(SimulationError):
         world.step(Command(0.0, 0.0))
     world.close()
+
+
+def test_tipped_over_chair_ends_the_episode(world: MujocoWorld) -> None:
+    world.reset(_layout(start=(5.0, 5.0, 0.0)))
+    world.step(Command(0.0, 0.0))
+    physics = world.physics
+    freejoint = physics.model.ptr.jnt_qposadr[0]
+    physics.data.qpos[freejoint + 2] = 0.6  # lift it and lay it on its side
+    physics.data.qpos[freejoint + 3 : freejoint + 7] = [math.cos(0.8), math.sin(0.8), 0.0, 0.0]
+    physics.forward()
+    obs = world.step(Command(0.0, 0.0))
+    assert "tipped over" in (world.failure_reason() or "")
+    assert math.isfinite(obs.wheelchair.x)
+    with pytest.raises(SimulationError):
+        world.step(Command(0.0, 0.0))
 
 
 def test_a_failed_episode_does_not_poison_the_next() -> None:

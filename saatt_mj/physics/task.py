@@ -433,8 +433,12 @@ class SocialNavTask(composer.Task):
             other = np.where(geoms[:, 0] == self._bumper_id, geoms[:, 1], geoms[:, 0])[at_bumper]
             self.step_wall_contact = bool(np.isin(other, self._wall_geom_ids).any())
 
-    def failure_reason(self, physics) -> str | None:
-        """Why the physics state is unusable (NaN, MuJoCo warnings, tipped over), or None."""
+    def invalid_state(self, physics) -> str | None:
+        """Why the physics state cannot be trusted (NaN, MuJoCo warnings, runaway), or None.
+
+        After a MuJoCo warning the state may have been reset by MuJoCo itself, so
+        nothing measured in that step is usable.
+        """
         data = physics.data
         if not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()):
             return f"physics diverged: non-finite state at t = {data.time:.3f} s"
@@ -444,15 +448,23 @@ class SocialNavTask(composer.Task):
                 n for n, c in zip(mujoco.mjtWarning.__members__, counts, strict=False) if c > 0
             ]
             return f"MuJoCo warning(s) {names} at t = {data.time:.3f} s"
-        up_z = float(physics.data.site_xmat[self._ref_site_id, 8])
-        if up_z < math.cos(math.radians(self._options.tip_limit_deg)):
-            tilt = math.degrees(math.acos(max(-1.0, min(1.0, up_z))))
-            return (
-                f"wheelchair tipped over: chassis tilted {tilt:.0f} deg "
-                f"(limit {self._options.tip_limit_deg:.0f} deg) at t = {data.time:.3f} s"
-            )
         lin = data.qvel[self._free_dof_adr : self._free_dof_adr + 3]
         speed = math.sqrt(float(lin @ lin))
         if speed > 20.0:
             return f"physics diverged: chassis speed {speed:.1f} m/s at t = {data.time:.3f} s"
         return None
+
+    def tipped_over(self, physics) -> str | None:
+        """A (valid) state in which the chair lies tilted beyond ``tip_limit_deg``, or None."""
+        up_z = float(physics.data.site_xmat[self._ref_site_id, 8])
+        if up_z < math.cos(math.radians(self._options.tip_limit_deg)):
+            tilt = math.degrees(math.acos(max(-1.0, min(1.0, up_z))))
+            return (
+                f"wheelchair tipped over: chassis tilted {tilt:.0f} deg "
+                f"(limit {self._options.tip_limit_deg:.0f} deg) at t = {physics.data.time:.3f} s"
+            )
+        return None
+
+    def failure_reason(self, physics) -> str | None:
+        """Why the episode must end (invalid state or tipped over), or None."""
+        return self.invalid_state(physics) or self.tipped_over(physics)

@@ -27,6 +27,10 @@ def physics_seed(layout_seed: int) -> int:
     return int(seq.generate_state(1)[0])
 
 
+def _rmse(err: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(err**2))) if err.size else float("nan")
+
+
 def quat_yaw(quat: np.ndarray) -> float:
     """Yaw (rad) of a (w, x, y, z) quaternion."""
     w, x, y, z = (float(q) for q in quat)
@@ -154,15 +158,15 @@ class MujocoWorld:
             raise SimulationError(self._failure) from exc
         self._step += 1
         physics = self._env.physics
-        reason = self.task.failure_reason(physics)
-        state = np.asarray(timestep.observation[_STATE_KEY])
-        if reason and not np.isfinite(state).all():
-            self._fail(reason)
-            raise SimulationError(reason)
+        invalid = self.task.invalid_state(physics)
+        if invalid:  # nothing measured in this step is usable: do not return it
+            self._fail(invalid)
+            raise SimulationError(invalid)
         obs = self._observe(timestep.observation)
         self._record_step(obs)
-        if reason:
-            self._fail(reason)
+        tipped = self.task.tipped_over(physics)
+        if tipped:  # a valid last observation; the episode ends here
+            self._fail(tipped)
         self._last_obs = obs
         return obs
 
@@ -171,7 +175,6 @@ class MujocoWorld:
 
     def episode_extras(self) -> dict[str, float]:
         """Physics-only columns of episodes.csv for the episode so far (units in names)."""
-        n = self._step
         acc = np.array(self._seat_acc) if self._seat_acc else np.zeros((0, 3))
         mag = np.linalg.norm(acc, axis=1) if len(acc) else np.zeros(0)
         dt = self.params.env.dt_s
@@ -184,10 +187,8 @@ class MujocoWorld:
             "peak_contact_force_n": float(self._peak_force),
             "seat_peak_accel": float(mag.max()) if mag.size else nan,
             "seat_mean_jerk": float(jerk.mean()) if jerk.size else nan,
-            "tracking_rmse_v": float(np.sqrt(np.mean((cmd[:, 0] - ach[:, 0]) ** 2))) if n else nan,
-            "tracking_rmse_omega": float(np.sqrt(np.mean((cmd[:, 1] - ach[:, 1]) ** 2)))
-            if n
-            else nan,
+            "tracking_rmse_v": _rmse(cmd[:, 0] - ach[:, 0]),
+            "tracking_rmse_omega": _rmse(cmd[:, 1] - ach[:, 1]),
             "wall_contact_steps": float(self._wall_steps),
         }
 
