@@ -138,10 +138,15 @@ class MujocoWorld:
             self._last_obs = obs
             return obs
         self._adapter.reset()
-        obs = self._observe(timestep.observation)
-        reason = self.task.failure_reason(env.physics)
-        if reason:
-            self._fail(f"at reset: {reason}")
+        invalid = self.task.invalid_state(env.physics)
+        if invalid:  # recorded; the first step raises it, the trajectory stays clean
+            self._fail(f"at reset: {invalid}")
+            obs = self._fallback_observation()
+        else:
+            obs = self._observe(timestep.observation)
+            tipped = self.task.tipped_over(env.physics)
+            if tipped:
+                self._fail(f"at reset: {tipped}")
         self._last_obs = obs
         return obs
 
