@@ -226,12 +226,12 @@ def test_mujoco_recording_opens_with_mjcf_bodies(tmp_path):
     ents = set(c.entities)
     # shapes from the MJCF geoms, posed per step
     assert any(e.startswith("/world/wheelchair/mjcf/") for e in ents)
-    assert any(e.startswith("/world/room/mjcf/") for e in ents)
+    assert "/world/room/mjcf" in ents  # the MJCF walls
     moving = [e for e in ents if e.startswith("/world/wheelchair/mjcf/") and c.entities[e].rows("Transform3D:translation")]
     assert moving, "the wheelchair's wheels/seat should have per-step poses"
     for body in ["/world/wheelchair"] + [f"/world/pedestrians/p{p.id}" for p in result.layout.pedestrians]:
         assert c.entity(body).steps["Transform3D:translation"] == list(range(T)), body
-        assert any(e.startswith(f"{body}/mjcf/") for e in ents), body
+        assert any(e.startswith(f"{body}/mjcf") and c.entities[e].static for e in ents), body
     assert c.entity("/series/contact_force").rows("Scalars:scalars") == T
     assert c.texts("decisions/rationale") == [d.rationale for d in result.decisions if d.rationale]
     wc = np.array([row[0] for row in c.entity("/world/wheelchair").columns["Transform3D:translation"]])

@@ -4,8 +4,8 @@
 needed) with and without recording, interleaved and repeated, and compares the medians.
 Rerun's one-time start-up cost in a process (importing its encoders, about 0.2-0.5 s) is
 paid once by a warm-up episode before timing and reported on its own as
-``recording_first_write_s``. ``python -m saatt_mj.recording.bench [--all-methods]``
-prints the JSON.
+``recording_first_write_s``. ``python -m saatt_mj.recording.bench [--all-methods]
+[--mujoco]`` prints the JSON.
 """
 
 from __future__ import annotations
@@ -38,27 +38,33 @@ def measure(
     method: str = "saatt",
     repeats: int = 5,
     params: Params | None = None,
+    backend: str = "2d",
 ) -> dict[str, Any]:
     """Wall time of 2D episodes with recording / without.
 
     Each episode runs back to back with and without a recorder (alternating which goes
-    first), ``repeats`` times; the headline ``recording_overhead_ratio`` is the median of
-    these paired wall-time ratios. ``recording_overhead_ratio_cpu`` is the ratio of the
-    process CPU time, which other load on a shared machine does not inflate. Returns a
-    dict of ``recording_*`` fields.
+    first), ``repeats`` times. The headline ``recording_overhead_ratio`` is the sum over
+    the episodes of their median wall time with recording over the same without (the
+    medians make it robust to other load on a shared machine);
+    ``recording_overhead_ratio_cpu`` is the ratio of process CPU time. Returns a dict of
+    ``recording_*`` fields.
     """
     from saatt_mj import scenarios as scen
-    from saatt_mj.world2d import World2D
+    from saatt_mj.worlds import make_world
 
     params = params or Params()
+    worlds: dict[bool, Any] = {}  # one world per arm, reused as the runner does
     layouts = [scen.load(s).sample(seed) for s in scenarios for seed in seeds]
 
     cpu: dict[bool, list[float]] = {True: [], False: []}
 
     def episode(layout: Any, rec_path: Path | None) -> float:
-        observer = EpisodeRecorder(rec_path, "2d", params) if rec_path is not None else None
+        observer = EpisodeRecorder(rec_path, backend, params) if rec_path is not None else None
+        world = worlds.get(rec_path is not None)
+        if world is None:
+            world = worlds[rec_path is not None] = make_world(backend, params)
         t0, c0 = time.perf_counter(), time.process_time()
-        run_episode(World2D(params.env), _make_method(method, params), layout, params, observer)
+        run_episode(world, _make_method(method, params), layout, params, observer)
         cpu[rec_path is not None].append(time.process_time() - c0)
         return time.perf_counter() - t0
 
@@ -74,6 +80,8 @@ def measure(
         ratios: list[float] = []
         with_s: list[float] = []
         without_s: list[float] = []
+        per_with: list[list[float]] = [[] for _ in layouts]
+        per_without: list[list[float]] = [[] for _ in layouts]
         sizes: list[int] = []
         for rep in range(repeats):
             for i, layout in enumerate(layouts):
@@ -88,11 +96,17 @@ def measure(
                     w = episode(layout, path)
                 with_s.append(w)
                 without_s.append(wo)
+                per_with[i].append(w)
+                per_without[i].append(wo)
                 ratios.append(w / wo)
                 sizes.append(path.stat().st_size)
     n = len(layouts)
     out_fields = {
-        "recording_overhead_ratio": round(statistics.median(ratios), 3),
+        # each episode's median wall time with recording, summed, over the same without
+        "recording_overhead_ratio": round(
+            sum(statistics.median(v) for v in per_with) / sum(statistics.median(v) for v in per_without), 3
+        ),
+        "recording_overhead_ratio_paired_median": round(statistics.median(ratios), 3),
         "recording_overhead_ratio_of_totals": round(sum(with_s) / sum(without_s), 3),
         # the same ratio in process CPU time: what the recording costs, whatever else
         # runs on the machine
@@ -104,9 +118,21 @@ def measure(
         "recording_bytes_per_episode": int(statistics.mean(sizes)) if sizes else 0,
         "recording_bench_episodes": [f"{lay.scenario}_{method}_{lay.seed}" for lay in layouts],
         "recording_bench_pairs": repeats * n,
-        "recording_bench_backend": "2d",
+        "recording_bench_backend": backend,
     }
+    for world in worlds.values():
+        world.close()
     return out_fields
+
+
+def measure_mujoco(repeats: int = 2) -> dict[str, Any]:
+    """The headline ratio on the MuJoCo world (B and C, seed 0): the paper's setting."""
+    r = measure(seeds=(0,), repeats=repeats, backend="mujoco")
+    return {
+        "recording_overhead_ratio_mujoco": r["recording_overhead_ratio"],
+        "recording_ms_per_episode_mujoco": r["recording_ms_per_episode"],
+        "recording_episode_wall_s_without_mujoco": r["recording_episode_wall_s_without"],
+    }
 
 
 def measure_all_methods(repeats: int = 3) -> dict[str, Any]:
@@ -127,4 +153,6 @@ if __name__ == "__main__":
     fields = measure()
     if "--all-methods" in sys.argv[1:]:
         fields.update(measure_all_methods())
+    if "--mujoco" in sys.argv[1:]:
+        fields.update(measure_mujoco())
     print(json.dumps(fields, indent=2))

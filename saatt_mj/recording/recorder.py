@@ -30,7 +30,7 @@ import json
 import math
 import os
 import uuid
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -238,7 +238,7 @@ def _mat_to_quat_wxyz(mat9: np.ndarray) -> np.ndarray:
 # ------------------------------------------------------------------- MuJoCo geometry
 @dataclass
 class _GeomSpec:
-    """A static shape to log: entity path, pose in its parent frame, kind and sizes."""
+    """A static shape: the entity of its body, its pose in the body frame, kind, sizes."""
 
     entity: str
     translation: tuple[float, float, float]
@@ -247,6 +247,10 @@ class _GeomSpec:
     size: tuple[float, ...]
     color: tuple[int, int, int, int]
     mesh: tuple[np.ndarray, np.ndarray] | None = None
+    gid: int = -1
+
+    def key(self) -> tuple:
+        return (self.translation, self.quat_xyzw, self.kind, self.size, self.color, self.gid if self.mesh is not None else -1)
 
 
 @dataclass
@@ -359,6 +363,7 @@ def _geom_spec(model: Any, g: int, entity: str, pos: np.ndarray, quat_wxyz: np.n
         size=size,
         color=_geom_rgba(model, g),
         mesh=mesh,
+        gid=g,
     )
 
 
@@ -428,13 +433,7 @@ class _MujocoTracker:
         static_bodies = set(range(model.nbody)) - tracked_bodies
         self.static_geoms: list[_GeomSpec] = []
         for g in _visible_geoms(model, static_bodies):
-            spec = _geom_spec(
-                model,
-                g,
-                f"world/room/mjcf/{_name(model, mujoco.mjtObj.mjOBJ_GEOM, g, f'geom{g}')}",
-                data.geom_xpos[g],
-                _mat_to_quat_wxyz(data.geom_xmat[g]),
-            )
+            spec = _geom_spec(model, g, "world/room/mjcf", data.geom_xpos[g], _mat_to_quat_wxyz(data.geom_xmat[g]))
             if spec is not None:
                 self.static_geoms.append(spec)
         ids = [tb.root for tb in self.bodies.values()]
@@ -444,6 +443,8 @@ class _MujocoTracker:
         self.xpos: list[np.ndarray] = []
         self.xquat: list[np.ndarray] = []
         self.contact: list[float] = []
+        self._force_source: tuple[str | None, str] | None = None
+        self._force_probed = False
 
     def _track(self, entity: str, root: int) -> _TrackedBody:
         import mujoco
@@ -457,30 +458,40 @@ class _MujocoTracker:
                 parent = f"{entity}/mjcf/{_name(m, mujoco.mjtObj.mjOBJ_BODY, b, f'body{b}', short=True)}_{b}"
                 tb.children.append((b, parent))
             for g in _visible_geoms(m, {b}):
-                gname = f"{_name(m, mujoco.mjtObj.mjOBJ_GEOM, g, 'geom', short=True)}_{g}"
-                spec = _geom_spec(m, g, f"{parent}/{gname}", m.geom_pos[g], m.geom_quat[g])
+                spec = _geom_spec(m, g, parent, m.geom_pos[g], m.geom_quat[g])
                 if spec is not None:
                     tb.geoms.append(spec)
         return tb
 
     def sample(self, world: Any) -> None:
         """Copy the tracked poses and the wheelchair's contact force for this step."""
-        self.xpos.append(np.array(self.data.xpos[self.ids]))
-        self.xquat.append(np.array(self.data.xquat[self.ids]))
+        self.xpos.append(self.data.xpos[self.ids])  # fancy indexing copies
+        self.xquat.append(self.data.xquat[self.ids])
         self.contact.append(self._contact_force(world))
 
     def _contact_force(self, world: Any) -> float:
         """The world's own per-step contact force if it has one (MujocoWorld:
         ``task.step_peak_force_n``, the peak wheelchair-pedestrian normal force during the
         step), else the summed normal force of the wheelchair's non-floor contacts now."""
-        for owner, attr in _CONTACT_ATTRS:
+        if self._force_source is not None:
+            owner, attr = self._force_source
             try:
-                obj = world if owner is None else getattr(world, owner, None)
-                value = getattr(obj, attr, None) if obj is not None else None
-                if value is not None:
-                    return float(value() if callable(value) else value)
+                obj = world if owner is None else getattr(world, owner)
+                value = getattr(obj, attr)
+                return float(value() if callable(value) else value)
             except Exception:  # noqa: BLE001 - fall back to our own measurement
-                continue
+                self._force_source = None
+        if self._force_source is None and not self._force_probed:
+            self._force_probed = True
+            for owner, attr in _CONTACT_ATTRS:
+                try:
+                    obj = world if owner is None else getattr(world, owner, None)
+                    value = getattr(obj, attr, None) if obj is not None else None
+                    if value is not None:
+                        self._force_source = (owner, attr)
+                        return float(value() if callable(value) else value)
+                except Exception:  # noqa: BLE001
+                    continue
         import mujoco
 
         d = self.data
@@ -790,8 +801,7 @@ class _Writer:
         self._static_cached(("vc",), "world", lambda: [rr.ViewCoordinates.RIGHT_HAND_Z_UP])
         floor = ([W / 2, H / 2, -0.01], [W / 2, H / 2, 0.01])
         if self.mj is not None and self.mj.static_geoms:
-            for spec in self.mj.static_geoms:
-                self._geom(spec)
+            self._geoms("world/room/mjcf", self.mj.static_geoms)
             self._static_cached(
                 ("room-mjcf", W, H),
                 "world/room",
@@ -858,13 +868,18 @@ class _Writer:
             arch = rr.Mesh3D(vertex_positions=spec.mesh[0], triangle_indices=spec.mesh[1], albedo_factor=spec.color)
         self._static(spec.entity, rr.Transform3D(translation=spec.translation, quaternion=spec.quat_xyzw), arch)
 
-    def _geom(self, spec: _GeomSpec) -> None:
-        """A geom's static shape; identical geoms (same entity, pose, shape) are built once."""
-        if spec.mesh is not None:
-            self._log_geom(spec)
+    def _geoms(self, entity: str, specs: list[_GeomSpec], pose: tuple | None = None) -> None:
+        """All geoms of one body as one static chunk: one batch per shape kind (boxes,
+        ellipsoids, capsules, cylinders; meshes on their own entities), optionally with the
+        body's static pose. Identical bodies are built once per process."""
+        meshes = [g for g in specs if g.mesh is not None]
+        for spec in meshes:
+            self._log_geom(replace(spec, entity=f"{entity}/mesh_{spec.gid}"))
+        prims = [g for g in specs if g.mesh is None]
+        if not prims and pose is None:
             return
-        key = ("geom", spec.translation, spec.quat_xyzw, spec.kind, spec.size, spec.color)
-        self._static_cached(key, spec.entity, lambda: None, lambda: self._log_geom(spec))
+        key = ("geoms", pose, tuple(g.key() for g in prims))
+        self._static_cached(key, entity, lambda: _geom_batches(prims, pose))
 
     # -- bodies --------------------------------------------------------------------------------
     def _bodies(self) -> None:
@@ -950,11 +965,22 @@ class _Writer:
     def _tracked_body(self, tb: _TrackedBody, poses: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
         p, q = poses[tb.entity]
         self._send(tb.entity, rr.Transform3D.columns(translation=p, quaternion=q))
+        by_entity: dict[str, list[_GeomSpec]] = {}
+        for spec in tb.geoms:
+            by_entity.setdefault(spec.entity, []).append(spec)
+        static_pose: dict[str, tuple] = {}
         for _, ent in tb.children:
             cp, cq = poses[ent]
-            self._send(ent, rr.Transform3D.columns(translation=cp, quaternion=cq))
-        for spec in tb.geoms:
-            self._geom(spec)
+            if len(cp) and float(np.ptp(cp, axis=0).max()) < 1e-6 and float(np.ptp(cq, axis=0).max()) < 1e-6:
+                # rigidly attached to the root (seat, occupant...): one static pose
+                static_pose[ent] = (
+                    tuple(float(v) for v in np.round(cp[0], 7)),
+                    tuple(float(v) for v in np.round(cq[0], 7)),
+                )
+            else:
+                self._send(ent, rr.Transform3D.columns(translation=cp, quaternion=cq))
+        for ent in set(by_entity) | set(static_pose):
+            self._geoms(ent, by_entity.get(ent, []), static_pose.get(ent))
 
     def _intent_colors(self, ped_ids: list[int]) -> np.ndarray:
         """(T, N) packed RGBA per observation and pedestrian: SAATT's chosen intent, else orange."""
@@ -1193,6 +1219,39 @@ def _pack(c: tuple[int, int, int, int]) -> int:
     return (c[0] << 24) | (c[1] << 16) | (c[2] << 8) | c[3]
 
 
+def _geom_batches(specs: list[_GeomSpec], pose: tuple | None) -> list[Any]:
+    """Archetypes drawing ``specs`` (no meshes) in their body's frame, plus the pose."""
+    out: list[Any] = []
+    if pose is not None:
+        out.append(rr.Transform3D(translation=pose[0], quaternion=pose[1]))
+    kinds: dict[str, list[_GeomSpec]] = {}
+    for g in specs:
+        kinds.setdefault("ellipsoid" if g.kind == "sphere" else g.kind, []).append(g)
+    for kind, gs in kinds.items():
+        pos = np.array([g.translation for g in gs], float)
+        quat = np.array([g.quat_xyzw for g in gs], float)
+        colors = [g.color for g in gs]
+        if kind == "box":
+            out.append(rr.Boxes3D(half_sizes=[g.size[:3] for g in gs], centers=pos, quaternions=quat, colors=colors, fill_mode="solid"))
+        elif kind == "ellipsoid":
+            half = [[g.size[0]] * 3 if g.kind == "sphere" else list(g.size[:3]) for g in gs]
+            out.append(rr.Ellipsoids3D(half_sizes=half, centers=pos, quaternions=quat, colors=colors, fill_mode="solid"))
+        elif kind == "capsule":
+            # rerun's capsule runs from its origin along +z; MuJoCo's is centred
+            wxyz = np.c_[quat[:, 3], quat[:, :3]]
+            base = pos + _quat_rotate_wxyz(wxyz, np.array([[0.0, 0.0, -g.size[1]] for g in gs]))
+            out.append(
+                rr.Capsules3D(
+                    lengths=[2 * g.size[1] for g in gs], radii=[g.size[0] for g in gs], translations=base, quaternions=quat, colors=colors, fill_mode="solid"
+                )
+            )
+        elif kind == "cylinder":
+            out.append(
+                rr.Cylinders3D(lengths=[2 * g.size[1] for g in gs], radii=[g.size[0] for g in gs], centers=pos, quaternions=quat, colors=colors, fill_mode="solid")
+            )
+    return out
+
+
 def _trail_indices(T: int, L: int) -> np.ndarray:
     """(T, L) indices: row k runs from step 0 to step k (at most L points, evenly
     subsampled), padded with k so every row has L points (zero-length segments)."""
@@ -1230,6 +1289,7 @@ def _chosen(d: Decision) -> Hypothesis | None:
     return None
 
 
+@functools.lru_cache(maxsize=4096)
 def _describe(h: Hypothesis) -> str:
     intents = ", ".join(f"p{pid}={intent}" for pid, intent in h.intents) or "no pedestrians"
     groups = "; groups " + " ".join(str(list(g)) for g in h.groups) if h.groups else ""
