@@ -318,3 +318,16 @@ def test_interleaved_recorders_stay_separate(tmp_path):
         c = read_recording(r.written)
         assert c.entity("/world/wheelchair").steps["Transform3D:translation"] == list(range(steps[i] + 1))
         assert c.texts("decisions/rationale") == [f"step {k}: go" for k in range(steps[i])]
+
+
+def test_episode_without_steps(tmp_path):
+    import dataclasses
+
+    params = dataclasses.replace(PARAMS, env=dataclasses.replace(PARAMS.env, max_steps=0))
+    layout = scenarios.load("B").sample(0)
+    rec = EpisodeRecorder(tmp_path / "empty.rrd", "2d", params)
+    result = run_episode(World2D(params.env), _StubSaatt(), layout, params, rec)
+    assert not result.decisions
+    c = read_recording(rec.written)
+    assert c.entity("/world/wheelchair").steps["Transform3D:translation"] == [0]
+    assert c.texts("decisions/rationale") == []

@@ -75,6 +75,9 @@ def measure(
         episode(layouts[0], warm)
         first = time.perf_counter() - t0
         base = episode(layouts[0], None)  # warm the method's own caches as well
+        for i, layout in enumerate(layouts[1:]):  # and every layout once in both arms
+            episode(layout, warm.with_name(f"warmup{i}.rrd"))
+            episode(layout, None)
         cpu[True].clear()
         cpu[False].clear()
         ratios: list[float] = []
@@ -125,7 +128,7 @@ def measure(
     return out_fields
 
 
-def measure_mujoco(repeats: int = 2) -> dict[str, Any]:
+def measure_mujoco(repeats: int = 3) -> dict[str, Any]:
     """The headline ratio on the MuJoCo world (B and C, seed 0): the paper's setting."""
     r = measure(seeds=(0,), repeats=repeats, backend="mujoco")
     return {
