@@ -91,7 +91,7 @@ def measure(
     model = env.physics.model.ptr
     start = mujoco.MjData(model)
     mujoco.mj_copyData(start, model, env.physics.data.ptr)
-    wheel_idx = task._wc_ctrl_idx
+    wheel_idx = task.wheel_ctrl_indices
     raw_best = nstep_best = task_best = 0.0
     for _ in range(repeats):
         for use_nstep in (False, True):

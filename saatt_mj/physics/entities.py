@@ -6,6 +6,8 @@ handles through ``composer.cached_property``; names come from :mod:`constants`.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 from dm_control import composer, mjcf
 from dm_control.composer.observation import observable
@@ -15,7 +17,7 @@ from saatt_mj.physics import constants as C
 from saatt_mj.physics.options import PhysicsOptions
 
 
-def _load(path) -> mjcf.RootElement:
+def _load(path: Path) -> mjcf.RootElement:
     if not path.is_file():
         raise ModelError(f"MJCF asset {str(path)!r} not found (expected under assets/mjcf)")
     try:
@@ -30,7 +32,7 @@ def _drop_options(root: mjcf.RootElement) -> None:
     root.option.integrator = None
 
 
-def _find(root: mjcf.RootElement, kind: str, name: str):
+def _find(root: mjcf.RootElement, kind: str, name: str) -> mjcf.Element:
     element = root.find(kind, name)
     if element is None:
         raise ModelError(
@@ -148,7 +150,8 @@ class Wheelchair(composer.Robot):
     def mjcf_model(self) -> mjcf.RootElement:
         return self._mjcf_root
 
-    def sensor(self, name: str):
+    def sensor(self, name: str) -> mjcf.Element:
+        """The wheelchair's MJCF sensor element ``name`` (see :mod:`constants`)."""
         return _find(self._mjcf_root, "sensor", name)
 
     @composer.cached_property

@@ -176,6 +176,11 @@ class SocialNavTask(composer.Task):
         return super().physics_steps_per_control_step
 
     @property
+    def wheel_ctrl_indices(self) -> np.ndarray:
+        """Indices in ``data.ctrl`` of the (left, right) wheel servos (after compile)."""
+        return self._wc_ctrl_idx.copy()
+
+    @property
     def mujoco_steps_per_control_step(self) -> int:
         """MuJoCo steps per control step (control_timestep / physics_timestep)."""
         return self._n_sub
