@@ -331,3 +331,14 @@ def test_episode_without_steps(tmp_path):
     c = read_recording(rec.written)
     assert c.entity("/world/wheelchair").steps["Transform3D:translation"] == [0]
     assert c.texts("decisions/rationale") == []
+
+
+def test_clearance_series_matches_observations(saatt_b):
+    result, path = saatt_b
+    c = read_recording(path)
+    traj = result.trajectory
+    d = np.linalg.norm(traj.ped_xy - np.c_[traj.x, traj.y][:, None, :], axis=2)
+    radii = np.array([p.radius_m for p in result.layout.pedestrians])
+    expected = (d - PARAMS.env.r_wc_m - radii[None, :]).min(axis=1)
+    got = [v[0] for v in c.entity("/series/clearance").columns["Scalars:scalars"]]
+    np.testing.assert_allclose(got, expected, atol=1e-9)

@@ -918,6 +918,7 @@ class _Writer:
                     P[k, j] = (p.x, p.y, p.vx, p.vy, p.yaw)
                     radius[j] = p.radius_m
         present = ~np.isnan(P[:, :, 0]).any(axis=0)
+        self._ped_xy, self._ped_radius = P[:, :, :2], radius  # reused for the clearance series
         colors = self._intent_colors(ids)  # (T, N)
         for j, pid in enumerate(ids):
             if not present[j]:
@@ -1169,12 +1170,18 @@ class _Writer:
         if self.decisions:
             self._send("series/v_ref", rr.Scalars.columns(scalars=np.array([d.v_ref for d in self.decisions], float)), self.d_steps, self.d_times)
         if any(o.pedestrians for o in self.obs):
-            clr = np.array(
-                [
-                    min((math.hypot(p.x - o.wheelchair.x, p.y - o.wheelchair.y) - env.r_wc_m - p.radius_m for p in o.pedestrians), default=math.nan)
-                    for o in self.obs
-                ]
-            )
+            ped_xy = getattr(self, "_ped_xy", None)
+            if ped_xy is not None and ped_xy.shape[1]:
+                dist = np.linalg.norm(ped_xy - self.wc[:, None, :2], axis=2) - env.r_wc_m - self._ped_radius[None, :]
+                with np.errstate(all="ignore"):
+                    clr = np.where(np.isnan(dist).all(axis=1), np.nan, np.nanmin(np.where(np.isnan(dist), np.inf, dist), axis=1))
+            else:
+                clr = np.array(
+                    [
+                        min((math.hypot(p.x - o.wheelchair.x, p.y - o.wheelchair.y) - env.r_wc_m - p.radius_m for p in o.pedestrians), default=math.nan)
+                        for o in self.obs
+                    ]
+                )
             self._send("series/clearance", rr.Scalars.columns(scalars=clr))
         if self.mj is not None and self.mj.contact:
             self._send("series/contact_force", rr.Scalars.columns(scalars=np.array(self.mj.contact, float)))
