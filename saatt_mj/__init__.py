@@ -2,6 +2,14 @@
 
 Boxes of the data flow (see DESIGN.md): ``scenarios`` -> ``world2d`` / ``physics`` ->
 ``nav`` (+ ``hypotheses``) -> ``metrics`` -> ``recording`` -> ``eval`` -> ``fidelity``.
+
+The suite never renders through MuJoCo, so unless ``MUJOCO_GL`` is set, dm_control is
+imported without an OpenGL backend (no GLFW probing, no DISPLAY warnings). Set
+``MUJOCO_GL=egl`` or ``osmesa`` to render.
 """
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "disable")
 
 __version__ = "0.1.0"
