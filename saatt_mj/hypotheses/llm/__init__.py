@@ -31,7 +31,7 @@ from saatt_mj.types import Hypothesis
 
 __all__ = ["LLMSource", "model_key", "hypothesis_from_dict"]
 
-SCHEMA_VERSION = "saatt-llm-schema-v1"
+SCHEMA_VERSION = "saatt-llm-schema-v2"
 DEFAULT_MAX_RATIONALE_TOKENS = 16
 
 
@@ -187,7 +187,7 @@ class LLMSource:
         raw: list[dict[str, Any]] = []
         try:
             backend = self.backend()
-            schema = answer_schema(ped_ids) if self.constrained else None
+            schema = answer_schema(ped_ids, dict(prompt.cues)) if self.constrained else None
             samples, stats, _ = generate_answers(
                 backend, prompt.prefix_messages(), prompt.user, schema, settings, seed
             )

@@ -245,9 +245,14 @@ def _forced_walk(parser: Any) -> tuple[str, Any, bool]:
     """Characters the parser forces from here; returns (text, parser, finished)."""
     text = ""
     while True:
-        allowed = [c for c in parser.get_allowed_characters() if c not in WHITESPACE]
+        chars = parser.get_allowed_characters()
+        allowed = [c for c in chars if c not in WHITESPACE]
         if not allowed:
-            return text, parser, bool(parser.can_end())
+            # only whitespace: inside a fixed string it is part of the text, else the end
+            if chars and not parser.can_end():
+                allowed = [chars[0]]
+            else:
+                return text, parser, bool(parser.can_end())
         if len(allowed) != 1 or parser.can_end():
             return text, parser, False
         text += allowed[0]
@@ -470,7 +475,7 @@ def _generate(
         # After TokenEnforcer set its default config: no whitespace, keys in schema order.
         enforcer.root_parser.config = CharacterLevelParserConfig(
             alphabet=info.data.tokenizer_alphabet,
-            max_consecutive_whitespaces=0,
+            max_consecutive_whitespaces=1,  # structural whitespace is dropped by _forced_walk
             force_json_field_order=True,
         )
         enforcer.get_allowed_tokens([])

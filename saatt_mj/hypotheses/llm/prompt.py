@@ -19,7 +19,7 @@ import numpy as np
 from saatt_mj.hypotheses.base import Scene
 from saatt_mj.types import Observation
 
-PROMPT_VERSION = "saatt-llm-prompt-v1"
+PROMPT_VERSION = "saatt-llm-prompt-v3"
 STILL_MPS = 0.1
 TREND_WINDOW_S = 2.0
 PLAN_SPEED_MPS = 1.5  # v_nom (Table II): the speed the wheelchair drives its path at
@@ -41,30 +41,40 @@ FEW_SHOT: tuple[tuple[str, str], ...] = (
         "P0: at (8.5, 5.0), walking 0.5 m/s toward -x, slowing down (0.9 to 0.5 m/s), "
         "facing W; 4.9 m from W, 3.5 m right of W's path; closest approach 1.3 m in 2.9 s.\n"
         "P1: at (1.0, 7.5), walking 1.1 m/s toward +x, speeding up (0.7 to 1.1 m/s), "
-        "facing away from W; 7.2 m from W, 4.0 m left of W's path; closest approach 0.4 m in 4.0 s.\n"
+        "facing 0 deg, away from W; 7.2 m from W, 4.0 m left of W's path; closest approach 0.4 m in 4.0 s.\n"
         "Between pedestrians: P0-P1 7.9 m.",
-        '{"P0":{"intent":"yield","with":"none"},"P1":{"intent":"rush","with":"none"},'
+        '{"P0":{"motion":"slowing down","intent":"yield","facing":"W","with":"none"},'
+        '"P1":{"motion":"speeding up","intent":"rush","facing":"away","with":"none"},'
         '"rationale":"P0 slows down for W, and P1 hurries to cross first."}',
     ),
     (
         "Wheelchair W: at (3.0, 2.0), heading 60 deg, speed 1.5 m/s; goal (7.0, 9.0), 8.1 m ahead.\n"
-        "P0: at (6.5, 6.0), standing still, facing 200 deg, away from W; 5.3 m from W, "
-        "1.1 m right of W's path; closest approach 1.1 m in 3.5 s.\n"
-        "P1: at (2.0, 7.0), walking 0.8 m/s toward -x, steady, facing 180 deg, away from W; "
-        "5.1 m from W, 4.6 m left of W's path; closest approach 5.6 m in 0.0 s.\n"
-        "Between pedestrians: P0-P1 5.1 m.",
-        '{"P0":{"intent":"constant_velocity","with":"none"},"P1":{"intent":"constant_velocity",'
-        '"with":"none"},"rationale":"P0 stands alone and P1 walks on at a steady pace."}',
+        "P0: at (6.5, 6.0), walking 0.8 m/s toward -x, steady, facing 180 deg, away from W; "
+        "5.3 m from W, 1.1 m right of W's path; closest approach 0.9 m in 3.1 s.",
+        '{"P0":{"motion":"walking steady","intent":"constant_velocity","facing":"away","with":"none"},'
+        '"rationale":"P0 walks on at a steady pace."}',
+    ),
+    (
+        "Wheelchair W: at (4.0, 1.0), heading 95 deg, speed 0.9 m/s; goal (3.5, 9.0), 8.0 m ahead.\n"
+        "P0: at (2.9, 5.2), standing still, facing 180 deg, away from W; 4.3 m from W, "
+        "1.4 m left of W's path; closest approach 1.4 m in 2.8 s.\n"
+        "P1: at (5.7, 5.0), standing still, facing 0 deg, away from W; 4.3 m from W, "
+        "1.4 m right of W's path; closest approach 1.4 m in 2.7 s.\n"
+        "Between pedestrians: P0-P1 2.8 m, back to back.",
+        '{"P0":{"motion":"still","intent":"constant_velocity","facing":"away","with":"none"},'
+        '"P1":{"motion":"still","intent":"constant_velocity","facing":"away","with":"none"},'
+        '"rationale":"P0 and P1 stand back to back, so they are not a group."}',
     ),
     (
         "Wheelchair W: at (2.0, 1.0), heading 80 deg, speed 0.8 m/s; goal (3.0, 9.0), 8.1 m ahead.\n"
-        "P0: at (1.2, 4.6), standing still, facing P1; 3.7 m from W, 1.2 m left of W's path; "
+        "P0: at (1.2, 4.6), standing still, facing P1 and W; 3.7 m from W, 1.2 m left of W's path; "
         "closest approach 1.2 m in 2.4 s.\n"
-        "P1: at (3.6, 4.8), standing still, facing P0; 4.1 m from W, 1.2 m right of W's path; "
+        "P1: at (3.6, 4.8), standing still, facing P0 and W; 4.1 m from W, 1.2 m right of W's path; "
         "closest approach 1.2 m in 2.6 s.\n"
         "Between pedestrians: P0-P1 2.4 m, facing each other.",
-        '{"P0":{"intent":"constant_velocity","with":"P1"},"P1":{"intent":"constant_velocity",'
-        '"with":"P0"},"rationale":"P0 and P1 talk face to face, so W passes around them."}',
+        '{"P0":{"motion":"still","intent":"constant_velocity","facing":"P1","with":"P1"},'
+        '"P1":{"motion":"still","intent":"constant_velocity","facing":"P0","with":"P0"},'
+        '"rationale":"P0 and P1 talk face to face, so W passes around them."}',
     ),
 )
 
@@ -76,6 +86,7 @@ class Prompt:
     system: str
     few_shot: tuple[tuple[str, str], ...]
     user: str
+    cues: tuple[tuple[int, tuple[str, str]], ...] = ()
 
     @property
     def prefix_id(self) -> str:
@@ -103,12 +114,14 @@ class Prompt:
             "system": self.system,
             "few_shot": [list(x) for x in self.few_shot],
             "user": self.user,
+            "cues": [[i, list(c)] for i, c in self.cues],
         }
 
 
 def build_prompt(scene: Scene) -> Prompt:
     """The prompt for ``scene`` (deterministic: the same scene gives the same text)."""
-    return Prompt(SYSTEM, FEW_SHOT, build_user_text(scene))
+    text, cues = scene_text_and_cues(scene)
+    return Prompt(SYSTEM, FEW_SHOT, text, tuple(sorted(cues.items())))
 
 
 # ------------------------------------------------------------------------ features
@@ -182,6 +195,18 @@ def closest_approach(
 
 def build_user_text(scene: Scene) -> str:
     """The scene part of the prompt (one line for W, one per pedestrian, one for pairs)."""
+    return scene_text_and_cues(scene)[0]
+
+
+def scene_text_and_cues(scene: Scene) -> tuple[str, dict[int, tuple[str, str]]]:
+    """The scene text and, per pedestrian, its cues (motion, facing whom).
+
+    The cues are forced into the answer, the motion just before the pedestrian's intent
+    and the facing just before its group link (see
+    :func:`saatt_mj.hypotheses.llm.schema.answer_schema`): a small model attends most to
+    what it just read.
+    """
+    cues: dict[int, tuple[str, str]] = {}
     obs = scene.obs
     wc = obs.wheelchair
     goal = obs.goal_xy
@@ -202,20 +227,28 @@ def build_user_text(scene: Scene) -> str:
         parts = [f"P{p.id}: at ({_fmt(p.x)}, {_fmt(p.y)})"]
         if still:
             parts.append("standing still")
+            motion_cue = "still"
         elif p.speed < STILL_MPS:
             parts.append(f"stopping (was {_fmt(s_then)} m/s)")
+            motion_cue = "stopping"
         else:
             motion = f"walking {_fmt(p.speed)} m/s toward {_direction_word(p.vx, p.vy)}"
             if p.speed - s_then > 0.1:
                 motion += f", speeding up ({_fmt(s_then)} to {_fmt(p.speed)} m/s)"
+                motion_cue = "speeding up"
             elif s_then - p.speed > 0.1:
                 motion += f", slowing down ({_fmt(s_then)} to {_fmt(p.speed)} m/s)"
+                motion_cue = "slowing down"
             else:
                 motion += ", steady"
+                motion_cue = "walking steady"
             parts.append(motion)
         facing_whom = [f"P{q.id}" for q in peds if q.id != p.id and _faces(p.yaw, p.xy, q.xy)]
+        facing_cue = facing_whom[0] if facing_whom else ""
         if _faces(p.yaw, p.xy, wc.xy):
             facing_whom.append("W")
+        facing_cue = facing_cue or ("W" if facing_whom else "away")
+        cues[p.id] = (motion_cue, facing_cue)
         if facing_whom:
             face = "facing " + " and ".join(facing_whom)
         else:
@@ -237,10 +270,12 @@ def build_user_text(scene: Scene) -> str:
                 note = ""
                 if _faces(a.yaw, a.xy, b.xy) and _faces(b.yaw, b.xy, a.xy):
                     note = ", facing each other"
+                elif _faces(a.yaw + math.pi, a.xy, b.xy) and _faces(b.yaw + math.pi, b.xy, a.xy):
+                    note = ", back to back"
                 elif a.speed > STILL_MPS and b.speed > STILL_MPS and d < 2.0 and float(
                     np.hypot(*(a.velocity - b.velocity))
                 ) < 0.3:
                     note = ", walking side by side"
                 pairs.append(f"P{a.id}-P{b.id} {_fmt(d)} m{note}")
         lines.append("Between pedestrians: " + "; ".join(pairs) + ".")
-    return "\n".join(lines)
+    return "\n".join(lines), cues

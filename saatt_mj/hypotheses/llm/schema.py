@@ -2,10 +2,11 @@
 
 An answer names every visible pedestrian once, in id order::
 
-    {"P0":{"intent":"constant_velocity","with":"P1"},
-     "P1":{"intent":"constant_velocity","with":"P0"},
+    {"P0":{"motion":"still","intent":"constant_velocity","facing":"P1","with":"P1"},
+     "P1":{"motion":"still","intent":"constant_velocity","facing":"P0","with":"P0"},
      "rationale":"P0 and P1 talk face to face."}
 
+``motion`` and ``facing`` repeat the scene's key facts (forced, not sampled);
 ``with`` names another member of the pedestrian's social group (or ``"none"``); the
 groups of a hypothesis are the connected components of these links. The schema is what
 lm-format-enforcer enforces while decoding; :func:`parse_answer` turns a raw answer into
@@ -28,19 +29,31 @@ def ped_key(ped_id: int) -> str:
     return f"P{int(ped_id)}"
 
 
-def answer_schema(ped_ids: list[int]) -> dict[str, Any]:
-    """JSON schema of an answer for ``ped_ids`` (fixed key order: ids ascending, rationale)."""
+def answer_schema(
+    ped_ids: list[int], cues: dict[int, tuple[str, str]] | None = None
+) -> dict[str, Any]:
+    """JSON schema of an answer for ``ped_ids`` (fixed key order: ids ascending, rationale).
+
+    With ``cues`` (motion, facing whom) per pedestrian, its object carries ``"motion"``
+    before the intent and ``"facing"`` before the group link, each fixed to its value (a
+    one-value enum, so the decoder writes it without sampling).
+    """
     ids = sorted(int(i) for i in ped_ids)
     props: dict[str, Any] = {}
     for i in ids:
         others = [ped_key(j) for j in ids if j != i]
+        fields: dict[str, Any] = {}
+        cue = (cues or {}).get(i)
+        if cue is not None:
+            fields["motion"] = {"type": "string", "enum": [cue[0]]}
+        fields["intent"] = {"type": "string", "enum": list(INTENTS)}
+        if cue is not None:
+            fields["facing"] = {"type": "string", "enum": [cue[1]]}
+        fields["with"] = {"type": "string", "enum": [NONE, *others]}
         props[ped_key(i)] = {
             "type": "object",
-            "properties": {
-                "intent": {"type": "string", "enum": list(INTENTS)},
-                "with": {"type": "string", "enum": [NONE, *others]},
-            },
-            "required": ["intent", "with"],
+            "properties": fields,
+            "required": list(fields),
             "additionalProperties": False,
         }
     props["rationale"] = {"type": "string", "maxLength": RATIONALE_MAX_CHARS}
