@@ -212,3 +212,58 @@ def test_no_pedestrians_needs_no_model(tiny_backend):
     result = LLMSource(backend=tiny_backend).generate(scene, 8, 0.7, np.random.default_rng(0))
     assert len(result.hypotheses) == 1 and result.hypotheses[0].intents == ()
     assert result.fallbacks == 0
+
+
+def test_padded_batched_forward_matches_a_plain_forward(tiny_backend):
+    """Rows of different lengths in one batch (padding masked) give each row's own logits."""
+    from saatt_mj.hypotheses.llm.engine import _Runner
+
+    runner = _Runner(tiny_backend)
+    a = [11, 12, 13, 14, 15, 16, 17]
+    b = [21, 22, 23, 24, 25, 26, 27]
+    with torch.inference_mode():
+        cache = runner.new_cache()
+        logits, attn = runner.forward([a[:2], b[:4]], [0, 0], None, cache)
+        logits, attn = runner.forward([a[2:6], b[4:5]], [2, 4], attn, cache)
+        logits, attn = runner.forward([a[6:], b[5:]], [6, 5], attn, cache)
+        for row, seq in ((0, a), (1, b)):
+            ref_cache = runner.new_cache()
+            ref, _ = runner.forward([seq], [0], None, ref_cache)
+            torch.testing.assert_close(logits[row][-1], ref[0][-1], rtol=1e-4, atol=1e-4)
+
+
+def test_prompt_describes_the_scene():
+    from saatt_mj.hypotheses.llm.prompt import build_prompt
+    from saatt_mj.hypotheses.llm.bench import bench_scenes
+
+    b_scene = bench_scenes(1, scenarios=("B",))[0]
+    p = build_prompt(b_scene)
+    assert "P0" in p.user and "P1" in p.user and "standing still" in p.user
+    assert "facing each other" in p.user
+    assert dict(p.cues)[0] == ("still", "P1") and dict(p.cues)[1] == ("still", "P0")
+    assert build_prompt(b_scene) == p  # deterministic
+
+
+def test_quality_figures():
+    from saatt_mj.hypotheses.llm.quality import quality_figures
+
+    decisions = [
+        {
+            "llm_called": True,
+            "llm": {
+                "hypotheses": [
+                    {"intents": {"0": "constant_velocity", "1": "yield"}, "groups": [[0, 1]], "count": 6},
+                    {"intents": {"0": "rush", "1": "yield"}, "groups": [], "count": 2},
+                ]
+            },
+            "hypotheses": [{"intents": {"0": "rush", "1": "yield"}, "groups": []}],
+            "chosen": 0,
+            "plan": {"detour": None, "chosen_groups": []},
+        },
+        {"llm_called": False, "chosen": 0, "plan": {"detour": [1.0, 2.0], "chosen_groups": [[0, 1]]}},
+    ]
+    q = quality_figures(decisions, (0, 1))
+    assert q["llm_calls"] == 1 and q["pair_named_call_rate"] == 1.0
+    assert q["pair_named_sample_rate"] == 6 / 8
+    assert q["chosen_group_rate"] == 0.0 and q["detour_step_rate"] == 0.5
+    assert q["intent_distribution"]["yield"] == 0.5

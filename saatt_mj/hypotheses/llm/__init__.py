@@ -74,6 +74,8 @@ class LLMSource:
             full stop).
         constrained: enforce the answer schema while decoding (False: free sampling and
             parsing, whose failures become fallbacks; for tests and comparisons).
+        speculative: draft length of prompt-lookup decoding of the rationale (0: off);
+            exact, it only changes which random draws give which text.
         backend: an already loaded :class:`Backend` (tests); skips the loader.
     """
 
@@ -86,6 +88,7 @@ class LLMSource:
         llm_dtype: str = "bfloat16",
         max_rationale_tokens: int = DEFAULT_MAX_RATIONALE_TOKENS,
         constrained: bool = True,
+        speculative: int = 5,
         backend: Backend | None = None,
     ) -> None:
         if llm_dtype not in ("bfloat16", "float32"):
@@ -96,6 +99,7 @@ class LLMSource:
         self.dtype = llm_dtype
         self.max_rationale_tokens = int(max_rationale_tokens)
         self.constrained = bool(constrained)
+        self.speculative = max(0, int(speculative))
         self.cache = ReplayCache(llm_cache) if llm_cache else None
         self._backend = backend
         self._path_error: ModelError | None = None
@@ -132,6 +136,7 @@ class LLMSource:
             temperature=temperature,
             max_rationale_tokens=self.max_rationale_tokens,
             constrained=self.constrained,
+            speculative=self.speculative,
         )
 
     # --------------------------------------------------------------- generate
