@@ -26,6 +26,8 @@ class EnvironmentParams:
     dt_s: float = 0.1
     max_steps: int = 1000
     goal_tolerance_m: float = 0.5
+    # MuJoCo world only: pedestrians with limbs posed by mink (issue 8) instead of one body.
+    articulated_pedestrians: bool = False
 
     @property
     def collision_distance_m(self) -> float:

@@ -29,7 +29,9 @@ def make_world(backend: str, params: Params) -> World:
 
         return World2D(params.env, FirstOrderResponse.load(calibration_path()))
     if backend == "mujoco":
-        from saatt_mj.physics import MujocoWorld
+        from saatt_mj.physics import MujocoWorld, PhysicsOptions
 
-        return MujocoWorld(params)
+        return MujocoWorld(
+            params, PhysicsOptions(articulated_pedestrians=params.env.articulated_pedestrians)
+        )
     raise ConfigError(f"unknown backend {backend!r}; valid: {list(BACKENDS)}")

@@ -2,36 +2,32 @@
 
 * :class:`PedestrianPoser` solves every pedestrian's pose each control step.
 * :class:`ArticulatedPedestrian` is the composer entity the pose drives.
-* :func:`facing_of` gives body and head yaw without IK (for the 2D world).
+* :func:`facing_of` gives body and head yaw without IK (both worlds use it).
 
-See ``docs/pedestrians.md`` for how the MuJoCo world wires them in.
+See ``docs/pedestrians.md`` for how the MuJoCo world wires them in. Only the facing is
+imported eagerly: the poser (mink) and the entity (dm_control) load on first use, so
+the 2D world does not pay for them.
 """
 
+from importlib import import_module
+
 from saatt_mj.pedestrians.facing import Facing, PedSample, as_sample, facing_of, facing_targets
-from saatt_mj.pedestrians.gait import Gait, GaitParams, GaitState, LegGeometry
-from saatt_mj.pedestrians.poser import PedestrianPoser, SegmentPoses
+
+_LAZY = {
+    "ArticulatedPedestrian": "saatt_mj.pedestrians.entity",
+    "Gait": "saatt_mj.pedestrians.gait",
+    "GaitParams": "saatt_mj.pedestrians.gait",
+    "GaitState": "saatt_mj.pedestrians.gait",
+    "LegGeometry": "saatt_mj.pedestrians.gait",
+    "PedestrianPoser": "saatt_mj.pedestrians.poser",
+    "SegmentPoses": "saatt_mj.pedestrians.poser",
+}
 
 
 def __getattr__(name: str):
-    """``ArticulatedPedestrian`` on first use (it imports dm_control; the poser does not)."""
-    if name == "ArticulatedPedestrian":
-        from saatt_mj.pedestrians.entity import ArticulatedPedestrian
-
-        return ArticulatedPedestrian
+    if name in _LAZY:
+        return getattr(import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'saatt_mj.pedestrians' has no attribute {name!r}")
 
 
-__all__ = [
-    "ArticulatedPedestrian",
-    "Facing",
-    "Gait",
-    "GaitParams",
-    "GaitState",
-    "LegGeometry",
-    "PedSample",
-    "PedestrianPoser",
-    "SegmentPoses",
-    "as_sample",
-    "facing_of",
-    "facing_targets",
-]
+__all__ = ["Facing", "PedSample", "as_sample", "facing_of", "facing_targets", *_LAZY]

@@ -32,6 +32,9 @@ class PhysicsOptions:
         pedestrian_return_speed_mps: the most extra speed (m/s) of that walk back.
         pedestrian_snap_m: a pedestrian out of contact and within this distance (m)
             of their script is put exactly back on it (kinematic again).
+        articulated_pedestrians: pedestrians with a pelvis, torso, head, arms and legs
+            posed every control step by mink (:mod:`saatt_mj.pedestrians`) instead of
+            a single body; same 0.3 m footprint, same scripts.
         fused_substeps: composer runs one substep per control step and the task
             advances the other n - 1 in a single ``mj_step`` call (much less Python
             per physics step); False gives composer's plain substep loop.
@@ -50,6 +53,7 @@ class PhysicsOptions:
     pedestrian_return_speed_mps: float = 0.5
     pedestrian_snap_m: float = 0.02
     fused_substeps: bool = True
+    articulated_pedestrians: bool = False
 
     def __post_init__(self) -> None:
         if not (self.timestep_s > 0.0):

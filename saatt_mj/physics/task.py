@@ -69,8 +69,21 @@ class SocialNavTask(composer.Task):
         self._wheelchair = Wheelchair(self._options)
         self._arena.add_free_entity(self._wheelchair)
         self._pedestrians: list[Pedestrian] = []
+        self._poser = None  # articulated pedestrians: posed with mink every control step
+        entity_cls = Pedestrian
+        if self._options.articulated_pedestrians:
+            from functools import partial
+
+            from saatt_mj.pedestrians import PedestrianPoser
+            from saatt_mj.pedestrians.entity import ArticulatedPedestrian
+
+            # Limbs are posed kinematically (they cannot yield to a push), so a swinging
+            # arm would strike the chair with unbounded force and tip it over: contact
+            # goes through the person's 0.3 m footprint body, as for the simple one.
+            entity_cls = partial(ArticulatedPedestrian, limb_collisions=False)
+            self._poser = PedestrianPoser()
         for i, script in enumerate(layout.pedestrians):
-            ped = Pedestrian(
+            ped = entity_cls(
                 name=f"pedestrian_{i}",
                 radius_m=script.radius_m,
                 push_force_limit_n=self._options.pedestrian_push_limit_n,
@@ -95,7 +108,12 @@ class SocialNavTask(composer.Task):
                     "contact",
                     name=f"{C.CONTACT_SENSOR_PREFIX}{i}",
                     geom1=self._wheelchair.bumper,
-                    geom2=ped.collision_geom,
+                    # an articulated person's limbs count too: the whole subtree
+                    **(
+                        {"subtree2": ped.root_body}
+                        if self._poser is not None
+                        else {"geom2": ped.collision_geom}
+                    ),
                     data="found force",
                     reduce="netforce",
                     nsample=n_sub,
@@ -255,6 +273,8 @@ class SocialNavTask(composer.Task):
         self._motions = [
             PedestrianMotion(s, self._wheelchair_radius_m) for s in self._layout.pedestrians
         ]
+        if self._poser is not None:
+            self._poser.reset()
         self._poses_now = self.pedestrian_poses()
         for ped, pose in zip(self._pedestrians, self._poses_now, strict=True):
             ped.set_state(physics, pose, np.zeros(3))
@@ -394,6 +414,9 @@ class SocialNavTask(composer.Task):
         # is at the start of the step.
         chair_xy = physics.data.site_xpos[self._ref_site_id, :2].copy()
         t_s = self._control_step * dt
+        body_poses = (
+            self._poser.step(dt, self._motions, self._layout.groups) if self._poser is not None else []
+        )
         for motion in self._motions:
             motion.step(t_s, dt, chair_xy)
         pose1 = self._poses_now = self.pedestrian_poses()
@@ -431,6 +454,10 @@ class SocialNavTask(composer.Task):
                 qpos[ix], qpos[iy], qpos[iyaw] = qx, qy, yaw0
                 qvel[vx_i], qvel[vy_i], qvel[vyaw_i] = qvx, qvy, 0.0
                 changed = True
+        if self._poser is not None:
+            for ped, pose in zip(self._pedestrians, body_poses, strict=True):
+                ped.apply(physics, pose, root_xy=False)  # posture; x, y stay with the loop
+            changed = True
         if changed:  # position/velocity-dependent quantities must see the new state
             mujoco.mj_step1(physics.model.ptr, physics.data.ptr)
 

@@ -10,6 +10,7 @@ from dm_control import composer
 
 from saatt_mj.errors import SimulationError
 from saatt_mj.params import Params
+from saatt_mj.pedestrians.facing import facing_of
 from saatt_mj.physics import constants as C
 from saatt_mj.physics.adapter import DiffDriveAdapter
 from saatt_mj.physics.entities import STATE_SLICES
@@ -278,6 +279,7 @@ class MujocoWorld:
         peds = []
         task, physics = self._env.task, self._env.physics
         on_script = task.on_script
+        facing = facing_of(task.motions, layout.groups)
         for j, motion in enumerate(task.motions):
             if on_script[j]:  # exactly the 2D world's pedestrian
                 p, v = motion.position, motion.velocity
@@ -292,7 +294,8 @@ class MujocoWorld:
                     vx=vx,
                     vy=vy,
                     radius_m=motion.script.radius_m,
-                    yaw=motion.yaw(),
+                    yaw=facing[motion.script.id][0],
+                    head_yaw=facing[motion.script.id][1],
                 )
             )
         return Observation(
