@@ -155,7 +155,8 @@ class _Runner:
         self.head = self.model.get_output_embeddings()
         self.kw = _forward_kwarg_name(self.decoder)
         cfg = self.model.config.get_text_config(decoder=True)
-        self.vocab_size = int(getattr(cfg, "vocab_size", len(backend.tokenizer)))
+        vocab = getattr(cfg, "vocab_size", None)
+        self.vocab_size = int(vocab) if vocab else len(backend.tokenizer)
         self.pad_id = 0
 
     def new_cache(self) -> Any:
