@@ -19,7 +19,7 @@ import numpy as np
 from saatt_mj.hypotheses.base import Scene
 from saatt_mj.types import Observation
 
-PROMPT_VERSION = "saatt-llm-prompt-v3"
+PROMPT_VERSION = "saatt-llm-prompt-v4"
 STILL_MPS = 0.1
 TREND_WINDOW_S = 2.0
 PLAN_SPEED_MPS = 1.5  # v_nom (Table II): the speed the wheelchair drives its path at
@@ -55,17 +55,6 @@ FEW_SHOT: tuple[tuple[str, str], ...] = (
         '"rationale":"P0 walks on at a steady pace."}',
     ),
     (
-        "Wheelchair W: at (4.0, 1.0), heading 95 deg, speed 0.9 m/s; goal (3.5, 9.0), 8.0 m ahead.\n"
-        "P0: at (2.9, 5.2), standing still, facing 180 deg, away from W; 4.3 m from W, "
-        "1.4 m left of W's path; closest approach 1.4 m in 2.8 s.\n"
-        "P1: at (5.7, 5.0), standing still, facing 0 deg, away from W; 4.3 m from W, "
-        "1.4 m right of W's path; closest approach 1.4 m in 2.7 s.\n"
-        "Between pedestrians: P0-P1 2.8 m, back to back.",
-        '{"P0":{"motion":"still","intent":"constant_velocity","facing":"away","with":"none"},'
-        '"P1":{"motion":"still","intent":"constant_velocity","facing":"away","with":"none"},'
-        '"rationale":"P0 and P1 stand back to back, so they are not a group."}',
-    ),
-    (
         "Wheelchair W: at (2.0, 1.0), heading 80 deg, speed 0.8 m/s; goal (3.0, 9.0), 8.1 m ahead.\n"
         "P0: at (1.2, 4.6), standing still, facing P1 and W; 3.7 m from W, 1.2 m left of W's path; "
         "closest approach 1.2 m in 2.4 s.\n"
@@ -75,6 +64,17 @@ FEW_SHOT: tuple[tuple[str, str], ...] = (
         '{"P0":{"motion":"still","intent":"constant_velocity","facing":"P1","with":"P1"},'
         '"P1":{"motion":"still","intent":"constant_velocity","facing":"P0","with":"P0"},'
         '"rationale":"P0 and P1 talk face to face, so W passes around them."}',
+    ),
+    (
+        "Wheelchair W: at (4.0, 1.0), heading 95 deg, speed 0.9 m/s; goal (3.5, 9.0), 8.0 m ahead.\n"
+        "P0: at (2.9, 5.2), standing still, facing 180 deg, away from W; 4.3 m from W, "
+        "1.4 m left of W's path; closest approach 1.4 m in 2.8 s.\n"
+        "P1: at (5.7, 5.0), standing still, facing 0 deg, away from W; 4.3 m from W, "
+        "1.4 m right of W's path; closest approach 1.4 m in 2.7 s.\n"
+        "Between pedestrians: P0-P1 2.8 m, back to back.",
+        '{"P0":{"motion":"still","intent":"constant_velocity","facing":"away","with":"none"},'
+        '"P1":{"motion":"still","intent":"constant_velocity","facing":"away","with":"none"},'
+        '"rationale":"P0 and P1 stand back to back, so they are not a group."}',
     ),
 )
 
