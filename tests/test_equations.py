@@ -253,27 +253,33 @@ class TestDetour:
         assert (wp[0] - 5.0) * side > 0.05
         assert wp[1] > self.start[1]  # still moving forward
         assert math.dist(wp, self.start) == pytest.approx(P.planner.detour_lookahead_m)
-        # the heading to the waypoint is tangent to the avoidance circle (radius + clearance)
-        r_avoid = b.radius_m + P.planner.detour_clearance_m
+        # the heading to the waypoint is tangent to the avoidance circle: the larger of the
+        # bubble radius + clearance (2.4 m) and the radius that keeps the chair's clearance
+        # from the rim members above d_stop: 1.5 + 0.3 + 0.4 + 0.6 + 0.15 = 2.95 m
+        r_avoid = max(b.radius_m + P.planner.detour_clearance_m, 2.95)
+        assert r_avoid == pytest.approx(2.95)
         assert _line_distance(self.start, wp, b.centre) == pytest.approx(r_avoid)
+        member = (b.centre[0] + 1.5, b.centre[1])
+        clearance = r_avoid - math.dist(member, b.centre) - 0.7
+        assert clearance > P.planner.d_stop_m  # passing the rim member does not stop the chair
 
     def test_hand_computed_tangent(self):
         b = self._pair_bubble(5.2, 5.0)
         wp = detour_waypoint(self.start, self.goal, [b], P)
-        # bearing to the centre: atan2(4, 0.2); tangent turns left by asin(2.4 / |(0.2, 4)|)
-        bearing = math.atan2(4.0, 0.2) + math.asin(2.4 / math.hypot(0.2, 4.0))
+        # bearing to the centre: atan2(4, 0.2); tangent turns left by asin(2.95 / |(0.2, 4)|)
+        bearing = math.atan2(4.0, 0.2) + math.asin(2.95 / math.hypot(0.2, 4.0))
         assert wp == pytest.approx((5.0 + math.cos(bearing), 1.0 + math.sin(bearing)))
 
     def test_no_detour_when_behind_or_off_line(self):
         behind = self._pair_bubble(5.0, -0.5)  # centre behind the start
         assert detour_waypoint((5.0, 2.5), self.goal, [behind], P) is None
-        # centre 3 m beside the line: 3.0 >= 2.1 + 0.3, the straight way is clear
+        # centre 3 m beside the line: 3.0 >= 2.95, the straight way is clear
         off = self._pair_bubble(8.0, 5.0)
         assert detour_waypoint(self.start, self.goal, [off], P) is None
         off = self._pair_bubble(2.0, 5.0)
         assert detour_waypoint(self.start, self.goal, [off], P) is None
         # beyond the goal along the line
-        beyond = self._pair_bubble(5.0, 9.0 + 2.5, half=0.5)  # radius 1.1 + 0.3 < 2.5
+        beyond = self._pair_bubble(5.0, 9.0 + 2.5, half=0.5)  # avoid 0.5 + 1.45 < 2.5
         assert detour_waypoint(self.start, self.goal, [beyond], P) is None
         # the goal inside the bubble: no detour (it could never be reached otherwise)
         at_goal = self._pair_bubble(5.0, 8.5)

@@ -22,6 +22,7 @@ class Bubble:
     centre: Vec
     radius_m: float
     members: tuple[int, ...]
+    extent_m: float = 0.0  # largest member distance from the centre (m)
 
     def to_dict(self) -> dict:
         return {"centre": list(self.centre), "radius": self.radius_m, "members": list(self.members)}
@@ -55,7 +56,7 @@ def make_bubble(members: list[tuple[int, Vec]], params: Params) -> Bubble:
     half = max(math.dist((cx, cy), p) for p in xs)
     pl = params.planner
     return Bubble((cx, cy), half + params.env.r_ped_m + pl.m_personal_m + pl.m_group_m,
-                  tuple(sorted(i for i, _ in members)))
+                  tuple(sorted(i for i, _ in members)), half)
 
 
 def thresholds_for(intent: str, params: Params) -> IntentThresholds | None:
@@ -83,9 +84,12 @@ def v_ref_for(intent: str, d_ped_m: float, params: Params) -> float:
 def detour_waypoint(p: Vec, goal: Vec, bubbles: list[Bubble], params: Params) -> Vec | None:
     """A waypoint along the tangent of the first bubble that blocks the way to the goal.
 
-    A bubble blocks when the segment to the goal passes within its radius plus
-    ``detour_clearance_m`` of its centre, the centre lies ahead and the goal lies
-    outside it. The wheelchair passes on the side it is already on.
+    The avoidance circle has the bubble's radius plus ``detour_clearance_m``, and at least
+    the radius that keeps the chair's clearance from every member above ``d_stop``
+    (members at the bubble's rim would otherwise trigger the safety stop on the detour).
+    A bubble blocks when the segment to the goal passes within that circle, its centre
+    lies ahead and the goal lies outside it. The wheelchair passes on the side it is
+    already on.
     """
     pl = params.planner
     gx, gy = goal[0] - p[0], goal[1] - p[1]
@@ -94,8 +98,12 @@ def detour_waypoint(p: Vec, goal: Vec, bubbles: list[Bubble], params: Params) ->
         return None
     ux, uy = gx / seg_len, gy / seg_len
     best: tuple[float, Vec] | None = None
+    env = params.env
     for b in bubbles:
-        r_avoid = b.radius_m + pl.detour_clearance_m
+        r_avoid = max(
+            b.radius_m + pl.detour_clearance_m,
+            b.extent_m + env.r_ped_m + env.r_wc_m + pl.d_stop_m + 0.5 * pl.detour_clearance_m,
+        )
         if math.dist(goal, b.centre) <= r_avoid:
             continue
         wx, wy = b.centre[0] - p[0], b.centre[1] - p[1]
