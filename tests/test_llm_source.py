@@ -245,7 +245,7 @@ def test_prompt_describes_the_scene():
 
 
 def test_quality_figures():
-    from saatt_mj.hypotheses.llm.quality import quality_figures
+    from saatt_mj.metrics.hypothesis_quality import quality_figures
 
     decisions = [
         {

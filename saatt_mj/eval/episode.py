@@ -110,12 +110,10 @@ def run_episode(
     method_extras = getattr(method, "episode_extras", None)
     if method_extras is not None:
         extras.update(method_extras())
-        true_intents = getattr(world, "true_intents", None)
-        intents = true_intents() if true_intents is not None else []
         extras.update(
             reading_scores(
                 (d.to_dict(with_scores=False) for d in decisions),
-                {p.id: intent for p, intent in zip(layout.pedestrians, intents, strict=False)},
+                {p.id: p.behaviour for p in layout.pedestrians},  # true intents
                 layout.groups,
             )
         )

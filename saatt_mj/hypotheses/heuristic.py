@@ -99,8 +99,11 @@ class HeuristicSource:
                 intents[pid] = pick if change else intent
             groups = [list(g) for g in base.groups if rng.random() >= p_group]
             out.append(Hypothesis.make(intents, groups, _rationale(intents, groups)))
+        distinct: dict[Hypothesis, int] = {}
+        for h in out:
+            distinct[h] = distinct.get(h, 0) + 1
         return GenerationResult(
             hypotheses=out,
             record={"source": self.name, "k": k, "temperature": temperature,
-                    "rationales": [h.rationale for h in out]},
+                    "hypotheses": [{**h.to_dict(), "count": n} for h, n in distinct.items()]},
         )

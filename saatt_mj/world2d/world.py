@@ -118,10 +118,6 @@ class World2D:
             room_height_m=self._layout.room_height_m,
         )
 
-    def true_intents(self) -> list[str]:
-        """Each pedestrian's true intent (its behaviour), in layout order."""
-        return [m.behaviour for m in self.pedestrians]
-
     def failure_reason(self) -> str | None:
         return None
 

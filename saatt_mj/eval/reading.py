@@ -1,0 +1,103 @@
+"""The report's section on SAATT's reading of people (issues 4 and 8).
+
+Per scenario, over the SAATT episodes of a run: the episode columns ``intent_accuracy``,
+``group_precision``, ``group_recall``, ``needless_detours``, ``detour_steps``,
+``llm_fallbacks`` and ``source_calls`` (means), and the hypothesis-quality figures of
+:mod:`saatt_mj.metrics.hypothesis_quality` from the decision logs (how often a call
+names the scenario's pair as a group, how often the chosen hypothesis has a group, the
+intent distribution).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from saatt_mj.errors import SaattError
+from saatt_mj.eval.store import RunStore, as_float, episode_name
+from saatt_mj.metrics.hypothesis_quality import quality_figures
+from saatt_mj.scenarios import load
+
+COLUMNS = (
+    "intent_accuracy",
+    "group_precision",
+    "group_recall",
+    "needless_detours",
+    "detour_steps",
+    "llm_fallbacks",
+    "source_calls",
+)
+
+
+def _mean(values: list[float]) -> float:
+    finite = [v for v in values if math.isfinite(v)]
+    return sum(finite) / len(finite) if finite else math.nan
+
+
+def _pair_of(scenario_source: str, seed: int) -> tuple[int, ...]:
+    """The scenario's true group, else its first two pedestrians (e.g. B_back's pair)."""
+    try:
+        layout = load(scenario_source).sample(seed)
+    except SaattError:
+        return (0, 1)
+    return tuple(layout.groups[0]) if layout.groups else (0, 1)
+
+
+def reading_summary(run_dir: Path, rows: list[dict[str, Any]], scenario_sources: dict[str, str]) -> dict[str, Any]:
+    """Per scenario: the SAATT episodes' reading columns and hypothesis-quality figures."""
+    store = RunStore(Path(run_dir))
+    out: dict[str, Any] = {}
+    for scenario in dict.fromkeys(r["scenario"] for r in rows):
+        saatt = [r for r in rows if r["scenario"] == scenario and r["method"] == "saatt"]
+        if not saatt:
+            continue
+        entry: dict[str, Any] = {"episodes": len(saatt)}
+        for col in COLUMNS:
+            entry[col] = _mean([as_float(r.get(col, "")) for r in saatt])
+        decisions: list[dict[str, Any]] = []
+        pair: tuple[int, ...] = (0, 1)
+        for r in saatt:
+            path = store.dec_dir / f"{episode_name(scenario, 'saatt', r['seed'])}.jsonl"
+            if not path.is_file():
+                continue
+            decisions += [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+            pair = _pair_of(scenario_sources.get(scenario, scenario), int(r["seed"]))
+        entry["quality"] = quality_figures(decisions, pair)
+        out[scenario] = entry
+    return out
+
+
+def _fmt(v: Any) -> str:
+    return "–" if not isinstance(v, (int, float)) or not math.isfinite(v) else f"{v:.2f}"
+
+
+def reading_md(summary: dict[str, Any], source: str) -> list[str]:
+    """Markdown tables of :func:`reading_summary`."""
+    if not summary:
+        return []
+    lines = [
+        f"## SAATT's reading of people (hypothesis source: {source})",
+        "",
+        "Means over SAATT's episodes. intent accuracy: share of decisions whose chosen "
+        "hypothesis gives every pedestrian its true intent; group precision / recall: named "
+        "groups against the scenario's true groups; needless detours: detours started around "
+        "people who are not a group; calls: hypothesis-source calls per episode.",
+        "",
+        "| scenario | episodes | intent accuracy | group precision | group recall | needless detours "
+        "| detour steps | fallbacks | calls | calls naming the pair | chosen has a group "
+        "| chosen intents (yield / rush / const.) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for scenario, e in summary.items():
+        q = e["quality"]
+        ci = q.get("chosen_intent_distribution", {})
+        intents = " / ".join(_fmt(ci.get(k, math.nan)) for k in ("yield", "rush", "constant_velocity"))
+        lines.append(
+            f"| {scenario} | {e['episodes']} | {_fmt(e['intent_accuracy'])} | {_fmt(e['group_precision'])} "
+            f"| {_fmt(e['group_recall'])} | {_fmt(e['needless_detours'])} | {_fmt(e['detour_steps'])} "
+            f"| {_fmt(e['llm_fallbacks'])} | {_fmt(e['source_calls'])} "
+            f"| {_fmt(q.get('pair_named_call_rate'))} | {_fmt(q.get('chosen_group_rate'))} | {intents} |"
+        )
+    return lines + [""]
