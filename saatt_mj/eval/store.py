@@ -18,21 +18,9 @@ from typing import Any
 
 import numpy as np
 
-REQUIRED_COLUMNS: tuple[str, ...] = (
-    "suite",
-    "backend",
-    "scenario",
-    "method",
-    "seed",
-    "success",
-    "collision_count",
-    "min_ped_distance",
-    "bubble_intrusion_steps",
-    "travel_time",
-    "path_length",
-    "mean_angular_velocity",
-    "mean_jerk",
-)
+from saatt_mj.metrics import METRIC_NAMES
+
+REQUIRED_COLUMNS: tuple[str, ...] = ("suite", "backend", "scenario", "method", "seed", *METRIC_NAMES)
 # Columns every row of this runner has after the metrics (EpisodeResult.row()).
 STANDARD_TAIL: tuple[str, ...] = ("steps", "llm_calls", "failure_reason", "wall_time_s")
 ERROR_PREFIX = "error:"

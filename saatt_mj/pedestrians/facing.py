@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from saatt_mj.errors import ConfigError
+from saatt_mj.types import PedestrianState
 
 STILL_SPEED_MPS = 0.05
 
@@ -120,3 +121,24 @@ def facing_of(
 ) -> dict[int, tuple[float, float]]:
     """``{id: (body_yaw, head_yaw)}``: what the 2D world can put in ``PedestrianState``."""
     return {i: (f.body_yaw, f.head_yaw) for i, f in facing_targets(peds, groups).items()}
+
+
+def observed_pedestrians(
+    motions: Sequence[Any],
+    groups: Sequence[Sequence[int]] = (),
+    measured: dict[int, tuple[float, float, float, float]] | None = None,
+) -> tuple[PedestrianState, ...]:
+    """What a world observes of its pedestrians: each motion's position and velocity
+    (or, by index, a ``measured`` (x, y, vx, vy) for a body pushed off its path), its
+    radius, and the body and head yaw of :func:`facing_of`."""
+    facing = facing_of(motions, groups)
+    out = []
+    for j, m in enumerate(motions):
+        if measured is not None and j in measured:
+            x, y, vx, vy = measured[j]
+        else:
+            x, y = float(m.position[0]), float(m.position[1])
+            vx, vy = float(m.velocity[0]), float(m.velocity[1])
+        body, head = facing[m.script.id]
+        out.append(PedestrianState(m.script.id, x, y, vx, vy, m.script.radius_m, body, head))
+    return tuple(out)

@@ -10,14 +10,14 @@ from dm_control import composer
 
 from saatt_mj.errors import SimulationError
 from saatt_mj.params import Params
-from saatt_mj.pedestrians.facing import facing_of
+from saatt_mj.pedestrians.facing import observed_pedestrians
 from saatt_mj.physics import constants as C
 from saatt_mj.physics.adapter import DiffDriveAdapter
 from saatt_mj.physics.entities import STATE_SLICES
 from saatt_mj.physics.options import PhysicsOptions
 from saatt_mj.physics.task import SocialNavTask, layout_structure
 from saatt_mj.scenarios.motion import PedestrianMotion
-from saatt_mj.types import Command, Layout, Observation, PedestrianState, WheelchairState
+from saatt_mj.types import Command, Layout, Observation, WheelchairState
 
 _STATE_KEY = "wheelchair/state"
 
@@ -276,28 +276,14 @@ class MujocoWorld:
         specific = self._env.task.seat_specific_force_mean(physics) if self._step > 0 else accel
         self._seat_acc.append(quat_matrix(quat) @ specific + gravity)
         t_s = self._step * self.params.env.dt_s
-        peds = []
         task, physics = self._env.task, self._env.physics
-        on_script = task.on_script
-        facing = facing_of(task.motions, layout.groups)
-        for j, motion in enumerate(task.motions):
-            if on_script[j]:  # exactly the 2D world's pedestrian
-                p, v = motion.position, motion.velocity
-                x, y, vx, vy = float(p[0]), float(p[1]), float(v[0]), float(v[1])
-            else:  # pushed off its path by contact: the measured body
-                x, y, vx, vy = task.measured_pedestrian(physics, j)
-            peds.append(
-                PedestrianState(
-                    id=motion.script.id,
-                    x=x,
-                    y=y,
-                    vx=vx,
-                    vy=vy,
-                    radius_m=motion.script.radius_m,
-                    yaw=facing[motion.script.id][0],
-                    head_yaw=facing[motion.script.id][1],
-                )
-            )
+        # On the script: exactly the 2D world's pedestrian; pushed off it: the measured body.
+        pushed = {
+            j: task.measured_pedestrian(physics, j)
+            for j, on in enumerate(task.on_script)
+            if not on
+        }
+        peds = observed_pedestrians(task.motions, layout.groups, pushed)
         return Observation(
             step=self._step,
             t_s=t_s,
@@ -319,18 +305,7 @@ class MujocoWorld:
         layout = self._layout
         x, y, theta = layout.start
         motions = [PedestrianMotion(s, self.params.env.r_wc_m) for s in layout.pedestrians]
-        peds = tuple(
-            PedestrianState(
-                id=m.script.id,
-                x=float(m.position[0]),
-                y=float(m.position[1]),
-                vx=float(m.velocity[0]),
-                vy=float(m.velocity[1]),
-                radius_m=m.script.radius_m,
-                yaw=m.yaw(),
-            )
-            for m in motions
-        )
+        peds = observed_pedestrians(motions, layout.groups)
         return Observation(
             step=0,
             t_s=0.0,

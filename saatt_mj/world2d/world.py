@@ -5,9 +5,9 @@ from __future__ import annotations
 from collections import deque
 
 from saatt_mj.params import EnvironmentParams
-from saatt_mj.pedestrians.facing import facing_of
+from saatt_mj.pedestrians.facing import observed_pedestrians
 from saatt_mj.scenarios.motion import PedestrianMotion
-from saatt_mj.types import Command, Layout, Observation, PedestrianState, WheelchairState
+from saatt_mj.types import Command, Layout, Observation, WheelchairState
 from saatt_mj.world2d.kinematics import clamp_to_room, unicycle_step
 from saatt_mj.world2d.response import FirstOrderResponse
 
@@ -93,20 +93,7 @@ class World2D:
     def _observe(self) -> Observation:
         assert self._layout is not None
         t_s = self._step * self.env.dt_s
-        facing = facing_of(self.pedestrians, self._layout.groups)
-        peds = tuple(
-            PedestrianState(
-                id=m.script.id,
-                x=float(m.position[0]),
-                y=float(m.position[1]),
-                vx=float(m.velocity[0]),
-                vy=float(m.velocity[1]),
-                radius_m=m.script.radius_m,
-                yaw=facing[m.script.id][0],
-                head_yaw=facing[m.script.id][1],
-            )
-            for m in self.pedestrians
-        )
+        peds = observed_pedestrians(self.pedestrians, self._layout.groups)
         x, y, theta, v, w = self._state
         return Observation(
             step=self._step,

@@ -190,7 +190,9 @@ def load_backend(llm_path: str | os.PathLike[str] | None = None, dtype: str = "b
         d = model_dir_for(llm_path)
         import torch
         from transformers import AutoModelForCausalLM, AutoTokenizer
+        from transformers.utils import logging as hf_logging
 
+        hf_logging.disable_progress_bar()  # one bar per worker process would drown the run's own
         try:
             tokenizer = AutoTokenizer.from_pretrained(str(d))
             model = AutoModelForCausalLM.from_pretrained(
