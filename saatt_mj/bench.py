@@ -72,9 +72,9 @@ def _llm() -> dict[str, Any]:
 
 
 def _recording() -> dict[str, Any]:
-    from saatt_mj.recording.bench import measure
+    from saatt_mj.recording.bench import measure, measure_mujoco
 
-    return measure()
+    return {**measure(), **measure_mujoco()}
 
 
 def _pedestrian_ik() -> dict[str, Any]:
