@@ -12,10 +12,6 @@ class DiffDriveAdapter:
 
     ``v_cmd <- clip(v_cmd + a dt, 0, v_max)``, ``omega_cmd = clip(omega, +-omega_max)``;
     left/right wheel speed (rad/s) = ``(v_cmd -+ omega_cmd * track / 2) / radius``.
-
-    Turn priority (:meth:`turn_priority`): like a power-chair motor controller, the
-    torque that turns the chair is served before the torque that drives it forward, so a
-    chair pushing against an obstacle with both motors at their limit can still turn away.
     """
 
     def __init__(
@@ -45,28 +41,6 @@ class DiffDriveAdapter:
         half = 0.5 * omega_radps * self.track_m
         wheels = np.array([v_mps - half, v_mps + half]) / self.wheel_radius_m
         return np.clip(wheels, -self.max_wheel_speed_radps, self.max_wheel_speed_radps)
-
-    @staticmethod
-    def turn_priority(
-        targets_radps: np.ndarray, wheel_speeds_radps: np.ndarray, kv_nms: float, torque_limit_nm: float
-    ) -> np.ndarray:
-        """Wheel-speed targets whose servo torques keep the turning (differential) part.
-
-        The velocity servos exert ``kv (target - speed)`` clipped to the torque limit. The
-        wanted torques are split into a common (forward) and a differential (turning) part;
-        the differential part is clipped to the limit first, the common part to what is left;
-        targets that need no clipping are returned unchanged.
-        """
-        wanted = kv_nms * (np.asarray(targets_radps, float) - np.asarray(wheel_speeds_radps, float))
-        if np.all(np.abs(wanted) <= torque_limit_nm):
-            return np.asarray(targets_radps, float)
-        common = 0.5 * (wanted[0] + wanted[1])
-        diff = 0.5 * (wanted[1] - wanted[0])
-        diff = float(np.clip(diff, -torque_limit_nm, torque_limit_nm))
-        room = torque_limit_nm - abs(diff)
-        common = float(np.clip(common, -room, room))
-        torques = np.array([common - diff, common + diff])
-        return np.asarray(wheel_speeds_radps, float) + torques / kv_nms
 
     def __call__(self, command: Command) -> np.ndarray:
         """Advance the commanded speed by one control step and return wheel targets."""

@@ -16,7 +16,6 @@ from dm_env import specs
 
 from saatt_mj.errors import ConfigError, SimulationError
 from saatt_mj.physics import constants as C
-from saatt_mj.physics.adapter import DiffDriveAdapter
 from saatt_mj.physics.entities import Pedestrian, Room, Wheelchair
 from saatt_mj.physics.options import PhysicsOptions
 from saatt_mj.scenarios.motion import PedestrianMotion
@@ -308,14 +307,7 @@ class SocialNavTask(composer.Task):
         self.step_peak_force_n = 0.0
 
     def before_step(self, physics, action, random_state) -> None:
-        idx = self._wc_ctrl_idx
-        model = physics.model
-        physics.data.ctrl[idx] = DiffDriveAdapter.turn_priority(
-            np.asarray(action, float),
-            physics.data.actuator_velocity[idx],
-            float(model.actuator_gainprm[idx[0], 0]),
-            float(model.actuator_forcerange[idx[0], 1]),
-        )
+        physics.data.ctrl[self._wc_ctrl_idx] = action
         self._set_pedestrians(physics)
         if self._fused and self._n_sub > 1:
             # Composer runs one substep; run the other n - 1 here in C. Same stepping as
