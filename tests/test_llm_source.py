@@ -97,7 +97,7 @@ def _check_valid(result, ped_ids: list[int], k: int) -> None:
     json.dumps(rec)  # the record goes into the JSON decision log
 
 
-@pytest.mark.parametrize("n_peds", [1, 2, 5])
+@pytest.mark.parametrize("n_peds", [1, 2, 5, 10])  # 10: a crowd needs a larger token budget
 def test_tiny_model_always_gives_valid_hypotheses(tiny_backend, n_peds):
     src = LLMSource(backend=tiny_backend, max_rationale_tokens=6)
     scene = _scene(n_peds, seed=n_peds)

@@ -130,11 +130,14 @@ class LLMSource:
         else:
             self.backend()
 
-    def settings(self, k: int, temperature: float) -> SampleSettings:
+    def settings(self, k: int, temperature: float, n_pedestrians: int = 1) -> SampleSettings:
+        """Decoding settings; the token budget grows with the pedestrians (the forced JSON
+        skeleton costs about 36 tokens per pedestrian), so a crowd's answer is not cut off."""
         return SampleSettings(
             k=k,
             temperature=temperature,
             max_rationale_tokens=self.max_rationale_tokens,
+            max_new_tokens=max(160, 40 + 36 * n_pedestrians + self.max_rationale_tokens),
             constrained=self.constrained,
             speculative=self.speculative,
         )
@@ -152,7 +155,7 @@ class LLMSource:
         seed = int(rng.integers(0, 2**63 - 1))
         ped_ids = sorted(int(p.id) for p in scene.obs.pedestrians)
         prompt = build_prompt(scene)
-        settings = self.settings(k, temperature)
+        settings = self.settings(k, temperature, len(ped_ids))
         record: dict[str, Any] = {
             "source": "llm",
             "model_id": self.model_id,
