@@ -124,7 +124,9 @@ def test_garbage_output_gives_recorded_fallback(tiny_backend):
     # Unconstrained sampling from a random model is garbage: every sample falls back.
     src = LLMSource(backend=tiny_backend, constrained=False)
     src_settings = src.settings
-    src.settings = lambda k, t: (lambda s: (setattr(s, "max_new_tokens", 12), s)[1])(src_settings(k, t))
+    src.settings = lambda k, t, n=1: (lambda s: (setattr(s, "max_new_tokens", 12), s)[1])(
+        src_settings(k, t, n)
+    )
     result = src.generate(_scene(2), 4, 0.7, np.random.default_rng(0))
     assert result.fallbacks == 4
     assert len(result.hypotheses) == 1
