@@ -6,6 +6,7 @@ yaw, counter-clockwise from +x. Pedestrian ids are small integers, stable per la
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol
@@ -33,40 +34,35 @@ class PedestrianScript:
     facing_rad: float | None = None
     behaviour: str = "constant_velocity"
 
-    def _segments(self) -> list[tuple[np.ndarray, np.ndarray, float]]:
-        segs = []
-        for a, b in zip(self.waypoints[:-1], self.waypoints[1:], strict=True):
-            pa, pb = np.asarray(a, float), np.asarray(b, float)
-            segs.append((pa, pb, float(np.linalg.norm(pb - pa))))
-        return segs
+    @functools.cached_property
+    def _path(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Waypoints (n, 2), segment lengths (n - 1,) and cumulative arc length (n,)."""
+        pts = np.asarray(self.waypoints, float)
+        lengths = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        return pts, lengths, np.concatenate([[0.0], np.cumsum(lengths)])
+
+    def point_at(self, s_m: float) -> tuple[np.ndarray, np.ndarray]:
+        """Position (2,) after ``s_m`` metres along the path and the unit walking
+        direction there (zero at the end of the path or for a single waypoint)."""
+        pts, lengths, cum = self._path
+        if len(pts) == 1 or cum[-1] <= 0.0:
+            return pts[0].copy(), np.zeros(2)
+        if s_m >= cum[-1]:
+            return pts[-1].copy(), np.zeros(2)
+        k = int(np.searchsorted(cum, s_m, side="right") - 1)
+        k = min(max(k, 0), len(lengths) - 1)
+        while lengths[k] <= 0.0 and k < len(lengths) - 1:  # skip repeated waypoints
+            k += 1
+        direction = (pts[k + 1] - pts[k]) / max(lengths[k], 1e-12)
+        return pts[k] + direction * (s_m - cum[k]), direction
 
     def state_at(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """Position (2,) and velocity (2,) at time ``t_s`` of the script."""
-        p0 = np.asarray(self.waypoints[0], float)
-        if len(self.waypoints) == 1 or self.speed_mps <= 0.0:
-            return p0.copy(), np.zeros(2)
-        travelled = max(0.0, t_s - self.start_delay_s) * self.speed_mps
-        for pa, pb, length in self._segments():
-            if length <= 0.0:
-                continue
-            if travelled <= length:
-                direction = (pb - pa) / length
-                moving = t_s >= self.start_delay_s
-                return pa + direction * travelled, direction * self.speed_mps * moving
-            travelled -= length
-        return np.asarray(self.waypoints[-1], float).copy(), np.zeros(2)
-
-    def yaw_at(self, t_s: float) -> float:
-        """Body yaw (rad) at ``t_s``: the walking direction, else ``facing_rad`` or 0."""
-        _, vel = self.state_at(t_s)
-        if np.linalg.norm(vel) > 1e-6:
-            return math.atan2(vel[1], vel[0])
-        if self.facing_rad is not None:
-            return self.facing_rad
-        if len(self.waypoints) > 1:
-            d = np.subtract(self.waypoints[1], self.waypoints[0])
-            return math.atan2(d[1], d[0])
-        return 0.0
+        """Position (2,) and velocity (2,) at time ``t_s`` of the unreacting script."""
+        if self.speed_mps <= 0.0:
+            return np.asarray(self.waypoints[0], float).copy(), np.zeros(2)
+        position, direction = self.point_at(max(0.0, t_s - self.start_delay_s) * self.speed_mps)
+        moving = t_s >= self.start_delay_s
+        return position, direction * self.speed_mps * moving
 
 
 @dataclass(frozen=True)
@@ -318,14 +314,6 @@ class Trajectory:
         if self.cmd_omega is not None:
             out["cmd_omega"] = self.cmd_omega
         return out
-
-    @staticmethod
-    def from_arrays(arrays: Any) -> Trajectory:
-        return Trajectory(
-            **{k: np.asarray(arrays[k]) for k in ("t", "x", "y", "theta", "v", "omega", "ped_xy")},
-            cmd_a=np.asarray(arrays["cmd_a"]) if "cmd_a" in arrays else None,
-            cmd_omega=np.asarray(arrays["cmd_omega"]) if "cmd_omega" in arrays else None,
-        )
 
 
 def wrap_angle(angle: float) -> float:

@@ -33,11 +33,6 @@ class PedestrianMotion:
     def __init__(self, script: PedestrianScript, wheelchair_radius_m: float = 0.4) -> None:
         self.script = script
         self.r_wc = wheelchair_radius_m
-        pts = np.asarray(script.waypoints, float)
-        seg = np.diff(pts, axis=0)
-        self._pts = pts
-        self._lengths = np.linalg.norm(seg, axis=1) if len(pts) > 1 else np.zeros(0)
-        self._cum = np.concatenate([[0.0], np.cumsum(self._lengths)])
         self.s_m = 0.0
         self.factor = 1.0
         self.reacting = False
@@ -49,14 +44,8 @@ class PedestrianMotion:
         return self.script.behaviour
 
     def _at(self, s_m: float, speed_mps: float) -> tuple[np.ndarray, np.ndarray]:
-        if len(self._pts) == 1 or self._cum[-1] <= 0.0:
-            return self._pts[0].copy(), np.zeros(2)
-        if s_m >= self._cum[-1]:
-            return self._pts[-1].copy(), np.zeros(2)
-        k = int(np.searchsorted(self._cum, s_m, side="right") - 1)
-        k = min(max(k, 0), len(self._lengths) - 1)
-        direction = (self._pts[k + 1] - self._pts[k]) / max(self._lengths[k], 1e-12)
-        return self._pts[k] + direction * (s_m - self._cum[k]), direction * speed_mps
+        position, direction = self.script.point_at(s_m)
+        return position, direction * speed_mps
 
     def step(self, t_s: float, dt_s: float, wheelchair_xy: np.ndarray) -> None:
         """Advance from time ``t_s`` to ``t_s + dt_s`` given where the wheelchair is."""

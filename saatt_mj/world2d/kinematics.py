@@ -8,8 +8,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 
 def unicycle_step(
     x: float,
@@ -42,11 +40,3 @@ def clamp_to_room(
     cx = min(max(x, radius_m), width_m - radius_m)
     cy = min(max(y, radius_m), height_m - radius_m)
     return cx, cy, (cx != x or cy != y)
-
-
-def pedestrian_states(scripts, t_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Positions (N, 2) and velocities (N, 2) of scripted pedestrians at ``t_s``."""
-    if not scripts:
-        return np.zeros((0, 2)), np.zeros((0, 2))
-    states = [s.state_at(t_s) for s in scripts]
-    return np.array([p for p, _ in states]), np.array([v for _, v in states])
