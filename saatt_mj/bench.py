@@ -33,7 +33,9 @@ def world2d_rtf(episodes: int = 7) -> dict[str, float]:
     rtfs = []
     for seed in range(episodes):
         started = time.perf_counter()
-        result = run_episode(World2D(params.env), make_method("astar", params), spec.sample(seed), params)
+        result = run_episode(
+            World2D(params.env), make_method("astar", params), spec.sample(seed), params
+        )
         rtfs.append(result.trajectory.t[-1] / (time.perf_counter() - started))
     return {"world2d_episode_rtf": round(statistics.median(rtfs), 1)}
 
@@ -55,8 +57,10 @@ def saatt_step(episodes: int = 3) -> dict[str, float]:
                 command, _ = method.act(obs)
                 times.append((time.perf_counter() - started) * 1000.0)
                 obs = world.step(command)
-    return {"saatt_step_ms": round(statistics.median(times), 3),
-            "saatt_step_p95_ms": round(sorted(times)[int(0.95 * len(times))], 3)}
+    return {
+        "saatt_step_ms": round(statistics.median(times), 3),
+        "saatt_step_p95_ms": round(sorted(times)[int(0.95 * len(times))], 3),
+    }
 
 
 def _physics() -> dict[str, Any]:
@@ -100,11 +104,19 @@ SECTIONS: dict[str, Callable[[], dict[str, Any]]] = {
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m saatt_mj.bench", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--only", default="", help=f"comma-separated sections of {sorted(SECTIONS)}")
-    parser.add_argument("--suite-timing", action="store_true",
-                        help="also run the full paper suite once and report paper_suite_wall_s")
+    parser = argparse.ArgumentParser(
+        prog="python -m saatt_mj.bench",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument(
+        "--only", default="", help=f"comma-separated sections of {sorted(SECTIONS)}"
+    )
+    parser.add_argument(
+        "--suite-timing",
+        action="store_true",
+        help="also run the full paper suite once and report paper_suite_wall_s",
+    )
     args = parser.parse_args(argv)
     chosen = [s for s in args.only.split(",") if s] or list(SECTIONS)
     unknown = sorted(set(chosen) - set(SECTIONS))

@@ -135,16 +135,22 @@ def test_lookahead_point():
 
 def _obs(wc_xy, goal, peds=()):
     return Observation(
-        step=0, t_s=0.0, wheelchair=WheelchairState(wc_xy[0], wc_xy[1], math.pi / 2, 0.0),
+        step=0,
+        t_s=0.0,
+        wheelchair=WheelchairState(wc_xy[0], wc_xy[1], math.pi / 2, 0.0),
         pedestrians=tuple(PedestrianState(i, x, y, 0.0, 0.0) for i, (x, y) in enumerate(peds)),
-        goal=goal, room_width_m=10.0, room_height_m=10.0,
+        goal=goal,
+        room_width_m=10.0,
+        room_height_m=10.0,
     )
 
 
 def test_method_occupancy_and_plan_around_pedestrian():
     params = Params()
     m = AStarMethod(params)
-    m.reset(Layout("T", 0, 10.0, 10.0, (5.0, 1.0, math.pi / 2), (5.0, 9.0)), np.random.default_rng(0))
+    m.reset(
+        Layout("T", 0, 10.0, 10.0, (5.0, 1.0, math.pi / 2), (5.0, 9.0)), np.random.default_rng(0)
+    )
     obs = _obs((5.0, 1.0), (5.0, 9.0), peds=[(5.0, 5.0)])
     occ = m.occupancy(obs)
     assert occ.shape == (100, 100)  # 10 m / 0.1 m

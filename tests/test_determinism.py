@@ -71,8 +71,10 @@ def test_different_seeds_different_layouts_and_episodes():
     r0, _ = _run("C", "saatt", 0)
     r1, _ = _run("C", "saatt", 1)
     assert r0.layout != r1.layout
-    assert not (len(r0.trajectory.x) == len(r1.trajectory.x)
-                and np.array_equal(r0.trajectory.x, r1.trajectory.x))
+    assert not (
+        len(r0.trajectory.x) == len(r1.trajectory.x)
+        and np.array_equal(r0.trajectory.x, r1.trajectory.x)
+    )
 
 
 def test_saatt_uses_the_hypothesis_source():

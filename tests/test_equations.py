@@ -89,8 +89,9 @@ class TestPurePursuit:
         # a = 1 * (0 - 3) = -3 -> a_min = -1.5
         assert pure_pursuit(0, 0, 0, 3.0, (1, 0), 0.0, self.pp).a == self.pp.a_min_mps2
         # custom limits are honoured
-        tight = replace(self.pp, a_min_mps2=-0.2, a_max_mps2=0.3, omega_min_radps=-0.1,
-                        omega_max_radps=0.25)
+        tight = replace(
+            self.pp, a_min_mps2=-0.2, a_max_mps2=0.3, omega_min_radps=-0.1, omega_max_radps=0.25
+        )
         cmd = pure_pursuit(0, 0, 0, 1.0, (0, 1), 1.5, tight)
         assert (cmd.a, cmd.omega) == (0.3, 0.25)
         cmd = pure_pursuit(0, 0, 0, 1.0, (0, -1), 0.0, tight)
@@ -161,7 +162,9 @@ class TestBubble:
     def test_make_bubble_pair_matches_eq9(self):
         b = make_bubble([(7, (0.0, 0.0)), (3, (3.0, 4.0))], P)
         assert b.centre == pytest.approx((1.5, 2.0))
-        assert b.radius_m == pytest.approx(2.5 + P.env.r_ped_m + P.planner.m_personal_m + P.planner.m_group_m)
+        assert b.radius_m == pytest.approx(
+            2.5 + P.env.r_ped_m + P.planner.m_personal_m + P.planner.m_group_m
+        )
         assert b.radius_m == pytest.approx(3.1)
         assert b.members == (3, 7)
 
@@ -400,10 +403,13 @@ def test_saatt_method_calls_source_per_trigger():
         # pedestrian 5 m away, except 2.5 m (inside d_risk) at steps 35-40 and 46-47
         d = 2.5 if 35 <= step <= 40 or 46 <= step <= 47 else 5.0
         obs = Observation(
-            step=step, t_s=step * 0.1,
+            step=step,
+            t_s=step * 0.1,
             wheelchair=WheelchairState(1.0, 1.0, 0.0, 0.0),
             pedestrians=(PedestrianState(0, 1.0, 1.0 + d, 0.0, 0.0),),
-            goal=(9.0, 1.0), room_width_m=10.0, room_height_m=10.0,
+            goal=(9.0, 1.0),
+            room_width_m=10.0,
+            room_height_m=10.0,
         )
         _, dec = m.act(obs)
         if dec.llm_called:
@@ -428,9 +434,15 @@ def test_detour_from_inside_the_avoidance_ring():
 # ------------------------------------------------------------------ rollouts (Eqs. 4-7)
 def _rollout_obs(x, y, theta, v, goal, peds=()):
     return Observation(
-        step=0, t_s=0.0, wheelchair=WheelchairState(x, y, theta, v),
-        pedestrians=tuple(PedestrianState(i, px, py, vx, vy) for i, (px, py, vx, vy) in enumerate(peds)),
-        goal=goal, room_width_m=10.0, room_height_m=10.0,
+        step=0,
+        t_s=0.0,
+        wheelchair=WheelchairState(x, y, theta, v),
+        pedestrians=tuple(
+            PedestrianState(i, px, py, vx, vy) for i, (px, py, vx, vy) in enumerate(peds)
+        ),
+        goal=goal,
+        room_width_m=10.0,
+        room_height_m=10.0,
     )
 
 

@@ -92,7 +92,15 @@ def _check_valid(result, ped_ids: list[int], k: int) -> None:
             assert len(g) >= 2 and set(g) <= set(ped_ids)
         assert h.rationale
     rec = result.record
-    for key in ("prompt", "raw", "hypotheses", "latency_s", "prompt_tokens", "generated_tokens", "seed"):
+    for key in (
+        "prompt",
+        "raw",
+        "hypotheses",
+        "latency_s",
+        "prompt_tokens",
+        "generated_tokens",
+        "seed",
+    ):
         assert key in rec
     json.dumps(rec)  # the record goes into the JSON decision log
 
@@ -254,7 +262,11 @@ def test_quality_figures():
             "llm_called": True,
             "llm": {
                 "hypotheses": [
-                    {"intents": {"0": "constant_velocity", "1": "yield"}, "groups": [[0, 1]], "count": 6},
+                    {
+                        "intents": {"0": "constant_velocity", "1": "yield"},
+                        "groups": [[0, 1]],
+                        "count": 6,
+                    },
                     {"intents": {"0": "rush", "1": "yield"}, "groups": [], "count": 2},
                 ]
             },
@@ -262,7 +274,11 @@ def test_quality_figures():
             "chosen": 0,
             "plan": {"detour": None, "chosen_groups": []},
         },
-        {"llm_called": False, "chosen": 0, "plan": {"detour": [1.0, 2.0], "chosen_groups": [[0, 1]]}},
+        {
+            "llm_called": False,
+            "chosen": 0,
+            "plan": {"detour": [1.0, 2.0], "chosen_groups": [[0, 1]]},
+        },
     ]
     q = quality_figures(decisions, (0, 1))
     assert q["llm_calls"] == 1 and q["pair_named_call_rate"] == 1.0

@@ -162,7 +162,9 @@ def test_moving_pedestrian():
     xs = 2.0 + 0.1 * np.arange(n)
     ped_xy = np.stack([xs, np.full(n, 5.3)], axis=1)[:, None, :]
     traj = _traj(np.full(n, 5.0), np.full(n, 5.0), ped_xy=ped_xy)
-    m = compute_metrics(traj, _layout((9.0, 9.0), [PedestrianScript(0, ((2.0, 5.3), (8.0, 5.3)), 1.0)]))
+    m = compute_metrics(
+        traj, _layout((9.0, 9.0), [PedestrianScript(0, ((2.0, 5.3), (8.0, 5.3)), 1.0)])
+    )
     # sqrt(dx^2 + 0.09) < 0.7 <=> |dx| < sqrt(0.4) = 0.632 -> x = 4.4 .. 5.6 -> 13 steps
     assert m["collision_count"] == 13.0
     assert m["min_ped_distance"] == pytest.approx(0.3)

@@ -69,7 +69,9 @@ def test_new_scenarios_have_what_they_promise():
         back = load("B_back").sample(seed)
         assert back.groups == ()
         a, b = back.pedestrians
-        to_b = math.atan2(b.waypoints[0][1] - a.waypoints[0][1], b.waypoints[0][0] - a.waypoints[0][0])
+        to_b = math.atan2(
+            b.waypoints[0][1] - a.waypoints[0][1], b.waypoints[0][0] - a.waypoints[0][0]
+        )
         # back to back: each faces away from the other
         assert abs(math.cos(a.facing_rad - to_b) + 1.0) < 1e-9
         assert load("C_yield").sample(seed).pedestrians[0].behaviour == "yield"

@@ -37,7 +37,9 @@ def _method(name: str):
     return make_method(name, PARAMS)
 
 
-def _record(run_dir: Path, scenario: str, method: str, seed: int = 0, world=None, **kw) -> tuple[EpisodeResult, Path]:
+def _record(
+    run_dir: Path, scenario: str, method: str, seed: int = 0, world=None, **kw
+) -> tuple[EpisodeResult, Path]:
     layout = scenarios.load(scenario).sample(seed)
     world = world or World2D(PARAMS.env)
     path = recording_path(run_dir, scenario, method, seed)
@@ -58,7 +60,12 @@ def saatt_b(run_dir):
 
 
 def _verify(path: Path) -> None:
-    proc = subprocess.run([*rerun_executable(), "rrd", "verify", str(path)], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [*rerun_executable(), "rrd", "verify", str(path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stdout + proc.stderr
 
 
@@ -97,16 +104,27 @@ def test_one_pose_per_step_for_every_body(saatt_b):
     result, path = saatt_b
     c = read_recording(path)
     T = len(result.trajectory.t)
-    bodies = ["/world/wheelchair"] + [f"/world/pedestrians/p{p.id}" for p in result.layout.pedestrians]
+    bodies = ["/world/wheelchair"] + [
+        f"/world/pedestrians/p{p.id}" for p in result.layout.pedestrians
+    ]
     for body in bodies:
         e = c.entity(body)
         assert e.steps["Transform3D:translation"] == list(range(T)), body
         assert e.steps["Transform3D:quaternion"] == list(range(T)), body
-    wc = np.array([row[0] for row in c.entity("/world/wheelchair").columns["Transform3D:translation"]])
+    wc = np.array(
+        [row[0] for row in c.entity("/world/wheelchair").columns["Transform3D:translation"]]
+    )
     np.testing.assert_allclose(wc[:, 0], result.trajectory.x, atol=1e-5)
     np.testing.assert_allclose(wc[:, 1], result.trajectory.y, atol=1e-5)
     for j, p in enumerate(result.layout.pedestrians):
-        xyz = np.array([row[0] for row in c.entity(f"/world/pedestrians/p{p.id}").columns["Transform3D:translation"]])
+        xyz = np.array(
+            [
+                row[0]
+                for row in c.entity(f"/world/pedestrians/p{p.id}").columns[
+                    "Transform3D:translation"
+                ]
+            ]
+        )
         np.testing.assert_allclose(xyz[:, :2], result.trajectory.ped_xy[:, j], atol=1e-5)
     assert c.entity("/world/trail").rows("LineStrips3D:strips") == T
 
@@ -151,7 +169,9 @@ def test_plans_of_astar_and_sfm(run_dir):
         result, path = _record(run_dir, "C", method)
         c = read_recording(path)
         assert c.entity(entity).rows(component) == len(result.decisions), method
-        assert c.texts("decisions/rationale") == [d.rationale for d in result.decisions if d.rationale]
+        assert c.texts("decisions/rationale") == [
+            d.rationale for d in result.decisions if d.rationale
+        ]
 
 
 def test_rrd_verify_accepts_recording_and_layout(saatt_b, run_dir):
@@ -227,15 +247,25 @@ def test_mujoco_recording_opens_with_mjcf_bodies(tmp_path):
     # shapes from the MJCF geoms, posed per step
     assert any(e.startswith("/world/wheelchair/mjcf/") for e in ents)
     assert "/world/room/mjcf" in ents  # the MJCF walls
-    moving = [e for e in ents if e.startswith("/world/wheelchair/mjcf/") and c.entities[e].rows("Transform3D:translation")]
+    moving = [
+        e
+        for e in ents
+        if e.startswith("/world/wheelchair/mjcf/") and c.entities[e].rows("Transform3D:translation")
+    ]
     assert moving, "the wheelchair's wheels/seat should have per-step poses"
-    for body in ["/world/wheelchair"] + [f"/world/pedestrians/p{p.id}" for p in result.layout.pedestrians]:
+    for body in ["/world/wheelchair"] + [
+        f"/world/pedestrians/p{p.id}" for p in result.layout.pedestrians
+    ]:
         assert c.entity(body).steps["Transform3D:translation"] == list(range(T)), body
         assert any(e.startswith(f"{body}/mjcf") and c.entities[e].static for e in ents), body
     assert c.entity("/series/contact_force").rows("Scalars:scalars") == T
     assert c.texts("decisions/rationale") == [d.rationale for d in result.decisions if d.rationale]
-    wc = np.array([row[0] for row in c.entity("/world/wheelchair").columns["Transform3D:translation"]])
-    np.testing.assert_allclose(wc[:, :2], np.c_[result.trajectory.x, result.trajectory.y], atol=0.05)
+    wc = np.array(
+        [row[0] for row in c.entity("/world/wheelchair").columns["Transform3D:translation"]]
+    )
+    np.testing.assert_allclose(
+        wc[:, :2], np.c_[result.trajectory.x, result.trajectory.y], atol=0.05
+    )
 
 
 # ------------------------------------------------------------------ stub method, interleaving
@@ -254,8 +284,22 @@ class _StubSaatt:
         self.k += 1
         ids = [p.id for p in obs.pedestrians]
         hyps = [
-            ScoredHypothesis(Hypothesis.make({i: "yield" for i in ids}, [], f"all yield at {obs.step}"), 0.9, 0.5, 0, False, 10.0),
-            ScoredHypothesis(Hypothesis.make({i: "rush" for i in ids}, [ids], f"all rush at {obs.step}"), 0.4, 0.5, 1, True, -90.0),
+            ScoredHypothesis(
+                Hypothesis.make({i: "yield" for i in ids}, [], f"all yield at {obs.step}"),
+                0.9,
+                0.5,
+                0,
+                False,
+                10.0,
+            ),
+            ScoredHypothesis(
+                Hypothesis.make({i: "rush" for i in ids}, [ids], f"all rush at {obs.step}"),
+                0.4,
+                0.5,
+                1,
+                True,
+                -90.0,
+            ),
         ]
         cmd = Command(0.5, 0.0)
         return cmd, Decision(
@@ -269,7 +313,10 @@ class _StubSaatt:
             chosen=0,
             llm_called=called,
             llm_record={"latency_s": 0.25 + 0.01 * obs.step} if called else None,
-            plan={"detour": None if obs.step % 2 else [1.0, 2.0], "bubbles": [{"centre": [5.0, 5.0], "radius": 1.2, "members": ids}]},
+            plan={
+                "detour": None if obs.step % 2 else [1.0, 2.0],
+                "bubbles": [{"centre": [5.0, 5.0], "radius": 1.2, "members": ids}],
+            },
         )
 
 
@@ -285,11 +332,15 @@ def test_llm_latency_hypotheses_and_plan_from_a_stub(tmp_path):
     assert len(calls) == 5
     lat = c.entity("/series/llm_latency")
     assert lat.steps["Scalars:scalars"] == [d.step for d in calls]
-    np.testing.assert_allclose([v[0] for v in lat.columns["Scalars:scalars"]], [d.llm_record["latency_s"] for d in calls])
+    np.testing.assert_allclose(
+        [v[0] for v in lat.columns["Scalars:scalars"]], [d.llm_record["latency_s"] for d in calls]
+    )
     assert len(c.texts("decisions/hypotheses")) == 2 * len(calls)
     assert c.texts("decisions/chosen")[0].startswith("chosen #0 S_total=10.00")
     det = c.entity("/world/plan/detour")
-    assert [len(v) for v in det.columns["Points3D:positions"]] == [0 if d.step % 2 else 1 for d in result.decisions]
+    assert [len(v) for v in det.columns["Points3D:positions"]] == [
+        0 if d.step % 2 else 1 for d in result.decisions
+    ]
     assert c.texts("decisions/rationale") == [d.rationale for d in result.decisions]
 
 
@@ -316,7 +367,9 @@ def test_interleaved_recorders_stay_separate(tmp_path):
         r.on_end(None)
     for i, r in enumerate(recs):
         c = read_recording(r.written)
-        assert c.entity("/world/wheelchair").steps["Transform3D:translation"] == list(range(steps[i] + 1))
+        assert c.entity("/world/wheelchair").steps["Transform3D:translation"] == list(
+            range(steps[i] + 1)
+        )
         assert c.texts("decisions/rationale") == [f"step {k}: go" for k in range(steps[i])]
 
 

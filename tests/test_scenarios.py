@@ -48,9 +48,14 @@ def _ped(body: str) -> str:
 
 # -------------------------------------------------------------------------- valid
 def test_valid_spec_samples_as_written(tmp_path):
-    spec = load(_write(tmp_path, _ped('kind = "standing"\nx = 2.0\ny = 4.0\nfacing_deg = 90\n')
-                       + '\n[[pedestrians]]\nkind = "path"\nwaypoints = [[8.0, 2.0], [8.0, 8.0]]\n'
-                       + "speed_mps = 0.5\n"))
+    spec = load(
+        _write(
+            tmp_path,
+            _ped('kind = "standing"\nx = 2.0\ny = 4.0\nfacing_deg = 90\n')
+            + '\n[[pedestrians]]\nkind = "path"\nwaypoints = [[8.0, 2.0], [8.0, 8.0]]\n'
+            + "speed_mps = 0.5\n",
+        )
+    )
     layout = spec.sample(3)
     assert layout.start == pytest.approx((5.0, 1.0, math.pi / 2))  # theta toward the goal
     assert layout.goal == (5.0, 9.0)
@@ -133,7 +138,9 @@ def test_pedestrian_outside_room(tmp_path):
     # inside [0, 10] but the body (radius 0.3) crosses the wall
     msg = _error(tmp_path, _ped('kind = "standing"\nx = 9.9\ny = 4.0\n'))
     assert "pedestrians" in msg and "outside" in msg
-    msg = _error(tmp_path, _ped('kind = "path"\nwaypoints = [[1.0, 1.0], [12.0, 1.0]]\nspeed_mps = 1.0\n'))
+    msg = _error(
+        tmp_path, _ped('kind = "path"\nwaypoints = [[1.0, 1.0], [12.0, 1.0]]\nspeed_mps = 1.0\n')
+    )
     assert "pedestrians" in msg and "waypoint 1" in msg and "outside" in msg
 
 
@@ -145,7 +152,10 @@ def test_start_body_against_wall(tmp_path):
 
 # ------------------------------------------------------------------ overlapping bodies
 def test_overlapping_pedestrians(tmp_path):
-    text = _ped('kind = "standing"\nx = 3.0\ny = 5.0\n') + '\n[[pedestrians]]\nkind = "standing"\nx = 3.4\ny = 5.0\n'
+    text = (
+        _ped('kind = "standing"\nx = 3.0\ny = 5.0\n')
+        + '\n[[pedestrians]]\nkind = "standing"\nx = 3.4\ny = 5.0\n'
+    )
     msg = _error(tmp_path, text)
     assert "overlap" in msg and "pedestrian" in msg and "id 0" in msg and "id 1" in msg
 
@@ -167,8 +177,14 @@ def test_pair_spacing_too_small(tmp_path):
     "text, field",
     [
         (BASE_HEAD.replace("x = 5.0\ny = 1.0", "x = [6.0, 2.0]\ny = 1.0"), "start.x"),
-        (_ped('kind = "crossing"\nalong = 0.5\nspeed_mps = [0.8, 0.4]\n'), "pedestrians[0].speed_mps"),
-        (_ped('kind = "conversing_pair"\nalong = 0.5\nspacing_m = [3.2, 2.8]\n'), "pedestrians[0].spacing_m"),
+        (
+            _ped('kind = "crossing"\nalong = 0.5\nspeed_mps = [0.8, 0.4]\n'),
+            "pedestrians[0].speed_mps",
+        ),
+        (
+            _ped('kind = "conversing_pair"\nalong = 0.5\nspacing_m = [3.2, 2.8]\n'),
+            "pedestrians[0].spacing_m",
+        ),
         (_ped('kind = "standing"\nalong = [0.6, 0.4]\n'), "pedestrians[0].along"),
     ],
 )
@@ -184,7 +200,10 @@ def test_range_low_above_high(tmp_path, text, field):
         (BASE_HEAD.replace("x = 5.0\ny = 1.0", "x = [1.0, 2.0, 3.0]\ny = 1.0"), "start.x"),
         (_ped('kind = "standing"\nalong = 1.5\n'), "pedestrians[0].along"),
         (_ped('kind = "crossing"\nalong = 0.5\nspeed_mps = -0.5\n'), "pedestrians[0].speed_mps"),
-        (_ped('kind = "crossing"\nalong = 0.5\nspeed_mps = 0.5\nside = "up"\n'), "pedestrians[0].side"),
+        (
+            _ped('kind = "crossing"\nalong = 0.5\nspeed_mps = 0.5\nside = "up"\n'),
+            "pedestrians[0].side",
+        ),
         (BASE_HEAD.replace("width_m = 10.0", "width_m = [8.0, 10.0]"), "room"),
     ],
 )
@@ -206,7 +225,7 @@ def test_unknown_behaviour(tmp_path):
 @pytest.mark.parametrize(
     "text, field",
     [
-        (BASE_HEAD.replace('[goal]\nx = 5.0\ny = 9.0\n', ""), "goal"),
+        (BASE_HEAD.replace("[goal]\nx = 5.0\ny = 9.0\n", ""), "goal"),
         (BASE_HEAD.replace('name = "T"\n', ""), "name"),
         (BASE_HEAD.replace("[start]\nx = 5.0\ny = 1.0", "[start]\nx = 5.0"), "start.y"),
         (_ped('kind = "crossing"\nalong = 0.5\n'), "pedestrians[0].speed_mps"),
@@ -221,7 +240,10 @@ def test_missing_field(tmp_path, text, field):
 
 
 def test_second_pedestrian_is_named(tmp_path):
-    text = _ped('kind = "standing"\nx = 2.0\ny = 4.0\n') + '\n[[pedestrians]]\nkind = "crossing"\nalong = 0.5\n'
+    text = (
+        _ped('kind = "standing"\nx = 2.0\ny = 4.0\n')
+        + '\n[[pedestrians]]\nkind = "crossing"\nalong = 0.5\n'
+    )
     assert "pedestrians[1].speed_mps" in _error(tmp_path, text)
 
 

@@ -16,9 +16,13 @@ P = Params()
 
 def _obs(xy, goal, peds=(), theta=0.0):
     return Observation(
-        step=0, t_s=0.0, wheelchair=WheelchairState(xy[0], xy[1], theta, 0.0),
+        step=0,
+        t_s=0.0,
+        wheelchair=WheelchairState(xy[0], xy[1], theta, 0.0),
         pedestrians=tuple(PedestrianState(i, x, y, 0.0, 0.0) for i, (x, y) in enumerate(peds)),
-        goal=goal, room_width_m=10.0, room_height_m=10.0,
+        goal=goal,
+        room_width_m=10.0,
+        room_height_m=10.0,
     )
 
 
@@ -73,7 +77,9 @@ def test_pedestrian_forces_add_up():
 
 
 def test_pedestrian_beyond_interaction_radius_ignored():
-    _, parts = social_force(_obs((5.0, 5.0), (9.0, 9.0), [(5.0, 5.0 + P.sfm.interaction_radius_m + 0.1)]), P)
+    _, parts = social_force(
+        _obs((5.0, 5.0), (9.0, 9.0), [(5.0, 5.0 + P.sfm.interaction_radius_m + 0.1)]), P
+    )
     assert parts["pedestrians"] == pytest.approx([0.0, 0.0])
 
 
@@ -95,8 +101,10 @@ def test_wall_repulsion_along_normal(xy, normal, clearance):
 
 
 def test_wall_repulsion_decays():
-    mags = [float(np.linalg.norm(social_force(_obs((x, 5.0), (5.0, 5.0)), P)[1]["walls"]))
-            for x in (0.5, 0.7, 1.0, 1.5)]
+    mags = [
+        float(np.linalg.norm(social_force(_obs((x, 5.0), (5.0, 5.0)), P)[1]["walls"]))
+        for x in (0.5, 0.7, 1.0, 1.5)
+    ]
     assert all(a > b for a, b in zip(mags, mags[1:], strict=False))
 
 

@@ -66,7 +66,22 @@ def test_main_lists_and_prints_commands(run_dir, capsys):
     assert main([str(run_dir), "--episode", "C_astar_10", "--print-command"]) == 0
     out = capsys.readouterr().out
     assert "C_astar_10.rrd" in out and "layout.rbl" in out and f"--bind {HOST}" in out
-    assert main([str(run_dir), "-e", "0", "--web", "--port", "19876", "--web-port", "19090", "--print-command"]) == 0
+    assert (
+        main(
+            [
+                str(run_dir),
+                "-e",
+                "0",
+                "--web",
+                "--port",
+                "19876",
+                "--web-port",
+                "19090",
+                "--print-command",
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "--serve-web" in out and f"--bind {HOST}" in out
     assert web_url(19090, 19876) in out and "0.0.0.0" not in out
@@ -129,7 +144,19 @@ def test_web_viewer_serves_on_loopback_only(run_dir):
         pytest.skip("needs Linux /proc/net/tcp")
     grpc, web = free_port(29876), free_port(29090)
     proc = subprocess.Popen(
-        [sys.executable, "-m", "saatt_mj.view", str(run_dir), "-e", "0", "--web", "--port", str(grpc), "--web-port", str(web)],
+        [
+            sys.executable,
+            "-m",
+            "saatt_mj.view",
+            str(run_dir),
+            "-e",
+            "0",
+            "--web",
+            "--port",
+            str(grpc),
+            "--web-port",
+            str(web),
+        ],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
@@ -177,7 +204,10 @@ def test_screenshot_command(run_dir, tmp_path, monkeypatch):
 
     if shutil.which("xvfb-run"):
         headless = build_command(rrd, layout, screenshot=tmp_path / "shot.png")
-        assert headless.argv[0].endswith("xvfb-run") and headless.argv[-2:] == ["--renderer", "vulkan"]
+        assert headless.argv[0].endswith("xvfb-run") and headless.argv[-2:] == [
+            "--renderer",
+            "vulkan",
+        ]
     else:
         with pytest.raises(RecordingError, match="xvfb-run"):
             build_command(rrd, layout, screenshot=tmp_path / "shot.png")

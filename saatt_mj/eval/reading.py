@@ -45,7 +45,9 @@ def _pair_of(scenario_source: str, seed: int) -> tuple[int, ...]:
     return tuple(layout.groups[0]) if layout.groups else (0, 1)
 
 
-def reading_summary(run_dir: Path, rows: list[dict[str, Any]], scenario_sources: dict[str, str]) -> dict[str, Any]:
+def reading_summary(
+    run_dir: Path, rows: list[dict[str, Any]], scenario_sources: dict[str, str]
+) -> dict[str, Any]:
     """Per scenario: the SAATT episodes' reading columns and hypothesis-quality figures."""
     store = RunStore(Path(run_dir))
     out: dict[str, Any] = {}
@@ -62,7 +64,9 @@ def reading_summary(run_dir: Path, rows: list[dict[str, Any]], scenario_sources:
             path = store.dec_dir / f"{episode_name(scenario, 'saatt', r['seed'])}.jsonl"
             if not path.is_file():
                 continue
-            decisions += [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+            decisions += [
+                json.loads(line) for line in path.read_text().splitlines() if line.strip()
+            ]
             pair = _pair_of(scenario_sources.get(scenario, scenario), int(r["seed"]))
         entry["quality"] = quality_figures(decisions, pair)
         out[scenario] = entry
@@ -93,7 +97,9 @@ def reading_md(summary: dict[str, Any], source: str) -> list[str]:
     for scenario, e in summary.items():
         q = e["quality"]
         ci = q.get("chosen_intent_distribution", {})
-        intents = " / ".join(_fmt(ci.get(k, math.nan)) for k in ("yield", "rush", "constant_velocity"))
+        intents = " / ".join(
+            _fmt(ci.get(k, math.nan)) for k in ("yield", "rush", "constant_velocity")
+        )
         lines.append(
             f"| {scenario} | {e['episodes']} | {_fmt(e['intent_accuracy'])} | {_fmt(e['group_precision'])} "
             f"| {_fmt(e['group_recall'])} | {_fmt(e['needless_detours'])} | {_fmt(e['detour_steps'])} "

@@ -20,7 +20,14 @@ import numpy as np
 
 from saatt_mj.metrics import METRIC_NAMES
 
-REQUIRED_COLUMNS: tuple[str, ...] = ("suite", "backend", "scenario", "method", "seed", *METRIC_NAMES)
+REQUIRED_COLUMNS: tuple[str, ...] = (
+    "suite",
+    "backend",
+    "scenario",
+    "method",
+    "seed",
+    *METRIC_NAMES,
+)
 # Columns every row of this runner has after the metrics (EpisodeResult.row()).
 STANDARD_TAIL: tuple[str, ...] = ("steps", "llm_calls", "failure_reason", "wall_time_s")
 ERROR_PREFIX = "error:"

@@ -38,7 +38,9 @@ def speed_trend(scene: Scene, ped_id: int) -> float:
     return now.speed - first.speed
 
 
-def still_groups(obs: Observation, still_speed_mps: float, group_distance_m: float) -> list[list[int]]:
+def still_groups(
+    obs: Observation, still_speed_mps: float, group_distance_m: float
+) -> list[list[int]]:
     """Connected groups (>= 2) of still pedestrians closer than ``group_distance_m``."""
     still = [p for p in obs.pedestrians if p.speed < still_speed_mps]
     parent = {p.id: p.id for p in still}
@@ -60,11 +62,16 @@ def still_groups(obs: Observation, still_speed_mps: float, group_distance_m: flo
 
 
 def _rationale(intents: dict[int, str], groups: list[list[int]]) -> str:
-    parts = [f"pedestrian {i} will {'keep its pace' if v == 'constant_velocity' else v}"
-             for i, v in sorted(intents.items())]
+    parts = [
+        f"pedestrian {i} will {'keep its pace' if v == 'constant_velocity' else v}"
+        for i, v in sorted(intents.items())
+    ]
     if groups:
-        parts.append("pedestrians " + " and ".join("+".join(map(str, g)) for g in groups)
-                     + " are conversing, so I keep out of their space")
+        parts.append(
+            "pedestrians "
+            + " and ".join("+".join(map(str, g)) for g in groups)
+            + " are conversing, so I keep out of their space"
+        )
     return ("; ".join(parts) + ".").capitalize() if parts else "Nobody is around."
 
 
@@ -81,11 +88,21 @@ class HeuristicSource:
         intents = {}
         for p in scene.obs.pedestrians:
             trend = speed_trend(scene, p.id)
-            intents[p.id] = "yield" if trend < -TREND_MPS else "rush" if trend > TREND_MPS else "constant_velocity"
-        groups = still_groups(scene.obs, self.planner.still_speed_mps, self.planner.group_distance_m)
+            intents[p.id] = (
+                "yield"
+                if trend < -TREND_MPS
+                else "rush"
+                if trend > TREND_MPS
+                else "constant_velocity"
+            )
+        groups = still_groups(
+            scene.obs, self.planner.still_speed_mps, self.planner.group_distance_m
+        )
         return Hypothesis.make(intents, groups, _rationale(intents, groups))
 
-    def generate(self, scene: Scene, k: int, temperature: float, rng: np.random.Generator) -> GenerationResult:
+    def generate(
+        self, scene: Scene, k: int, temperature: float, rng: np.random.Generator
+    ) -> GenerationResult:
         base = self.base_hypothesis(scene)
         out = [base]
         p_intent = min(1.0, 0.5 * temperature)
@@ -104,6 +121,10 @@ class HeuristicSource:
             distinct[h] = distinct.get(h, 0) + 1
         return GenerationResult(
             hypotheses=out,
-            record={"source": self.name, "k": k, "temperature": temperature,
-                    "hypotheses": [{**h.to_dict(), "count": n} for h, n in distinct.items()]},
+            record={
+                "source": self.name,
+                "k": k,
+                "temperature": temperature,
+                "hypotheses": [{**h.to_dict(), "count": n} for h, n in distinct.items()],
+            },
         )

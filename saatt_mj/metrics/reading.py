@@ -38,14 +38,18 @@ def reading_scores(
         groups = {tuple(sorted(int(i) for i in g)) for g in plan.get("chosen_groups", [])}
         if true_intents:
             n_dec += 1
-            correct += all(intents.get(pid, "constant_velocity") == t for pid, t in true_intents.items())
+            correct += all(
+                intents.get(pid, "constant_velocity") == t for pid, t in true_intents.items()
+            )
         named_total += len(groups)
         named_true += len(groups & truth_groups)
         true_total += len(truth_groups)
         true_named += len(truth_groups & groups)
         if plan.get("detour") is not None:
             around = tuple(sorted(tuple(b.get("members", [])) for b in plan.get("bubbles", [])))
-            if around != detouring_around and any(tuple(sorted(m)) not in truth_groups for m in around):
+            if around != detouring_around and any(
+                tuple(sorted(m)) not in truth_groups for m in around
+            ):
                 needless += 1
             detouring_around = around
         else:

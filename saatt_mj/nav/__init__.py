@@ -26,7 +26,9 @@ def make_method(name: str, params: Params, hypotheses: HypothesisSource | None =
         return AblationMethod(params)
     if name == "saatt":
         if hypotheses is None:
-            raise ConfigError("method 'saatt' needs a hypothesis source (--hypotheses llm|heuristic)")
+            raise ConfigError(
+                "method 'saatt' needs a hypothesis source (--hypotheses llm|heuristic)"
+            )
         from saatt_mj.nav.saatt import SAATTMethod
 
         return SAATTMethod(params, hypotheses)

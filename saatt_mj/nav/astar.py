@@ -35,8 +35,16 @@ def astar_grid(
     s = start[0] * cols + start[1]
     g_idx = goal[0] * cols + goal[1]
     gr, gc = goal
-    moves = [(-1, 0, 1.0), (1, 0, 1.0), (0, -1, 1.0), (0, 1, 1.0),
-             (-1, -1, _SQRT2), (-1, 1, _SQRT2), (1, -1, _SQRT2), (1, 1, _SQRT2)]
+    moves = [
+        (-1, 0, 1.0),
+        (1, 0, 1.0),
+        (0, -1, 1.0),
+        (0, 1, 1.0),
+        (-1, -1, _SQRT2),
+        (-1, 1, _SQRT2),
+        (1, -1, _SQRT2),
+        (1, 1, _SQRT2),
+    ]
     g_cost = {s: 0.0}
     parent = {s: -1}
     closed = set()
@@ -111,7 +119,10 @@ class AStarMethod:
         infl = self.params.astar.wall_inflation_m
         cx, cy = self._centres[..., 0], self._centres[..., 1]
         self._static = (
-            (cx < infl) | (cy < infl) | (cx > layout.room_width_m - infl) | (cy > layout.room_height_m - infl)
+            (cx < infl)
+            | (cy < infl)
+            | (cx > layout.room_width_m - infl)
+            | (cy > layout.room_height_m - infl)
         )
 
     def _cell(self, xy: np.ndarray) -> tuple[int, int]:

@@ -55,8 +55,12 @@ def make_bubble(members: list[tuple[int, Vec]], params: Params) -> Bubble:
     cy = sum(p[1] for p in xs) / len(xs)
     half = max(math.dist((cx, cy), p) for p in xs)
     pl = params.planner
-    return Bubble((cx, cy), half + params.env.r_ped_m + pl.m_personal_m + pl.m_group_m,
-                  tuple(sorted(i for i, _ in members)), half)
+    return Bubble(
+        (cx, cy),
+        half + params.env.r_ped_m + pl.m_personal_m + pl.m_group_m,
+        tuple(sorted(i for i, _ in members)),
+        half,
+    )
 
 
 def thresholds_for(intent: str, params: Params) -> IntentThresholds | None:
@@ -186,17 +190,25 @@ def rule_plan(
             if (near_xy[0] - x) * nx + (near_xy[1] - y) * ny > 0:
                 nx, ny = -nx, -ny  # predicted pedestrian on the left: steer right
             reach = min(pl.waypoint_lookahead_m, norm)
-            waypoint = (x + ux * reach + nx * pl.rush_lateral_offset_m,
-                        y + uy * reach + ny * pl.rush_lateral_offset_m)
+            waypoint = (
+                x + ux * reach + nx * pl.rush_lateral_offset_m,
+                y + uy * reach + ny * pl.rush_lateral_offset_m,
+            )
             lateral = True
 
     parts = []
     if nearest is not None and d_ped < 3.0:
         parts.append(f"pedestrian {nearest} {intent.replace('_', ' ')} at {d_ped:.1f} m clearance")
-    parts.append("stopping" if v_ref == 0.0 else ("slowing to" if v_ref < pl.v_nom_mps else "driving at") + f" {v_ref:.2f} m/s")
+    parts.append(
+        "stopping"
+        if v_ref == 0.0
+        else ("slowing to" if v_ref < pl.v_nom_mps else "driving at") + f" {v_ref:.2f} m/s"
+    )
     if lateral:
         parts.append("steering away from the rushing pedestrian")
     if detour is not None:
-        parts.append("detouring around the social bubble of " + ", ".join(
-            "+".join(str(m) for m in b.members) for b in bubbles))
+        parts.append(
+            "detouring around the social bubble of "
+            + ", ".join("+".join(str(m) for m in b.members) for b in bubbles)
+        )
     return PlanOutput(waypoint, v_ref, d_ped, nearest, intent, detour, lateral, "; ".join(parts))

@@ -25,13 +25,17 @@ from saatt_mj.types import Command, Decision, Hypothesis, Layout, Observation, S
 HISTORY_STEPS = 30  # observations kept for the hypothesis source (3 s at dt = 0.1 s)
 
 
-def should_call(step: int, t_last: float, min_ped_distance_m: float, trigger: TriggerParams) -> bool:
+def should_call(
+    step: int, t_last: float, min_ped_distance_m: float, trigger: TriggerParams
+) -> bool:
     """Algorithm 1's trigger (Eqs. 1-3): periodic or risk, at least dt_min steps apart."""
     due = step >= t_last + trigger.t_period_steps or min_ped_distance_m < trigger.d_risk_m
     return due and step - t_last >= trigger.dt_min_steps
 
 
-def bubbles_of(groups: tuple[tuple[int, ...], ...], obs: Observation, params: Params) -> list[Bubble]:
+def bubbles_of(
+    groups: tuple[tuple[int, ...], ...], obs: Observation, params: Params
+) -> list[Bubble]:
     """Bubbles (Eq. 9) of the named groups of at least two visible pedestrians."""
     where = {p.id: (p.x, p.y) for p in obs.pedestrians}
     out = []
@@ -57,10 +61,16 @@ class AblationMethod:
         wc = obs.wheelchair
         peds = [(p.id, p.x, p.y, p.radius_m, p.vx, p.vy) for p in obs.pedestrians]
         plan = rule_plan(wc.x, wc.y, wc.theta, obs.goal, peds, None, [], False, self.params)
-        cmd = pure_pursuit(wc.x, wc.y, wc.theta, wc.v, plan.waypoint, plan.v_ref, self.params.pursuit)
+        cmd = pure_pursuit(
+            wc.x, wc.y, wc.theta, wc.v, plan.waypoint, plan.v_ref, self.params.pursuit
+        )
         return cmd, Decision(
-            step=obs.step, method=self.name, command=cmd, waypoint=plan.waypoint,
-            v_ref=plan.v_ref, rationale=f"Ablation: {plan.reason}",
+            step=obs.step,
+            method=self.name,
+            command=cmd,
+            waypoint=plan.waypoint,
+            v_ref=plan.v_ref,
+            rationale=f"Ablation: {plan.reason}",
         )
 
 
@@ -93,16 +103,27 @@ class SAATTMethod:
         """Ask the source for k hypotheses; returns the call's record."""
         tr = self.params.trigger
         if not obs.pedestrians:
-            self._hypotheses = [Hypothesis.make({}, [], "No pedestrians are visible; heading to the goal.")]
+            self._hypotheses = [
+                Hypothesis.make({}, [], "No pedestrians are visible; heading to the goal.")
+            ]
             return {"source": "none", "note": "no pedestrians visible, source not called"}
-        scene = Scene(obs=obs, history=tuple(self._history), seed=self._seed,
-                      call_index=self._calls, dt_s=self.params.env.dt_s)
+        scene = Scene(
+            obs=obs,
+            history=tuple(self._history),
+            seed=self._seed,
+            call_index=self._calls,
+            dt_s=self.params.env.dt_s,
+        )
         result = self.source.generate(scene, tr.k, tr.temperature, self._rng)
         self._calls += 1
         self.llm_fallbacks += result.fallbacks
         self._hypotheses = list(result.hypotheses) or [
-            Hypothesis.make({p.id: "constant_velocity" for p in obs.pedestrians}, [],
-                            "fallback: the source returned no hypotheses", fallback=True)
+            Hypothesis.make(
+                {p.id: "constant_velocity" for p in obs.pedestrians},
+                [],
+                "fallback: the source returned no hypotheses",
+                fallback=True,
+            )
         ]
         return {"source": self.source.name, **result.record}
 
@@ -110,7 +131,9 @@ class SAATTMethod:
         params = self.params
         self._history.append(obs)
         wc = obs.wheelchair
-        min_dist = min((math.dist((p.x, p.y), (wc.x, wc.y)) for p in obs.pedestrians), default=math.inf)
+        min_dist = min(
+            (math.dist((p.x, p.y), (wc.x, wc.y)) for p in obs.pedestrians), default=math.inf
+        )
         record = None
         called = should_call(obs.step, self._t_last, min_dist, params.trigger)
         if called:
@@ -129,14 +152,22 @@ class SAATTMethod:
         for h in self._hypotheses:
             key = (h.intents, h.groups)
             if key not in cache:
-                cache[key] = rollout_hypothesis(obs, h, bubbles_of(h.groups, obs, params), detected, params)
+                cache[key] = rollout_hypothesis(
+                    obs, h, bubbles_of(h.groups, obs, params), detected, params
+                )
             s = cache[key]
-            scored.append(ScoredHypothesis(h, s.s_safety, s.s_progress, s.n_coll, s.bubble_violation, s.s_total))
+            scored.append(
+                ScoredHypothesis(
+                    h, s.s_safety, s.s_progress, s.n_coll, s.bubble_violation, s.s_total
+                )
+            )
         chosen = int(np.argmax([s.s_total for s in scored]))
         best = scored[chosen].hypothesis
         own = bubbles_of(best.groups, obs, params)
         peds = [(p.id, p.x, p.y, p.radius_m, p.vx, p.vy) for p in obs.pedestrians]
-        plan = rule_plan(wc.x, wc.y, wc.theta, obs.goal, peds, dict(best.intents), own, True, params)
+        plan = rule_plan(
+            wc.x, wc.y, wc.theta, obs.goal, peds, dict(best.intents), own, True, params
+        )
         cmd = pure_pursuit(wc.x, wc.y, wc.theta, wc.v, plan.waypoint, plan.v_ref, params.pursuit)
         self.detour_steps += plan.detour is not None
         return cmd, Decision(

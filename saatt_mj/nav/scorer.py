@@ -16,7 +16,9 @@ from saatt_mj.types import Hypothesis, Observation, ScoredHypothesis
 from saatt_mj.world2d.kinematics import unicycle_step
 
 
-def scaled_velocity(vx: float, vy: float, intent: str, rollout: RolloutParams) -> tuple[float, float]:
+def scaled_velocity(
+    vx: float, vy: float, intent: str, rollout: RolloutParams
+) -> tuple[float, float]:
     """Eq. 4: alpha_yield v, alpha_rush v, or v."""
     scale = {"yield": rollout.alpha_yield, "rush": rollout.alpha_rush}.get(intent, 1.0)
     return vx * scale, vy * scale
@@ -38,8 +40,9 @@ def progress_score(d0_m: float, df_m: float) -> float:
     return max(0.0, (d0_m - df_m) / d0_m)
 
 
-def total_score(s_progress: float, s_safety: float, n_coll: int, bubble_violation: bool,
-                rollout: RolloutParams) -> float:
+def total_score(
+    s_progress: float, s_safety: float, n_coll: int, bubble_violation: bool, rollout: RolloutParams
+) -> float:
     """Eq. 7 (``eq:total``)."""
     return (
         rollout.w_p * s_progress
@@ -75,11 +78,21 @@ def rollout_hypothesis(
     n_coll, d_min, violated = 0, math.inf, False
     dt = env.dt_s
     for _ in range(ro.horizon_steps):
-        plan = rule_plan(x, y, theta, goal, [(q[0], q[1], q[2], q[3], q[4], q[5]) for q in peds], intents,
-                         own_bubbles, True, params)
+        plan = rule_plan(
+            x,
+            y,
+            theta,
+            goal,
+            [(q[0], q[1], q[2], q[3], q[4], q[5]) for q in peds],
+            intents,
+            own_bubbles,
+            True,
+            params,
+        )
         cmd = pure_pursuit(x, y, theta, v, plan.waypoint, plan.v_ref, pp)
-        x, y, theta, v, _ = unicycle_step(x, y, theta, v, cmd.a, cmd.omega, dt, env.v_max_mps,
-                                          env.omega_max_radps)
+        x, y, theta, v, _ = unicycle_step(
+            x, y, theta, v, cmd.a, cmd.omega, dt, env.v_max_mps, env.omega_max_radps
+        )
         step_coll = False
         for q in peds:
             q[1] += q[4] * dt

@@ -63,12 +63,16 @@ class SFMMethod:
         force, parts = social_force(obs, self.params)
         wc = obs.wheelchair
         norm = float(np.linalg.norm(force))
-        direction = force / norm if norm > 1e-9 else np.array([math.cos(wc.theta), math.sin(wc.theta)])
+        direction = (
+            force / norm if norm > 1e-9 else np.array([math.cos(wc.theta), math.sin(wc.theta)])
+        )
         to_goal = float(np.linalg.norm(obs.goal_xy - wc.xy))
         reach = min(self.params.sfm.subgoal_distance_m, max(to_goal, 1e-3))
         subgoal = wc.xy + direction * reach
         v_ref = self.params.planner.v_nom_mps
-        cmd = pure_pursuit(wc.x, wc.y, wc.theta, wc.v, (subgoal[0], subgoal[1]), v_ref, self.params.pursuit)
+        cmd = pure_pursuit(
+            wc.x, wc.y, wc.theta, wc.v, (subgoal[0], subgoal[1]), v_ref, self.params.pursuit
+        )
         decision = Decision(
             step=obs.step,
             method=self.name,
@@ -76,6 +80,9 @@ class SFMMethod:
             waypoint=(float(subgoal[0]), float(subgoal[1])),
             v_ref=v_ref,
             rationale="SFM: follow the net social force",
-            plan={"force": force.round(4).tolist(), **{f"force_{k}": v.round(4).tolist() for k, v in parts.items()}},
+            plan={
+                "force": force.round(4).tolist(),
+                **{f"force_{k}": v.round(4).tolist() for k, v in parts.items()},
+            },
         )
         return cmd, decision

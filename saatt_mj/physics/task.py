@@ -407,7 +407,9 @@ class SocialNavTask(composer.Task):
         chair_xy = physics.data.site_xpos[self._ref_site_id, :2].copy()
         t_s = self._control_step * dt
         body_poses = (
-            self._poser.step(dt, self._motions, self._layout.groups) if self._poser is not None else []
+            self._poser.step(dt, self._motions, self._layout.groups)
+            if self._poser is not None
+            else []
         )
         for motion in self._motions:
             motion.step(t_s, dt, chair_xy)

@@ -279,9 +279,7 @@ class MujocoWorld:
         task, physics = self._env.task, self._env.physics
         # On the script: exactly the 2D world's pedestrian; pushed off it: the measured body.
         pushed = {
-            j: task.measured_pedestrian(physics, j)
-            for j, on in enumerate(task.on_script)
-            if not on
+            j: task.measured_pedestrian(physics, j) for j, on in enumerate(task.on_script) if not on
         }
         peds = observed_pedestrians(task.motions, layout.groups, pushed)
         return Observation(

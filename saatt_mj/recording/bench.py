@@ -107,7 +107,9 @@ def measure(
     out_fields = {
         # each episode's median wall time with recording, summed, over the same without
         "recording_overhead_ratio": round(
-            sum(statistics.median(v) for v in per_with) / sum(statistics.median(v) for v in per_without), 3
+            sum(statistics.median(v) for v in per_with)
+            / sum(statistics.median(v) for v in per_without),
+            3,
         ),
         "recording_overhead_ratio_paired_median": round(statistics.median(ratios), 3),
         "recording_overhead_ratio_of_totals": round(sum(with_s) / sum(without_s), 3),
@@ -116,7 +118,9 @@ def measure(
         "recording_overhead_ratio_cpu": round(sum(cpu[True]) / sum(cpu[False]), 3),
         "recording_episode_wall_s_with": round(statistics.median(with_s), 4),
         "recording_episode_wall_s_without": round(statistics.median(without_s), 4),
-        "recording_ms_per_episode": round(1000 * statistics.median(w - wo for w, wo in zip(with_s, without_s, strict=True)), 2),
+        "recording_ms_per_episode": round(
+            1000 * statistics.median(w - wo for w, wo in zip(with_s, without_s, strict=True)), 2
+        ),
         "recording_first_write_s": round(first - base, 3),
         "recording_bytes_per_episode": int(statistics.mean(sizes)) if sizes else 0,
         "recording_bench_episodes": [f"{lay.scenario}_{method}_{lay.seed}" for lay in layouts],

@@ -99,7 +99,9 @@ def format_listing(entries: list[EpisodeEntry], run_dir: str | Path) -> str:
         return f"no recordings in {run_dir} (looked for {Path(run_dir) / RECORDINGS_DIR}/*.rrd)"
     width = max(len(e.name) for e in entries)
     lines = [f"{len(entries)} recorded episode(s) in {run_dir}:"]
-    lines += [f"  [{e.index:>3}] {e.name:<{width}}  {e.size_bytes / 1024:8.1f} KiB" for e in entries]
+    lines += [
+        f"  [{e.index:>3}] {e.name:<{width}}  {e.size_bytes / 1024:8.1f} KiB" for e in entries
+    ]
     lines.append("open one with: python -m saatt_mj.view DIR --episode NAME_OR_INDEX")
     return "\n".join(lines)
 
@@ -129,8 +131,12 @@ def resolve_episode(path: str | Path, episode: str | int | None = None) -> Path:
             i = int(key)
             if -len(entries) <= i < len(entries):
                 return validate_recording(entries[i].path)
-            raise RecordingError(f"episode index {i} is out of range: {p} holds {len(entries)} episodes (0-{len(entries) - 1})")
-        raise RecordingError(f"no episode {key!r} in {p}; valid names: {', '.join(e.name for e in entries)}")
+            raise RecordingError(
+                f"episode index {i} is out of range: {p} holds {len(entries)} episodes (0-{len(entries) - 1})"
+            )
+        raise RecordingError(
+            f"no episode {key!r} in {p}; valid names: {', '.join(e.name for e in entries)}"
+        )
     if episode is not None:
         raise RecordingError(f"--episode needs a run directory, but {p} is not a directory")
     return validate_recording(p)
@@ -203,7 +209,10 @@ def read_recording(path: str | Path) -> RecordingContents:
             continue
         for k, values in comps.items():
             rows = temporal.setdefault(ent, {}).setdefault(k, [])
-            rows.extend((int(s), len(rows) + i, v) for i, (s, v) in enumerate(zip(steps, values, strict=True)))
+            rows.extend(
+                (int(s), len(rows) + i, v)
+                for i, (s, v) in enumerate(zip(steps, values, strict=True))
+            )
     for ent, comps in temporal.items():
         for k, rows in comps.items():
             rows.sort(key=lambda r: (r[0], r[1]))

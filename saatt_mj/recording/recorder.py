@@ -114,12 +114,24 @@ def default_blueprint(room_width_m: float = 10.0, room_height_m: float = 10.0) -
     centre = (W / 2, H / 2, 0.0)
     height = 0.85 * max(W, H) + 2.0
     series_views = [
-        rrb.TimeSeriesView(name="Speed v, v_ref (m/s)", origin="/series", contents=["/series/v", "/series/v_ref"]),
-        rrb.TimeSeriesView(name="Yaw rate omega (rad/s)", origin="/series", contents=["/series/omega"]),
+        rrb.TimeSeriesView(
+            name="Speed v, v_ref (m/s)", origin="/series", contents=["/series/v", "/series/v_ref"]
+        ),
+        rrb.TimeSeriesView(
+            name="Yaw rate omega (rad/s)", origin="/series", contents=["/series/omega"]
+        ),
         rrb.TimeSeriesView(name="Jerk (m/s³)", origin="/series", contents=["/series/jerk"]),
-        rrb.TimeSeriesView(name="Clearance to nearest pedestrian (m)", origin="/series", contents=["/series/clearance"]),
-        rrb.TimeSeriesView(name="Contact force (N, MuJoCo)", origin="/series", contents=["/series/contact_force"]),
-        rrb.TimeSeriesView(name="LLM latency (s)", origin="/series", contents=["/series/llm_latency"]),
+        rrb.TimeSeriesView(
+            name="Clearance to nearest pedestrian (m)",
+            origin="/series",
+            contents=["/series/clearance"],
+        ),
+        rrb.TimeSeriesView(
+            name="Contact force (N, MuJoCo)", origin="/series", contents=["/series/contact_force"]
+        ),
+        rrb.TimeSeriesView(
+            name="LLM latency (s)", origin="/series", contents=["/series/llm_latency"]
+        ),
     ]
     return rrb.Blueprint(
         rrb.Vertical(
@@ -150,7 +162,9 @@ def default_blueprint(room_width_m: float = 10.0, room_height_m: float = 10.0) -
             ),
             rrb.Horizontal(
                 rrb.TextLogView(name="Decisions", origin="/decisions"),
-                rrb.TextDocumentView(name="Hypotheses and LLM record (last call)", origin=f"/{HYPOTHESIS_TABLE}"),
+                rrb.TextDocumentView(
+                    name="Hypotheses and LLM record (last call)", origin=f"/{HYPOTHESIS_TABLE}"
+                ),
                 rrb.Grid(*series_views, grid_columns=2),
                 column_shares=[2, 1, 2],
             ),
@@ -250,7 +264,14 @@ class _GeomSpec:
     gid: int = -1
 
     def key(self) -> tuple:
-        return (self.translation, self.quat_xyzw, self.kind, self.size, self.color, self.gid if self.mesh is not None else -1)
+        return (
+            self.translation,
+            self.quat_xyzw,
+            self.kind,
+            self.size,
+            self.color,
+            self.gid if self.mesh is not None else -1,
+        )
 
 
 @dataclass
@@ -330,7 +351,9 @@ def _geom_rgba(model: Any, g: int) -> tuple[int, int, int, int]:
     return tuple(int(round(float(c) * 255)) for c in np.clip(rgba, 0.0, 1.0))  # type: ignore[return-value]
 
 
-def _geom_spec(model: Any, g: int, entity: str, pos: np.ndarray, quat_wxyz: np.ndarray) -> _GeomSpec | None:
+def _geom_spec(
+    model: Any, g: int, entity: str, pos: np.ndarray, quat_wxyz: np.ndarray
+) -> _GeomSpec | None:
     import mujoco
 
     t = int(model.geom_type[g])
@@ -353,7 +376,10 @@ def _geom_spec(model: Any, g: int, entity: str, pos: np.ndarray, quat_wxyz: np.n
             return None
         va, vn = int(model.mesh_vertadr[mid]), int(model.mesh_vertnum[mid])
         fa, fn = int(model.mesh_faceadr[mid]), int(model.mesh_facenum[mid])
-        mesh = (np.array(model.mesh_vert[va : va + vn], np.float32), np.array(model.mesh_face[fa : fa + fn], np.uint32))
+        mesh = (
+            np.array(model.mesh_vert[va : va + vn], np.float32),
+            np.array(model.mesh_face[fa : fa + fn], np.uint32),
+        )
     q = np.asarray(quat_wxyz, float)
     return _GeomSpec(
         entity=entity,
@@ -394,7 +420,10 @@ class _MujocoTracker:
         depth = [0] * model.nbody
         for b in range(1, model.nbody):
             depth[b] = depth[parent[b]] + 1
-        names = {b: (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) or "").lower() for b in range(model.nbody)}
+        names = {
+            b: (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) or "").lower()
+            for b in range(model.nbody)
+        }
         claimed: set[int] = {0}
 
         def pick(xy: np.ndarray, prefer: str, tol: float) -> int | None:
@@ -426,14 +455,18 @@ class _MujocoTracker:
         self.wc_geoms: np.ndarray = np.zeros(model.ngeom, bool)
         if wc is not None:
             wc_bodies = _subtree(model, wc)
-            self.wc_geoms[[g for g in range(model.ngeom) if int(model.geom_bodyid[g]) in wc_bodies]] = True
+            self.wc_geoms[
+                [g for g in range(model.ngeom) if int(model.geom_bodyid[g]) in wc_bodies]
+            ] = True
         plane = int(mujoco.mjtGeom.mjGEOM_PLANE)
         self.ignored_geoms = np.array([int(t) == plane for t in model.geom_type], bool)
         # Static scenery: every geom of an untracked body, at its pose now.
         static_bodies = set(range(model.nbody)) - tracked_bodies
         self.static_geoms: list[_GeomSpec] = []
         for g in _visible_geoms(model, static_bodies):
-            spec = _geom_spec(model, g, "world/room/mjcf", data.geom_xpos[g], _mat_to_quat_wxyz(data.geom_xmat[g]))
+            spec = _geom_spec(
+                model, g, "world/room/mjcf", data.geom_xpos[g], _mat_to_quat_wxyz(data.geom_xmat[g])
+            )
             if spec is not None:
                 self.static_geoms.append(spec)
         ids = [tb.root for tb in self.bodies.values()]
@@ -620,7 +653,16 @@ class EpisodeRecorder:
 
     def _writer(self, sink: Any, result: Any) -> _Writer:
         assert self._layout is not None
-        return _Writer(sink, self._layout, self._obs, self._decisions, self._mj, self.params, self.backend, result)
+        return _Writer(
+            sink,
+            self._layout,
+            self._obs,
+            self._decisions,
+            self._mj,
+            self.params,
+            self.backend,
+            result,
+        )
 
     def _write_with_chunks(self, tmp: Path, name: str, result: Any) -> None:
         """Build the chunks in this thread and write them in one go (no sink threads:
@@ -628,7 +670,9 @@ class EpisodeRecorder:
         sink = _ChunkSink()
         self._writer(sink, result).write_all()
         sink.send_recording_name(name)
-        ChunkStore.from_chunks(sink.chunks).write_rrd(tmp, application_id=APP_ID, recording_id=str(uuid.uuid4()))
+        ChunkStore.from_chunks(sink.chunks).write_rrd(
+            tmp, application_id=APP_ID, recording_id=str(uuid.uuid4())
+        )
 
     def _write_with_stream(self, tmp: Path, name: str, result: Any) -> None:
         """A dedicated ``RecordingStream`` with a file sink, so that the layout can be
@@ -636,7 +680,9 @@ class EpisodeRecorder:
         assert self._layout is not None
         layout = self._layout
         # No batching: every send_columns already is one chunk.
-        stream = rr.RecordingStream(APP_ID, recording_id=uuid.uuid4(), batcher_config=rr.ChunkBatcherConfig.NEVER())
+        stream = rr.RecordingStream(
+            APP_ID, recording_id=uuid.uuid4(), batcher_config=rr.ChunkBatcherConfig.NEVER()
+        )
         try:
             blueprint = default_blueprint(float(layout.room_width_m), float(layout.room_height_m))
             stream.save(str(tmp), default_blueprint=blueprint)
@@ -666,7 +712,9 @@ class _ChunkSink:
 
     def log(self, entity: str, *archetypes: Any, static: bool = False) -> None:
         if not static:
-            raise RecordingError("_ChunkSink only takes static logs; use send_columns for temporal data")
+            raise RecordingError(
+                "_ChunkSink only takes static logs; use send_columns for temporal data"
+            )
         columns = []
         for arch in archetypes:
             for batch in arch.as_component_batches():
@@ -698,7 +746,11 @@ class _ChunkSink:
         self.chunks.append(Chunk.from_property(name, values))
 
     def send_recording_name(self, name: str) -> None:
-        self.chunks.append(Chunk.from_columns("/__properties", [], rr.archetypes.RecordingInfo.columns(name=[name])))
+        self.chunks.append(
+            Chunk.from_columns(
+                "/__properties", [], rr.archetypes.RecordingInfo.columns(name=[name])
+            )
+        )
 
 
 class _Writer:
@@ -736,7 +788,13 @@ class _Writer:
         self._decision_index = _index(self.d_steps, self.d_times) if n else None
 
     # -- helpers ---------------------------------------------------------------------------
-    def _send(self, entity: str, columns: Any, steps: np.ndarray | None = None, times: np.ndarray | None = None) -> None:
+    def _send(
+        self,
+        entity: str,
+        columns: Any,
+        steps: np.ndarray | None = None,
+        times: np.ndarray | None = None,
+    ) -> None:
         if steps is None:
             indexes = self._obs_index
         elif steps is self.d_steps:
@@ -806,8 +864,16 @@ class _Writer:
                 ("room-mjcf", W, H),
                 "world/room",
                 lambda: [
-                    rr.Boxes3D(centers=[floor[0]], half_sizes=[floor[1]], colors=[_C_FLOOR], fill_mode="solid"),
-                    rr.LineStrips3D([[[0, 0, 0.01], [W, 0, 0.01], [W, H, 0.01], [0, H, 0.01], [0, 0, 0.01]]], colors=[_C_WALL]),
+                    rr.Boxes3D(
+                        centers=[floor[0]],
+                        half_sizes=[floor[1]],
+                        colors=[_C_FLOOR],
+                        fill_mode="solid",
+                    ),
+                    rr.LineStrips3D(
+                        [[[0, 0, 0.01], [W, 0, 0.01], [W, H, 0.01], [0, H, 0.01], [0, 0, 0.01]]],
+                        colors=[_C_WALL],
+                    ),
                 ],
             )
         else:
@@ -817,8 +883,20 @@ class _Writer:
                 "world/room",
                 lambda: [
                     rr.Boxes3D(
-                        centers=[floor[0], [W / 2, -t / 2, h / 2], [W / 2, H + t / 2, h / 2], [-t / 2, H / 2, h / 2], [W + t / 2, H / 2, h / 2]],
-                        half_sizes=[floor[1], [W / 2 + t, t / 2, h / 2], [W / 2 + t, t / 2, h / 2], [t / 2, H / 2, h / 2], [t / 2, H / 2, h / 2]],
+                        centers=[
+                            floor[0],
+                            [W / 2, -t / 2, h / 2],
+                            [W / 2, H + t / 2, h / 2],
+                            [-t / 2, H / 2, h / 2],
+                            [W + t / 2, H / 2, h / 2],
+                        ],
+                        half_sizes=[
+                            floor[1],
+                            [W / 2 + t, t / 2, h / 2],
+                            [W / 2 + t, t / 2, h / 2],
+                            [t / 2, H / 2, h / 2],
+                            [t / 2, H / 2, h / 2],
+                        ],
                         colors=[_C_FLOOR] + [_C_WALL] * 4,
                         fill_mode="solid",
                     )
@@ -828,7 +906,12 @@ class _Writer:
         self._static(
             "world/goal",
             rr.Cylinders3D(
-                lengths=[0.02], radii=[env.goal_tolerance_m], centers=[[gx, gy, 0.01]], colors=[_C_GOAL], fill_mode="solid", labels=["goal"]
+                lengths=[0.02],
+                radii=[env.goal_tolerance_m],
+                centers=[[gx, gy, 0.01]],
+                colors=[_C_GOAL],
+                fill_mode="solid",
+                labels=["goal"],
             ),
         )
         # the scenario's true social bubble(s), Eq. 9
@@ -837,18 +920,31 @@ class _Writer:
             cols = [ids.index(i) for i in group if i in ids]
             if not cols:
                 continue
-            pos = np.array([[[p.x, p.y] for p in o.pedestrians] for o in self.obs])[:, cols]  # (T, m, 2)
+            pos = np.array([[[p.x, p.y] for p in o.pedestrians] for o in self.obs])[
+                :, cols
+            ]  # (T, m, 2)
             label = f"true group {list(group)}"
             ent = f"world/true_bubble/g{gi}"
             style = dict(colors=[_C_TRUE_BUBBLE], fill_mode="majorwireframe", labels=[label])
             if float(np.ptp(pos, axis=0).max()) <= 1e-6:  # members stand still: static
                 c, r = bubble_of_group(pos[0], env.r_ped_m, planner.m_personal_m, planner.m_group_m)
-                self._static(ent, rr.Cylinders3D(lengths=[0.05], radii=[r], centers=[[c[0], c[1], 0.025]], **style))
+                self._static(
+                    ent,
+                    rr.Cylinders3D(
+                        lengths=[0.05], radii=[r], centers=[[c[0], c[1], 0.025]], **style
+                    ),
+                )
             else:
-                cr = [bubble_of_group(pos[k], env.r_ped_m, planner.m_personal_m, planner.m_group_m) for k in range(len(pos))]
+                cr = [
+                    bubble_of_group(pos[k], env.r_ped_m, planner.m_personal_m, planner.m_group_m)
+                    for k in range(len(pos))
+                ]
                 cs = np.array([c for c, _ in cr])
                 rs = np.array([r for _, r in cr])
-                self._send(ent, rr.Cylinders3D.columns(radii=rs, centers=np.c_[cs, np.full(len(rs), 0.025)]))
+                self._send(
+                    ent,
+                    rr.Cylinders3D.columns(radii=rs, centers=np.c_[cs, np.full(len(rs), 0.025)]),
+                )
                 self._static(ent, rr.Cylinders3D.from_fields(lengths=[0.05], **style))
 
     def _log_geom(self, spec: _GeomSpec) -> None:
@@ -860,13 +956,27 @@ class _Writer:
         elif spec.kind == "ellipsoid":
             arch = rr.Ellipsoids3D(half_sizes=[s[:3]], colors=color, fill_mode="solid")
         elif spec.kind == "capsule":
-            arch = rr.Capsules3D(lengths=[2 * s[1]], radii=[s[0]], translations=[[0, 0, -s[1]]], colors=color, fill_mode="solid")
+            arch = rr.Capsules3D(
+                lengths=[2 * s[1]],
+                radii=[s[0]],
+                translations=[[0, 0, -s[1]]],
+                colors=color,
+                fill_mode="solid",
+            )
         elif spec.kind == "cylinder":
             arch = rr.Cylinders3D(lengths=[2 * s[1]], radii=[s[0]], colors=color, fill_mode="solid")
         else:
             assert spec.mesh is not None
-            arch = rr.Mesh3D(vertex_positions=spec.mesh[0], triangle_indices=spec.mesh[1], albedo_factor=spec.color)
-        self._static(spec.entity, rr.Transform3D(translation=spec.translation, quaternion=spec.quat_xyzw), arch)
+            arch = rr.Mesh3D(
+                vertex_positions=spec.mesh[0],
+                triangle_indices=spec.mesh[1],
+                albedo_factor=spec.color,
+            )
+        self._static(
+            spec.entity,
+            rr.Transform3D(translation=spec.translation, quaternion=spec.quat_xyzw),
+            arch,
+        )
 
     def _geoms(self, entity: str, specs: list[_GeomSpec], pose: tuple | None = None) -> None:
         """All geoms of one body as one static chunk: one batch per shape kind (boxes,
@@ -894,16 +1004,40 @@ class _Writer:
             self._static_cached(
                 ("label",),
                 f"{WHEELCHAIR}/label",
-                lambda: [rr.Points3D([[0, 0, _WC_HEIGHT_M + 0.3]], radii=[0.01], labels=["wheelchair"], colors=[_C_WC])],
+                lambda: [
+                    rr.Points3D(
+                        [[0, 0, _WC_HEIGHT_M + 0.3]],
+                        radii=[0.01],
+                        labels=["wheelchair"],
+                        colors=[_C_WC],
+                    )
+                ],
             )
         else:
-            self._send(WHEELCHAIR, rr.Transform3D.columns(translation=np.c_[wc[:, :2], np.zeros(T)], quaternion=_yaw_quat(wc[:, 2])))
+            self._send(
+                WHEELCHAIR,
+                rr.Transform3D.columns(
+                    translation=np.c_[wc[:, :2], np.zeros(T)], quaternion=_yaw_quat(wc[:, 2])
+                ),
+            )
             self._static_cached(
                 ("wc", r),
                 f"{WHEELCHAIR}/body",
                 lambda: [
-                    rr.Cylinders3D(lengths=[_WC_HEIGHT_M], radii=[r], centers=[[0, 0, _WC_HEIGHT_M / 2]], colors=[_C_WC], fill_mode="solid", labels=["wheelchair"]),
-                    rr.Arrows3D(vectors=[[1.5 * r, 0, 0]], origins=[[0, 0, _WC_HEIGHT_M + 0.02]], colors=[(250, 250, 250, 255)], radii=[0.05]),
+                    rr.Cylinders3D(
+                        lengths=[_WC_HEIGHT_M],
+                        radii=[r],
+                        centers=[[0, 0, _WC_HEIGHT_M / 2]],
+                        colors=[_C_WC],
+                        fill_mode="solid",
+                        labels=["wheelchair"],
+                    ),
+                    rr.Arrows3D(
+                        vectors=[[1.5 * r, 0, 0]],
+                        origins=[[0, 0, _WC_HEIGHT_M + 0.02]],
+                        colors=[(250, 250, 250, 255)],
+                        radii=[0.05],
+                    ),
                 ],
             )
         # pedestrians: (T, N, 5) = x, y, vx, vy, yaw, in the layout's id order
@@ -929,18 +1063,31 @@ class _Writer:
                 self._static_cached(
                     ("label",),
                     f"{ent}/label",
-                    lambda pid=pid: [rr.Points3D([[0, 0, _PED_HEIGHT_M + 0.25]], radii=[0.01], labels=[f"p{pid}"], colors=[_C_PED])],
+                    lambda pid=pid: [
+                        rr.Points3D(
+                            [[0, 0, _PED_HEIGHT_M + 0.25]],
+                            radii=[0.01],
+                            labels=[f"p{pid}"],
+                            colors=[_C_PED],
+                        )
+                    ],
                 )
                 continue
             yaw = P[:, j, 4]
             c, sn = np.cos(yaw), np.sin(yaw)
             vx, vy = P[:, j, 2], P[:, j, 3]
-            v_local = np.c_[c * vx + sn * vy, -sn * vx + c * vy, np.zeros(T)]  # velocity in the body frame
+            v_local = np.c_[
+                c * vx + sn * vy, -sn * vx + c * vy, np.zeros(T)
+            ]  # velocity in the body frame
             self._send(
                 ent,
                 [
-                    *rr.Transform3D.columns(translation=np.c_[P[:, j, :2], np.zeros(T)], quaternion=_yaw_quat(yaw)),
-                    *rr.Arrows3D.columns(vectors=v_local, origins=np.tile([0.0, 0.0, 0.05], (T, 1))),
+                    *rr.Transform3D.columns(
+                        translation=np.c_[P[:, j, :2], np.zeros(T)], quaternion=_yaw_quat(yaw)
+                    ),
+                    *rr.Arrows3D.columns(
+                        vectors=v_local, origins=np.tile([0.0, 0.0, 0.05], (T, 1))
+                    ),
                     *_style(rr.Arrows3D, T, colors=_C_PED, radii=0.03),
                 ],
             )
@@ -957,13 +1104,25 @@ class _Writer:
                 body,
                 lambda rj=rj, pid=pid, color_kw=color_kw: [
                     rr.Capsules3D.from_fields(
-                        lengths=[_PED_HEIGHT_M - 2 * rj], radii=[rj], translations=[[0, 0, rj]], fill_mode="solid", labels=[f"p{pid}"], **color_kw
+                        lengths=[_PED_HEIGHT_M - 2 * rj],
+                        radii=[rj],
+                        translations=[[0, 0, rj]],
+                        fill_mode="solid",
+                        labels=[f"p{pid}"],
+                        **color_kw,
                     ),
-                    rr.Arrows3D(vectors=[[1.5 * rj, 0, 0]], origins=[[0, 0, 1.2]], colors=[(250, 250, 250, 255)], radii=[0.03]),
+                    rr.Arrows3D(
+                        vectors=[[1.5 * rj, 0, 0]],
+                        origins=[[0, 0, 1.2]],
+                        colors=[(250, 250, 250, 255)],
+                        radii=[0.03],
+                    ),
                 ],
             )
 
-    def _tracked_body(self, tb: _TrackedBody, poses: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
+    def _tracked_body(
+        self, tb: _TrackedBody, poses: dict[str, tuple[np.ndarray, np.ndarray]]
+    ) -> None:
         p, q = poses[tb.entity]
         self._send(tb.entity, rr.Transform3D.columns(translation=p, quaternion=q))
         by_entity: dict[str, list[_GeomSpec]] = {}
@@ -972,7 +1131,11 @@ class _Writer:
         static_pose: dict[str, tuple] = {}
         for _, ent in tb.children:
             cp, cq = poses[ent]
-            if len(cp) and float(np.ptp(cp, axis=0).max()) < 1e-6 and float(np.ptp(cq, axis=0).max()) < 1e-6:
+            if (
+                len(cp)
+                and float(np.ptp(cp, axis=0).max()) < 1e-6
+                and float(np.ptp(cq, axis=0).max()) < 1e-6
+            ):
                 # rigidly attached to the root (seat, occupant...): one static pose
                 static_pose[ent] = (
                     tuple(float(v) for v in np.round(cp[0], 7)),
@@ -992,7 +1155,11 @@ class _Writer:
         for k in range(len(self.obs)):
             if k < len(self.decisions):
                 intents = _chosen_intents(self.decisions[k])
-                last = [packed.get(intents.get(pid, ""), default) for pid in ped_ids] if intents is not None else None
+                last = (
+                    [packed.get(intents.get(pid, ""), default) for pid in ped_ids]
+                    if intents is not None
+                    else None
+                )
             if last is not None:
                 out[k] = last
         return out
@@ -1004,7 +1171,13 @@ class _Writer:
         L = max(1, min(T, _TRAIL_MAX_POINTS))
         idx = _trail_indices(T, L)  # (T, L): strip k is the path up to step k, padded
         strips = np.dstack([xy[idx], np.full((T, L), 0.02)]).astype(np.float32)
-        self._send("world/trail", [*rr.LineStrips3D.columns(strips=strips), *_style(rr.LineStrips3D, T, colors=_C_TRAIL, radii=0.03)])
+        self._send(
+            "world/trail",
+            [
+                *rr.LineStrips3D.columns(strips=strips),
+                *_style(rr.LineStrips3D, T, colors=_C_TRAIL, radii=0.03),
+            ],
+        )
         if not self.decisions:
             return
         wp = np.array([d.waypoint for d in self.decisions], float)
@@ -1036,7 +1209,10 @@ class _Writer:
                 n.append(int(ok))
             self._send(
                 "world/plan/path",
-                [*rr.LineStrips3D.columns(strips=strips).partition(n), *_style(rr.LineStrips3D, len(n), colors=_C_PATH, radii=0.03, labels="A* path")],
+                [
+                    *rr.LineStrips3D.columns(strips=strips).partition(n),
+                    *_style(rr.LineStrips3D, len(n), colors=_C_PATH, radii=0.03, labels="A* path"),
+                ],
                 st,
                 tt,
             )
@@ -1052,8 +1228,13 @@ class _Writer:
             self._send(
                 "world/plan/force",
                 [
-                    *rr.Arrows3D.columns(vectors=np.asarray(vec, float).reshape(-1, 3), origins=np.asarray(org, float).reshape(-1, 3)).partition(n),
-                    *_style(rr.Arrows3D, len(n), colors=_C_FORCE, radii=0.05, labels="SFM net force"),
+                    *rr.Arrows3D.columns(
+                        vectors=np.asarray(vec, float).reshape(-1, 3),
+                        origins=np.asarray(org, float).reshape(-1, 3),
+                    ).partition(n),
+                    *_style(
+                        rr.Arrows3D, len(n), colors=_C_FORCE, radii=0.05, labels="SFM net force"
+                    ),
                 ],
                 st,
                 tt,
@@ -1068,7 +1249,12 @@ class _Writer:
                 n.append(int(ok))
             self._send(
                 "world/plan/detour",
-                [*rr.Points3D.columns(positions=np.asarray(pts, float).reshape(-1, 3)).partition(n), *_style(rr.Points3D, len(n), colors=_C_DETOUR, radii=0.15, labels="detour")],
+                [
+                    *rr.Points3D.columns(positions=np.asarray(pts, float).reshape(-1, 3)).partition(
+                        n
+                    ),
+                    *_style(rr.Points3D, len(n), colors=_C_DETOUR, radii=0.15, labels="detour"),
+                ],
                 st,
                 tt,
             )
@@ -1084,14 +1270,20 @@ class _Writer:
             self._send(
                 "world/plan/bubbles",
                 [
-                    *rr.Cylinders3D.columns(centers=np.asarray(cs, float).reshape(-1, 3), radii=rs, labels=labs).partition(n),
+                    *rr.Cylinders3D.columns(
+                        centers=np.asarray(cs, float).reshape(-1, 3), radii=rs, labels=labs
+                    ).partition(n),
                     *_style(rr.Cylinders3D, len(n), lengths=0.08, colors=_C_DET_BUBBLE),
                 ],
                 st,
                 tt,
             )
             # (a per-row fill mode converts every row's enum in Python: static is cheaper)
-            self._static_cached(("wire",), "world/plan/bubbles", lambda: [rr.Cylinders3D.from_fields(fill_mode="majorwireframe")])
+            self._static_cached(
+                ("wire",),
+                "world/plan/bubbles",
+                lambda: [rr.Cylinders3D.from_fields(fill_mode="majorwireframe")],
+            )
 
     # -- decisions as text --------------------------------------------------------------------
     def _decision_text(self) -> None:
@@ -1101,7 +1293,13 @@ class _Writer:
         st, tt = self.d_steps, self.d_times
         keep = [i for i, d in enumerate(ds) if d.rationale]
         if keep:
-            self._send(RATIONALE, rr.TextLog.columns(text=[ds[i].rationale for i in keep], level=["INFO"] * len(keep)), *self._at(keep))
+            self._send(
+                RATIONALE,
+                rr.TextLog.columns(
+                    text=[ds[i].rationale for i in keep], level=["INFO"] * len(keep)
+                ),
+                *self._at(keep),
+            )
         chosen_rows, chosen_idx = [], []
         described: dict[Any, str] = {}  # the chosen hypothesis rarely changes between steps
         for i, d in enumerate(ds):
@@ -1124,12 +1322,20 @@ class _Writer:
             score = ""
             if d.scored and d.chosen is not None:
                 score = f" S_total={d.scored[d.chosen].s_total:.2f}"
-            elif isinstance(d.plan.get("scores"), list) and d.chosen is not None and d.chosen < len(d.plan["scores"]):
+            elif (
+                isinstance(d.plan.get("scores"), list)
+                and d.chosen is not None
+                and d.chosen < len(d.plan["scores"])
+            ):
                 score = f" S_total={float(d.plan['scores'][d.chosen]):.2f}"
             chosen_rows.append(f"chosen #{d.chosen}{score}: {text}")
             chosen_idx.append(i)
         if chosen_idx:
-            self._send(CHOSEN, rr.TextLog.columns(text=chosen_rows, level=["INFO"] * len(chosen_rows)), *self._at(chosen_idx))
+            self._send(
+                CHOSEN,
+                rr.TextLog.columns(text=chosen_rows, level=["INFO"] * len(chosen_rows)),
+                *self._at(chosen_idx),
+            )
         hyp_rows, hyp_levels, hyp_idx = [], [], []
         doc_rows: list[str] = []
         doc_idx: list[int] = []
@@ -1147,14 +1353,29 @@ class _Writer:
             if d.llm_called and (d.scored or d.llm_record is not None):
                 doc = _hypothesis_table(d) if d.scored else f"### LLM call at step {d.step}"
                 if d.llm_record is not None:
-                    doc += "\n\n#### LLM record\n\n```json\n" + json.dumps(d.llm_record, indent=2, default=str) + "\n```"
+                    doc += (
+                        "\n\n#### LLM record\n\n```json\n"
+                        + json.dumps(d.llm_record, indent=2, default=str)
+                        + "\n```"
+                    )
                 doc_rows.append(doc)
                 doc_idx.append(i)
         if hyp_idx:
-            self._send(HYPOTHESES, rr.TextLog.columns(text=hyp_rows, level=hyp_levels), st[hyp_idx], tt[hyp_idx])
+            self._send(
+                HYPOTHESES,
+                rr.TextLog.columns(text=hyp_rows, level=hyp_levels),
+                st[hyp_idx],
+                tt[hyp_idx],
+            )
         if doc_idx:
-            self._send(HYPOTHESIS_TABLE, rr.TextDocument.columns(text=doc_rows), st[doc_idx], tt[doc_idx])
-            self._static_cached(("md",), HYPOTHESIS_TABLE, lambda: [rr.TextDocument.from_fields(media_type="text/markdown")])
+            self._send(
+                HYPOTHESIS_TABLE, rr.TextDocument.columns(text=doc_rows), st[doc_idx], tt[doc_idx]
+            )
+            self._static_cached(
+                ("md",),
+                HYPOTHESIS_TABLE,
+                lambda: [rr.TextDocument.from_fields(media_type="text/markdown")],
+            )
 
     # -- time series ------------------------------------------------------------------------------
     def _series(self) -> None:
@@ -1163,28 +1384,56 @@ class _Writer:
         env = self.params.env
         v = np.array([o.wheelchair.v for o in self.obs])
         self._send("series/v", rr.Scalars.columns(scalars=v))
-        self._send("series/omega", rr.Scalars.columns(scalars=np.array([o.wheelchair.omega for o in self.obs])))
+        self._send(
+            "series/omega",
+            rr.Scalars.columns(scalars=np.array([o.wheelchair.omega for o in self.obs])),
+        )
         if len(v) >= 3:
             jerk = (v[2:] - 2 * v[1:-1] + v[:-2]) / env.dt_s**2
-            self._send("series/jerk", rr.Scalars.columns(scalars=jerk), self.steps[2:], self.times[2:])
+            self._send(
+                "series/jerk", rr.Scalars.columns(scalars=jerk), self.steps[2:], self.times[2:]
+            )
         if self.decisions:
-            self._send("series/v_ref", rr.Scalars.columns(scalars=np.array([d.v_ref for d in self.decisions], float)), self.d_steps, self.d_times)
+            self._send(
+                "series/v_ref",
+                rr.Scalars.columns(scalars=np.array([d.v_ref for d in self.decisions], float)),
+                self.d_steps,
+                self.d_times,
+            )
         if any(o.pedestrians for o in self.obs):
             ped_xy = getattr(self, "_ped_xy", None)
             if ped_xy is not None and ped_xy.shape[1]:
-                dist = np.linalg.norm(ped_xy - self.wc[:, None, :2], axis=2) - env.r_wc_m - self._ped_radius[None, :]
+                dist = (
+                    np.linalg.norm(ped_xy - self.wc[:, None, :2], axis=2)
+                    - env.r_wc_m
+                    - self._ped_radius[None, :]
+                )
                 with np.errstate(all="ignore"):
-                    clr = np.where(np.isnan(dist).all(axis=1), np.nan, np.nanmin(np.where(np.isnan(dist), np.inf, dist), axis=1))
+                    clr = np.where(
+                        np.isnan(dist).all(axis=1),
+                        np.nan,
+                        np.nanmin(np.where(np.isnan(dist), np.inf, dist), axis=1),
+                    )
             else:
                 clr = np.array(
                     [
-                        min((math.hypot(p.x - o.wheelchair.x, p.y - o.wheelchair.y) - env.r_wc_m - p.radius_m for p in o.pedestrians), default=math.nan)
+                        min(
+                            (
+                                math.hypot(p.x - o.wheelchair.x, p.y - o.wheelchair.y)
+                                - env.r_wc_m
+                                - p.radius_m
+                                for p in o.pedestrians
+                            ),
+                            default=math.nan,
+                        )
                         for o in self.obs
                     ]
                 )
             self._send("series/clearance", rr.Scalars.columns(scalars=clr))
         if self.mj is not None and self.mj.contact:
-            self._send("series/contact_force", rr.Scalars.columns(scalars=np.array(self.mj.contact, float)))
+            self._send(
+                "series/contact_force", rr.Scalars.columns(scalars=np.array(self.mj.contact, float))
+            )
         lat_idx, lat = [], []
         for i, d in enumerate(self.decisions):
             if d.llm_called and d.llm_record:
@@ -1193,11 +1442,20 @@ class _Writer:
                     lat_idx.append(i)
                     lat.append(float(value))
         if lat_idx:
-            self._send("series/llm_latency", rr.Scalars.columns(scalars=lat), self.d_steps[lat_idx], self.d_times[lat_idx])
+            self._send(
+                "series/llm_latency",
+                rr.Scalars.columns(scalars=lat),
+                self.d_steps[lat_idx],
+                self.d_times[lat_idx],
+            )
             self._static_cached(
                 ("points",),
                 "series/llm_latency",
-                lambda: [rr.SeriesPoints(markers=["circle"], marker_sizes=[4.0], colors=[(250, 200, 60, 255)])],
+                lambda: [
+                    rr.SeriesPoints(
+                        markers=["circle"], marker_sizes=[4.0], colors=[(250, 200, 60, 255)]
+                    )
+                ],
             )
 
 
@@ -1239,22 +1497,46 @@ def _geom_batches(specs: list[_GeomSpec], pose: tuple | None) -> list[Any]:
         quat = np.array([g.quat_xyzw for g in gs], float)
         colors = [g.color for g in gs]
         if kind == "box":
-            out.append(rr.Boxes3D(half_sizes=[g.size[:3] for g in gs], centers=pos, quaternions=quat, colors=colors, fill_mode="solid"))
+            out.append(
+                rr.Boxes3D(
+                    half_sizes=[g.size[:3] for g in gs],
+                    centers=pos,
+                    quaternions=quat,
+                    colors=colors,
+                    fill_mode="solid",
+                )
+            )
         elif kind == "ellipsoid":
             half = [[g.size[0]] * 3 if g.kind == "sphere" else list(g.size[:3]) for g in gs]
-            out.append(rr.Ellipsoids3D(half_sizes=half, centers=pos, quaternions=quat, colors=colors, fill_mode="solid"))
+            out.append(
+                rr.Ellipsoids3D(
+                    half_sizes=half, centers=pos, quaternions=quat, colors=colors, fill_mode="solid"
+                )
+            )
         elif kind == "capsule":
             # rerun's capsule runs from its origin along +z; MuJoCo's is centred
             wxyz = np.c_[quat[:, 3], quat[:, :3]]
             base = pos + _quat_rotate_wxyz(wxyz, np.array([[0.0, 0.0, -g.size[1]] for g in gs]))
             out.append(
                 rr.Capsules3D(
-                    lengths=[2 * g.size[1] for g in gs], radii=[g.size[0] for g in gs], translations=base, quaternions=quat, colors=colors, fill_mode="solid"
+                    lengths=[2 * g.size[1] for g in gs],
+                    radii=[g.size[0] for g in gs],
+                    translations=base,
+                    quaternions=quat,
+                    colors=colors,
+                    fill_mode="solid",
                 )
             )
         elif kind == "cylinder":
             out.append(
-                rr.Cylinders3D(lengths=[2 * g.size[1] for g in gs], radii=[g.size[0] for g in gs], centers=pos, quaternions=quat, colors=colors, fill_mode="solid")
+                rr.Cylinders3D(
+                    lengths=[2 * g.size[1] for g in gs],
+                    radii=[g.size[0] for g in gs],
+                    centers=pos,
+                    quaternions=quat,
+                    colors=colors,
+                    fill_mode="solid",
+                )
             )
     return out
 

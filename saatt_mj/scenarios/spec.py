@@ -48,8 +48,15 @@ _PED_KEYS = {
     "back_to_back_pair": {"kind", "along", "offset_m", "spacing_m", "radius_m"},
     "walkers": {"kind", "count", "speed_mps", "min_walk_m", "radius_m", "behaviour"},
     "crossing": {
-        "kind", "along", "offset_m", "speed_mps", "side", "radius_m", "meet_speed_mps",
-        "meet_lag_s", "behaviour",
+        "kind",
+        "along",
+        "offset_m",
+        "speed_mps",
+        "side",
+        "radius_m",
+        "meet_speed_mps",
+        "meet_lag_s",
+        "behaviour",
     },
     "path": {"kind", "waypoints", "speed_mps", "start_delay_s", "radius_m", "behaviour"},
 }
@@ -127,7 +134,9 @@ class ScenarioSpec:
             if math.hypot(gx - sx, gy - sy) >= max(min_dist, 1e-6):
                 break
         else:
-            raise ScenarioError(f"min_start_goal_m: {min_dist} m cannot be met by start/goal ranges")
+            raise ScenarioError(
+                f"min_start_goal_m: {min_dist} m cannot be met by start/goal ranges"
+            )
         theta_spec = raw["start"].get("theta", "toward_goal")
         heading = math.atan2(gy - sy, gx - sx)
         if theta_spec == "toward_goal":
@@ -193,7 +202,11 @@ class ScenarioSpec:
             else:
                 p = relative_point()
             facing = ped.get("facing_deg")
-            facing_rad = math.radians(Range(facing, f"{field}.facing_deg").sample(rng)) if facing is not None else None
+            facing_rad = (
+                math.radians(Range(facing, f"{field}.facing_deg").sample(rng))
+                if facing is not None
+                else None
+            )
             return [PedestrianScript(next_id, (_pt(p),), 0.0, 0.0, radius, facing_rad, behaviour)]
         if kind in ("conversing_pair", "back_to_back_pair"):
             centre = relative_point()
@@ -210,7 +223,9 @@ class ScenarioSpec:
         if kind == "crossing":
             meet = relative_point()
             speed = Range(ped["speed_mps"], f"{field}.speed_mps", 0.01).sample(rng)
-            meet_speed = Range(ped.get("meet_speed_mps", 1.5), f"{field}.meet_speed_mps", 0.01).sample(rng)
+            meet_speed = Range(
+                ped.get("meet_speed_mps", 1.5), f"{field}.meet_speed_mps", 0.01
+            ).sample(rng)
             lag = Range(ped.get("meet_lag_s", 0.75), f"{field}.meet_lag_s", 0.0).sample(rng)
             side = ped.get("side", "random")
             if side not in ("left", "right", "random"):
@@ -229,7 +244,13 @@ class ScenarioSpec:
             delay = max(0.0, t_meet - walk / speed)
             return [
                 PedestrianScript(
-                    next_id, (_pt((x0, meet[1])), _pt((x_end, meet[1]))), speed, delay, radius, None, behaviour
+                    next_id,
+                    (_pt((x0, meet[1])), _pt((x_end, meet[1]))),
+                    speed,
+                    delay,
+                    radius,
+                    None,
+                    behaviour,
                 )
             ]
         if kind == "walkers":
@@ -241,25 +262,35 @@ class ScenarioSpec:
             taken += [(np.asarray(e.waypoints[0], float), e.radius_m) for e in existing]
             for _ in range(count):
                 for _attempt in range(200):
-                    a = rng.uniform([margin, margin], [self.width_m - margin, self.height_m - margin])
-                    b = rng.uniform([margin, margin], [self.width_m - margin, self.height_m - margin])
+                    a = rng.uniform(
+                        [margin, margin], [self.width_m - margin, self.height_m - margin]
+                    )
+                    b = rng.uniform(
+                        [margin, margin], [self.width_m - margin, self.height_m - margin]
+                    )
                     free = all(np.linalg.norm(a - q) >= r + radius + 0.1 for q, r in taken)
                     if free and np.linalg.norm(b - a) >= min_walk:
                         break
                 else:
-                    raise ScenarioError(f"{field}.count: cannot place {count} walkers without overlap")
+                    raise ScenarioError(
+                        f"{field}.count: cannot place {count} walkers without overlap"
+                    )
                 taken.append((a, radius))
                 speed = Range(ped.get("speed_mps", 1.0), f"{field}.speed_mps", 0.0).sample(rng)
                 pick = ped.get("behaviour", "constant_velocity")
                 if isinstance(pick, list):
                     pick = str(pick[int(rng.integers(len(pick)))])
                 legs = tuple(_pt(a) if k % 2 == 0 else _pt(b) for k in range(_WALKER_LEGS + 1))
-                out.append(PedestrianScript(next_id + len(out), legs, speed, 0.0, radius, None, pick))
+                out.append(
+                    PedestrianScript(next_id + len(out), legs, speed, 0.0, radius, None, pick)
+                )
             return out
         if kind == "path":
             wps = ped["waypoints"]
-            if not isinstance(wps, list) or not wps or not all(
-                isinstance(w, list) and len(w) == 2 for w in wps
+            if (
+                not isinstance(wps, list)
+                or not wps
+                or not all(isinstance(w, list) and len(w) == 2 for w in wps)
             ):
                 raise ScenarioError(f"{field}.waypoints: expected a list of [x, y] pairs")
             speed = Range(ped.get("speed_mps", 0.0), f"{field}.speed_mps", 0.0).sample(rng)
@@ -296,8 +327,13 @@ class ScenarioSpec:
                         f"seed {layout.seed})"
                     )
         for ped in layout.pedestrians:
-            if float(np.linalg.norm(ped.state_at(0.0)[0] - np.asarray(layout.goal))) < ped.radius_m + 0.5:
-                raise ScenarioError(f"pedestrians: id {ped.id} stands on the goal (seed {layout.seed})")
+            if (
+                float(np.linalg.norm(ped.state_at(0.0)[0] - np.asarray(layout.goal)))
+                < ped.radius_m + 0.5
+            ):
+                raise ScenarioError(
+                    f"pedestrians: id {ped.id} stands on the goal (seed {layout.seed})"
+                )
 
 
 def _validate(raw: dict[str, Any], source: str) -> ScenarioSpec:
@@ -335,7 +371,9 @@ def _validate(raw: dict[str, Any], source: str) -> ScenarioSpec:
         if not isinstance(ped, dict) or "kind" not in ped:
             raise ScenarioError(f"{field}.kind: missing; valid kinds: {sorted(_PED_KEYS)}")
         if ped["kind"] not in _PED_KEYS:
-            raise ScenarioError(f"{field}.kind: unknown kind {ped['kind']!r}; valid: {sorted(_PED_KEYS)}")
+            raise ScenarioError(
+                f"{field}.kind: unknown kind {ped['kind']!r}; valid: {sorted(_PED_KEYS)}"
+            )
         _table(ped, field, _PED_KEYS[ped["kind"]])
         behaviours = ped.get("behaviour", "constant_velocity")
         behaviours = behaviours if isinstance(behaviours, list) else [behaviours]
@@ -357,7 +395,14 @@ def _validate(raw: dict[str, Any], source: str) -> ScenarioSpec:
                 r = Range(ped[key], f"{field}.{key}")
                 if r.lo < 0 or r.hi > 1:
                     raise ScenarioError(f"{field}.{key}: must lie in [0, 1], got [{r.lo}, {r.hi}]")
-        for key in ("speed_mps", "spacing_m", "radius_m", "start_delay_s", "meet_speed_mps", "count"):
+        for key in (
+            "speed_mps",
+            "spacing_m",
+            "radius_m",
+            "start_delay_s",
+            "meet_speed_mps",
+            "count",
+        ):
             if key in ped:
                 Range(ped[key], f"{field}.{key}", 0.0)
         if ped["kind"] == "crossing" and "speed_mps" not in ped:

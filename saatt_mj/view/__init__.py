@@ -118,18 +118,39 @@ def build_command(
     if web:
         g = grpc_port if grpc_port is not None else free_port(DEFAULT_GRPC_PORT)
         w = web_port if web_port is not None else free_port(DEFAULT_WEB_PORT)
-        argv = exe + ["--serve-web", "--bind", HOST, "--port", str(g), "--web-viewer-port", str(w), *files]
+        argv = exe + [
+            "--serve-web",
+            "--bind",
+            HOST,
+            "--port",
+            str(g),
+            "--web-viewer-port",
+            str(w),
+            *files,
+        ]
         return ViewCommand(argv, recording, layout, web_url(w, g))
     port = str(grpc_port) if grpc_port is not None else "auto"
     argv = exe + ["--bind", HOST, "--port", port, *files]
     if screenshot is not None:
         # one frame of the native viewer, then quit; without a display, inside xvfb-run
         # (a software renderer needs Vulkan: Mesa's lavapipe, package mesa-vulkan-drivers)
-        argv = exe + ["--bind", HOST, "--port", port, "--window-size", "1800x1000", "--screenshot-to", str(screenshot), *files]
+        argv = exe + [
+            "--bind",
+            HOST,
+            "--port",
+            port,
+            "--window-size",
+            "1800x1000",
+            "--screenshot-to",
+            str(screenshot),
+            *files,
+        ]
         if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
             xvfb = shutil.which("xvfb-run")
             if xvfb is None:
-                raise RecordingError("--screenshot needs a display, or xvfb-run (package xvfb) to make one")
+                raise RecordingError(
+                    "--screenshot needs a display, or xvfb-run (package xvfb) to make one"
+                )
             argv = [xvfb, "-a", "-s", "-screen 0 1920x1080x24", *argv, "--renderer", "vulkan"]
     return ViewCommand(argv, recording, layout)
 
@@ -139,14 +160,37 @@ def _parser() -> argparse.ArgumentParser:
         prog="python -m saatt_mj.view",
         description="Open a recorded episode in the rerun viewer with the run's default layout.",
     )
-    p.add_argument("path", type=Path, help="a recording (.rrd) or a run directory (DIR/recordings/*.rrd)")
-    p.add_argument("--episode", "-e", help="episode name (e.g. C_saatt_3) or index from the listing")
+    p.add_argument(
+        "path", type=Path, help="a recording (.rrd) or a run directory (DIR/recordings/*.rrd)"
+    )
+    p.add_argument(
+        "--episode", "-e", help="episode name (e.g. C_saatt_3) or index from the listing"
+    )
     p.add_argument("--list", action="store_true", help="list the run's episodes and exit")
-    p.add_argument("--web", action="store_true", help=f"serve the web viewer on {HOST} and print its address")
-    p.add_argument("--port", type=int, default=None, help="gRPC port of rerun's server (default: 9876 or a free one)")
-    p.add_argument("--web-port", type=int, default=None, help="HTTP port of the web viewer (default: 9090 or a free one)")
-    p.add_argument("--print-command", action="store_true", help="print the rerun command instead of running it")
-    p.add_argument("--screenshot", type=Path, metavar="PNG", help="save a screenshot of the viewer with the layout, then exit")
+    p.add_argument(
+        "--web", action="store_true", help=f"serve the web viewer on {HOST} and print its address"
+    )
+    p.add_argument(
+        "--port",
+        type=int,
+        default=None,
+        help="gRPC port of rerun's server (default: 9876 or a free one)",
+    )
+    p.add_argument(
+        "--web-port",
+        type=int,
+        default=None,
+        help="HTTP port of the web viewer (default: 9090 or a free one)",
+    )
+    p.add_argument(
+        "--print-command", action="store_true", help="print the rerun command instead of running it"
+    )
+    p.add_argument(
+        "--screenshot",
+        type=Path,
+        metavar="PNG",
+        help="save a screenshot of the viewer with the layout, then exit",
+    )
     p.add_argument(
         "--verify",
         action="store_true",
@@ -176,7 +220,11 @@ def verify(path: Path) -> tuple[list[Path], list[str]]:
             problems.append(str(exc))
     checked = files + extra
     if checked:
-        proc = subprocess.run([*rerun_executable(), "rrd", "verify", *map(str, checked)], capture_output=True, text=True)
+        proc = subprocess.run(
+            [*rerun_executable(), "rrd", "verify", *map(str, checked)],
+            capture_output=True,
+            text=True,
+        )
         if proc.returncode != 0:
             problems.append(f"rerun rrd verify failed: {(proc.stderr or proc.stdout).strip()}")
     return checked, problems
@@ -208,7 +256,12 @@ def main(argv: list[str] | None = None) -> int:
         if args.screenshot is not None and args.web:
             raise RecordingError("--screenshot and --web exclude each other")
         cmd = build_command(
-            recording, layout, web=args.web, grpc_port=args.port, web_port=args.web_port, screenshot=args.screenshot
+            recording,
+            layout,
+            web=args.web,
+            grpc_port=args.port,
+            web_port=args.web_port,
+            screenshot=args.screenshot,
         )
     except RecordingError as exc:
         print(f"error: {exc}", file=sys.stderr)

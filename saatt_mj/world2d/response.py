@@ -32,8 +32,13 @@ class FirstOrderResponse:
         return 1.0 if tau_s <= 0.0 else 1.0 - math.exp(-dt_s / tau_s)
 
     def save(self, path: Path) -> None:
-        lines = [f"{k} = {v!r}" if not isinstance(v, str) else f'{k} = "{v}"' for k, v in asdict(self).items()]
-        Path(path).write_text("# first-order drive response fitted by saatt_mj.fidelity\n" + "\n".join(lines) + "\n")
+        lines = [
+            f"{k} = {v!r}" if not isinstance(v, str) else f'{k} = "{v}"'
+            for k, v in asdict(self).items()
+        ]
+        Path(path).write_text(
+            "# first-order drive response fitted by saatt_mj.fidelity\n" + "\n".join(lines) + "\n"
+        )
 
     @staticmethod
     def load(path: Path) -> FirstOrderResponse:
@@ -54,7 +59,9 @@ class FirstOrderResponse:
             raise ConfigError(f"calibration file {path} is malformed: {exc}") from exc
 
 
-def fit_time_constant(command: np.ndarray, measured: np.ndarray, dt_s: float, max_delay: int = 5) -> tuple[float, int, float]:
+def fit_time_constant(
+    command: np.ndarray, measured: np.ndarray, dt_s: float, max_delay: int = 5
+) -> tuple[float, int, float]:
     """Least-squares fit of tau (s) and delay (steps) to x[k+1]-x[k] = g (u[k-d] - x[k]).
 
     Returns (tau_s, delay_steps, rmse). ``command`` and ``measured`` are per-step series of

@@ -54,7 +54,15 @@ class World2D:
         x, y, theta, v, w_prev = self._state
         if self.response is None:
             x, y, theta, v, w = unicycle_step(
-                x, y, theta, v, command.a, command.omega, env.dt_s, env.v_max_mps, env.omega_max_radps
+                x,
+                y,
+                theta,
+                v,
+                command.a,
+                command.omega,
+                env.dt_s,
+                env.v_max_mps,
+                env.omega_max_radps,
             )
         else:
             x, y, theta, v, w = self._lagged_step(x, y, theta, v, w_prev, command)
@@ -87,7 +95,15 @@ class World2D:
         w_new = w + resp.gain(resp.tau_omega_s, env.dt_s) * (w_target - w)
         # The kinematic step with a = (v_new - v) / dt reproduces v_new exactly.
         return unicycle_step(
-            x, y, theta, v, (v_new - v) / env.dt_s, w_new, env.dt_s, env.v_max_mps, env.omega_max_radps
+            x,
+            y,
+            theta,
+            v,
+            (v_new - v) / env.dt_s,
+            w_new,
+            env.dt_s,
+            env.v_max_mps,
+            env.omega_max_radps,
         )
 
     def _observe(self) -> Observation:

@@ -92,7 +92,9 @@ class LLMSource:
         backend: Backend | None = None,
     ) -> None:
         if llm_dtype not in ("bfloat16", "float32"):
-            raise ConfigError(f"llm_dtype {llm_dtype!r} is not supported; valid: ['bfloat16', 'float32']")
+            raise ConfigError(
+                f"llm_dtype {llm_dtype!r} is not supported; valid: ['bfloat16', 'float32']"
+            )
         if int(max_rationale_tokens) < 1:
             raise ConfigError(f"max_rationale_tokens must be >= 1, got {max_rationale_tokens!r}")
         self.llm_path = None if llm_path in (None, "", "default") else str(llm_path)
@@ -169,8 +171,15 @@ class LLMSource:
         }
         if not ped_ids:
             hyp = Hypothesis.make({}, [], "no pedestrians are visible")
-            record.update(cache="off", raw=[], hypotheses=[hyp.to_dict()], latency_s=0.0,
-                          fallbacks=0, prompt_tokens=0, generated_tokens=0)
+            record.update(
+                cache="off",
+                raw=[],
+                hypotheses=[hyp.to_dict()],
+                latency_s=0.0,
+                fallbacks=0,
+                prompt_tokens=0,
+                generated_tokens=0,
+            )
             return GenerationResult([hyp], record, 0)
 
         key = cache_key(
@@ -202,7 +211,9 @@ class LLMSource:
             record.update(stats.to_dict())
             seen: dict[tuple, int] = {}
             for s in samples:
-                raw.append({"text": s.text, "count": s.count, "tokens": s.tokens, "complete": s.complete})
+                raw.append(
+                    {"text": s.text, "count": s.count, "tokens": s.tokens, "complete": s.complete}
+                )
                 try:
                     h = parse_answer(s.text, ped_ids)
                 except ValueError as exc:

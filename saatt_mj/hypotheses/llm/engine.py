@@ -223,7 +223,11 @@ def engine_state(backend: Backend) -> EngineState:
 
 # ------------------------------------------------------------------- sampling
 def _draw(
-    logits: torch.Tensor, allowed: torch.Tensor | None, n: int, temperature: float, gen: torch.Generator
+    logits: torch.Tensor,
+    allowed: torch.Tensor | None,
+    n: int,
+    temperature: float,
+    gen: torch.Generator,
 ) -> list[tuple[int, int]]:
     """``n`` draws of a next token; returns [(token, how many draws)], token ascending.
 
@@ -270,7 +274,11 @@ def _allowed_ids(
     if isinstance(sk, tuple) and len(sk) == 4 and sk[0] == "json_freetext":
         # the free-text list depends only on how many characters may still follow
         _, cur, lo, hi = sk
-        key: Any = ("freetext", min(info.max_token_len, max(0, lo - cur)), min(info.max_token_len, hi - cur))
+        key: Any = (
+            "freetext",
+            min(info.max_token_len, max(0, lo - cur)),
+            min(info.max_token_len, hi - cur),
+        )
     else:
         key = ("list", id(token_list))
     hit = memo.get(key)
@@ -287,7 +295,9 @@ class _NgramIndex:
     text; a draft of those continuations is verified in one forward pass.
     """
 
-    def __init__(self, corpus: list[int], info: _TokenInfo, orders: tuple[int, ...] = (3, 2)) -> None:
+    def __init__(
+        self, corpus: list[int], info: _TokenInfo, orders: tuple[int, ...] = (3, 2)
+    ) -> None:
         self.corpus = corpus
         self.orders = orders
         self.index: dict[tuple[int, ...], int] = {}
@@ -537,7 +547,9 @@ def _generate(
             in_rationale = row.rationale_start is not None
             if in_rationale and enforcer is not None:
                 # one draw per row (its samples share the hypothesis), drafts verified
-                child, used = _rationale_step(row, lg, enforcer, info, tok, settings, gen, allowed_cache)
+                child, used = _rationale_step(
+                    row, lg, enforcer, info, tok, settings, gen, allowed_cache
+                )
                 stats.draft_tokens += len(row.draft)
                 stats.draft_accepted += used
                 if used < len(row.draft):  # forget the rejected draft tokens
@@ -601,7 +613,9 @@ def _generate(
 
     merged: dict[str, Sample] = {}
     for row in finished:
-        text = row.text if enforcer is not None else tok.decode(row.tokens, skip_special_tokens=True)
+        text = (
+            row.text if enforcer is not None else tok.decode(row.tokens, skip_special_tokens=True)
+        )
         if enforcer is not None and row.complete and not text.rstrip().endswith("}"):
             text = text + "}"  # lm-format-enforcer ends the object at its last value
         stats.generated_tokens += len(row.tokens)
@@ -660,7 +674,9 @@ def _advance(
         if row.rationale_start is not None and row.rationale_start >= 0:
             body = row.text[row.rationale_start :]
             too_long = row.rationale_tokens >= settings.max_rationale_tokens
-            sentence_done = settings.one_sentence and len(body) >= 8 and body.rstrip().endswith(SENTENCE_END)
+            sentence_done = (
+                settings.one_sentence and len(body) >= 8 and body.rstrip().endswith(SENTENCE_END)
+            )
             if (too_long or sentence_done) and '"' in parser.get_allowed_characters():
                 # close the rationale: force the quote, then whatever follows it
                 q = tokenizer.encode('"', add_special_tokens=False)

@@ -176,7 +176,9 @@ _BACKENDS: dict[tuple[str, str], Backend] = {}
 _LOCK = threading.Lock()
 
 
-def load_backend(llm_path: str | os.PathLike[str] | None = None, dtype: str = "bfloat16") -> Backend:
+def load_backend(
+    llm_path: str | os.PathLike[str] | None = None, dtype: str = "bfloat16"
+) -> Backend:
     """Load (once per process, path and dtype) the model and tokenizer for ``llm_path``."""
     if dtype not in _DTYPES:
         from saatt_mj.errors import ConfigError

@@ -171,7 +171,11 @@ def closest_approach(
     p0 = wc.xy
     to_goal = obs.goal_xy - p0
     dist_goal = float(np.hypot(*to_goal))
-    u = to_goal / dist_goal if dist_goal > 1e-6 else np.array([math.cos(wc.theta), math.sin(wc.theta)])
+    u = (
+        to_goal / dist_goal
+        if dist_goal > 1e-6
+        else np.array([math.cos(wc.theta), math.sin(wc.theta)])
+    )
     v_plan = max(wc.v, PLAN_SPEED_MPS)
     rel_p = ped_xy - p0
     rel_v = ped_vel - u * v_plan
@@ -223,7 +227,9 @@ def scene_text_and_cues(scene: Scene) -> tuple[str, dict[int, tuple[str, str]]]:
         t_now = obs.t_s
         past = [s for t, s in hist if t >= t_now - TREND_WINDOW_S - 1e-9]
         s_then = past[0] if past else p.speed
-        still = p.speed < STILL_MPS and all(s < STILL_MPS for _, s in hist[-int(TREND_WINDOW_S / scene.dt_s) - 1 :])
+        still = p.speed < STILL_MPS and all(
+            s < STILL_MPS for _, s in hist[-int(TREND_WINDOW_S / scene.dt_s) - 1 :]
+        )
         parts = [f"P{p.id}: at ({_fmt(p.x)}, {_fmt(p.y)})"]
         if still:
             parts.append("standing still")
@@ -272,9 +278,12 @@ def scene_text_and_cues(scene: Scene) -> tuple[str, dict[int, tuple[str, str]]]:
                     note = ", facing each other"
                 elif _faces(a.yaw + math.pi, a.xy, b.xy) and _faces(b.yaw + math.pi, b.xy, a.xy):
                     note = ", back to back"
-                elif a.speed > STILL_MPS and b.speed > STILL_MPS and d < 2.0 and float(
-                    np.hypot(*(a.velocity - b.velocity))
-                ) < 0.3:
+                elif (
+                    a.speed > STILL_MPS
+                    and b.speed > STILL_MPS
+                    and d < 2.0
+                    and float(np.hypot(*(a.velocity - b.velocity))) < 0.3
+                ):
                     note = ", walking side by side"
                 pairs.append(f"P{a.id}-P{b.id} {_fmt(d)} m{note}")
         lines.append("Between pedestrians: " + "; ".join(pairs) + ".")
