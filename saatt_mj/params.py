@@ -91,6 +91,36 @@ class PlannerParams:
     still_speed_mps: float = 0.1
     waypoint_lookahead_m: float = 2.0
     detour_lookahead_m: float = 1.0
+    # Room-aware detour (issue 13): the chair's footprint keeps this much from the walls.
+    wall_margin_m: float = 0.1
+    # Heuristic source's grouping (issue 13): still people facing each other (each within
+    # group_facing_deg of the other, or of the group centre) whose distance to the group
+    # centre is at most half group_pair_distance_m plus group_size_growth_m per extra member.
+    group_facing_deg: float = 60.0
+    group_pair_distance_m: float = 4.2
+    group_size_growth_m: float = 0.3
+
+
+@dataclass(frozen=True)
+class RecoveryParams:
+    """Stuck detection and recovery (issue 13; beyond the paper, docs/paper_mapping.md).
+
+    The chair is stuck when it moved less than ``min_progress_m`` over the last
+    ``window_s`` while not at the goal. A method with recovery on then backs off: it
+    turns towards the freest direction and drives ``back_off_m`` at
+    ``back_off_speed_mps`` (at most ``max_steps`` steps), then plans again. A* and SFM
+    keep the paper's behaviour (no recovery) unless switched on here.
+    """
+
+    window_s: float = 5.0
+    min_progress_m: float = 0.1
+    back_off_m: float = 1.0
+    back_off_speed_mps: float = 0.5
+    max_steps: int = 40
+    saatt: bool = True
+    ablation: bool = True
+    astar: bool = False
+    sfm: bool = False
 
 
 @dataclass(frozen=True)
@@ -140,6 +170,7 @@ class Params:
     pursuit: PursuitParams = field(default_factory=PursuitParams)
     astar: AStarParams = field(default_factory=AStarParams)
     sfm: SFMParams = field(default_factory=SFMParams)
+    recovery: RecoveryParams = field(default_factory=RecoveryParams)
 
 
 def _replace_from_dict(obj: Any, values: dict[str, Any], where: str) -> Any:

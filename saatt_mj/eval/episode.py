@@ -13,6 +13,7 @@ import numpy as np
 from saatt_mj.errors import SaattError
 from saatt_mj.metrics import compute_metrics
 from saatt_mj.metrics.reading import reading_scores
+from saatt_mj.nav.progress import stuck_flags
 from saatt_mj.params import Params
 from saatt_mj.types import Decision, Layout, Method, Observation, Trajectory, World
 
@@ -106,7 +107,16 @@ def run_episode(
     metrics = compute_metrics(traj, layout, env, params.planner)
     if failure:
         metrics["success"] = 0.0
+    stuck = stuck_flags(traj.x, traj.y, layout.goal, params.recovery, env.dt_s, env.goal_tolerance_m)
+    if not failure and not metrics["success"]:
+        # Ended at the step limit: say why (H-runner's "timeout", refined by issue 13).
+        note = getattr(method, "failure_note", None)
+        held = note() if note is not None else ""
+        failure = f"held: {held}" if held else ("stuck" if stuck[-1] else "timeout")
     extras = dict(world.episode_extras())
+    extras["stuck_steps"] = float(stuck.sum())
+    recovery = getattr(method, "recovery", None)
+    extras["recoveries"] = float(getattr(recovery, "count", 0))
     method_extras = getattr(method, "episode_extras", None)
     if method_extras is not None:
         extras.update(method_extras())

@@ -1,12 +1,16 @@
-"""A rule-based hypothesis source: intents from speed trends, groups from stillness.
+"""A rule-based hypothesis source: intents from speed trends, groups from stillness and facing.
 
 The first hypothesis is the rule reading of the scene: a pedestrian whose speed fell
 by more than ``TREND_MPS`` over the history is yielding, one whose speed rose by more
-is rushing, the rest keep constant velocity; still pedestrians (speed below
-``still_speed_mps``) closer than ``group_distance_m`` to each other form a group. The
-other k - 1 hypotheses perturb it: each intent is replaced by one of the other two
-with probability ``0.5 * temperature`` and each group dropped with probability
-``0.2 * temperature``.
+is rushing, the rest keep constant velocity. Groups (:func:`facing_groups`) are F-formations
+of still pedestrians (speed below ``still_speed_mps``): people who face each other, each
+within ``group_facing_deg`` of the direction to the other, are linked (up to
+``group_pair_distance_m`` apart); a linked set is a group when every member also faces
+the group centre within that angle and stands at most ``group_pair_distance_m / 2 +
+group_size_growth_m * (n - 2)`` from it (a larger circle of people stands wider), else
+its worst member is dropped and the rest tried again. The other k - 1 hypotheses perturb
+the reading: each intent is replaced by one of the other two with probability
+``0.5 * temperature`` and each group dropped with probability ``0.2 * temperature``.
 """
 
 from __future__ import annotations
@@ -41,7 +45,8 @@ def speed_trend(scene: Scene, ped_id: int) -> float:
 def still_groups(
     obs: Observation, still_speed_mps: float, group_distance_m: float
 ) -> list[list[int]]:
-    """Connected groups (>= 2) of still pedestrians closer than ``group_distance_m``."""
+    """Connected groups (>= 2) of still pedestrians closer than ``group_distance_m``
+    (the fixed-distance reading used before issue 13; kept for comparison)."""
     still = [p for p in obs.pedestrians if p.speed < still_speed_mps]
     parent = {p.id: p.id for p in still}
 
@@ -59,6 +64,64 @@ def still_groups(
     for p in still:
         comps.setdefault(find(p.id), []).append(p.id)
     return sorted(sorted(c) for c in comps.values() if len(c) >= 2)
+
+
+def _faces(yaw: float, frm: tuple[float, float], to: tuple[float, float], cos_limit: float) -> bool:
+    """Whether a person at ``frm`` with body yaw ``yaw`` faces ``to`` within the angle."""
+    dx, dy = to[0] - frm[0], to[1] - frm[1]
+    d = math.hypot(dx, dy)
+    if d < 1e-6:
+        return True
+    return (math.cos(yaw) * dx + math.sin(yaw) * dy) / d >= cos_limit
+
+
+def facing_groups(obs: Observation, planner: PlannerParams) -> list[list[int]]:
+    """Groups (>= 2 ids, sorted) of still pedestrians facing each other (module docstring)."""
+    still = [p for p in obs.pedestrians if p.speed < planner.still_speed_mps]
+    cos_limit = math.cos(math.radians(planner.group_facing_deg))
+    where = {p.id: (p.x, p.y) for p in still}
+    yaw = {p.id: p.yaw for p in still}
+    parent = {p.id: p.id for p in still}
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            i = parent[i]
+        return i
+
+    for a in range(len(still)):
+        for b in range(a + 1, len(still)):
+            i, j = still[a].id, still[b].id
+            if math.dist(where[i], where[j]) > planner.group_pair_distance_m:
+                continue
+            if _faces(yaw[i], where[i], where[j], cos_limit) and _faces(
+                yaw[j], where[j], where[i], cos_limit
+            ):
+                parent[find(i)] = find(j)
+    comps: dict[int, list[int]] = {}
+    for p in still:
+        comps.setdefault(find(p.id), []).append(p.id)
+    out = []
+    for members in comps.values():
+        members = sorted(members)
+        while len(members) >= 2:
+            cx = sum(where[i][0] for i in members) / len(members)
+            cy = sum(where[i][1] for i in members) / len(members)
+            bound = 0.5 * planner.group_pair_distance_m + planner.group_size_growth_m * (
+                len(members) - 2
+            )
+            worst, worst_score = None, 0.0
+            for i in members:
+                d = math.dist(where[i], (cx, cy))
+                score = max(0.0, d - bound) + (
+                    0.0 if _faces(yaw[i], where[i], (cx, cy), cos_limit) else 1.0
+                )
+                if score > worst_score:
+                    worst, worst_score = i, score
+            if worst is None:
+                out.append(members)
+                break
+            members = [i for i in members if i != worst]
+    return sorted(out)
 
 
 def _rationale(intents: dict[int, str], groups: list[list[int]]) -> str:
@@ -95,9 +158,7 @@ class HeuristicSource:
                 if trend > TREND_MPS
                 else "constant_velocity"
             )
-        groups = still_groups(
-            scene.obs, self.planner.still_speed_mps, self.planner.group_distance_m
-        )
+        groups = facing_groups(scene.obs, self.planner)
         return Hypothesis.make(intents, groups, _rationale(intents, groups))
 
     def generate(

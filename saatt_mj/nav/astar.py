@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from saatt_mj.nav.progress import BackOff
 from saatt_mj.nav.pure_pursuit import pure_pursuit
 from saatt_mj.params import Params
 from saatt_mj.types import Command, Decision, Layout, Observation
@@ -106,10 +107,13 @@ class AStarMethod:
         self._static: np.ndarray | None = None
         self._centres: np.ndarray | None = None
         self._layout: Layout | None = None
+        # Off by default: the paper's A* has no recovery (params.recovery.astar).
+        self.recovery = BackOff(params, params.recovery.astar)
 
     def reset(self, layout: Layout, rng: np.random.Generator) -> None:
         del rng  # deterministic method
         self._layout = layout
+        self.recovery.reset()
         res = self.params.astar.resolution_m
         cols = int(round(layout.room_width_m / res))
         rows = int(round(layout.room_height_m / res))
@@ -155,6 +159,18 @@ class AStarMethod:
         return path
 
     def act(self, obs: Observation) -> tuple[Command, Decision]:
+        backing = self.recovery.step(obs)
+        if backing is not None:
+            cmd, target, v_ref, why = backing
+            return cmd, Decision(
+                step=obs.step,
+                method=self.name,
+                command=cmd,
+                waypoint=target,
+                v_ref=v_ref,
+                rationale=f"A*: recovery: {why}",
+                plan={"recovery": list(target)},
+            )
         path = self.plan(obs)
         wc = obs.wheelchair
         wp = lookahead_point(path, wc.xy, self.params.astar.lookahead_m)

@@ -7,6 +7,7 @@ distance minus both radii; "ahead" = within ``ahead_half_angle_deg`` of the head
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -23,6 +24,7 @@ class Bubble:
     radius_m: float
     members: tuple[int, ...]
     extent_m: float = 0.0  # largest member distance from the centre (m)
+    member_xy: tuple[Vec, ...] = ()  # member positions (m), in ``members`` order
 
     def to_dict(self) -> dict:
         return {"centre": list(self.centre), "radius": self.radius_m, "members": list(self.members)}
@@ -40,6 +42,7 @@ class PlanOutput:
     detour: Vec | None
     lateral: bool
     reason: str
+    detour_plan: DetourPlan | None = None
 
 
 def bubble_radius(p1: Vec, p2: Vec, r_ped_m: float, m_personal_m: float, m_group_m: float) -> float:
@@ -55,11 +58,13 @@ def make_bubble(members: list[tuple[int, Vec]], params: Params) -> Bubble:
     cy = sum(p[1] for p in xs) / len(xs)
     half = max(math.dist((cx, cy), p) for p in xs)
     pl = params.planner
+    ordered = sorted(members, key=lambda m: m[0])
     return Bubble(
         (cx, cy),
         half + params.env.r_ped_m + pl.m_personal_m + pl.m_group_m,
-        tuple(sorted(i for i, _ in members)),
+        tuple(i for i, _ in ordered),
         half,
+        tuple((float(q[0]), float(q[1])) for _, q in ordered),
     )
 
 
@@ -85,55 +90,338 @@ def v_ref_for(intent: str, d_ped_m: float, params: Params) -> float:
     return pl.v_nom_mps
 
 
-def detour_waypoint(p: Vec, goal: Vec, bubbles: list[Bubble], params: Params) -> Vec | None:
-    """A waypoint along the tangent of the first bubble that blocks the way to the goal.
+# ------------------------------------------------------------------ room-aware detour
+DETOUR_ANGLE_SAMPLES = 24  # bearings around a bubble where the free radius is tabulated
+DETOUR_RADIUS_STEP_M = 0.05  # radius grid of that table (m)
+GOAL_MARGIN_M = 0.1  # a goal this far outside the bubble can be reached without entering it
 
-    The avoidance circle has the bubble's radius plus ``detour_clearance_m``, and at least
-    the radius that keeps the chair's clearance from every member above ``d_stop``
-    (members at the bubble's rim would otherwise trigger the safety stop on the detour).
-    A bubble blocks when the segment to the goal passes within that circle, its centre
-    lies ahead and the goal lies outside it. The wheelchair passes on the side it is
-    already on.
+
+@dataclass(frozen=True)
+class DetourPlan:
+    """How the planner gets past one social bubble.
+
+    ``mode``: ``around`` (tangent detour, goal beyond the circle), ``turn_in`` (the goal lies
+    inside the avoidance circle: pass the group, then turn in towards the goal along a
+    line that stays outside the bubble), ``stop_short`` (the goal lies inside the bubble:
+    stop at the nearest free point outside it), ``blocked`` (no side has room: wait before
+    the group). ``orbit``: +1 passes the group counter-clockwise (group on the chair's
+    left), -1 clockwise. ``radius_m``: the circle the chair keeps from the bubble centre;
+    ``hold``: v_ref must be 0 (arrived at the stop point, or blocked). ``note`` says why.
     """
-    pl = params.planner
+
+    waypoint: Vec
+    bubble: Bubble
+    mode: str
+    orbit: int
+    radius_m: float
+    hold: bool
+    note: str
+
+
+def avoid_radius(b: Bubble, params: Params) -> float:
+    """The full avoidance circle (m): bubble + clearance, and enough to keep the chair's
+    clearance from the outermost member above d_stop (see docs/paper_mapping.md)."""
+    pl, env = params.planner, params.env
+    return max(
+        b.radius_m + pl.detour_clearance_m,
+        b.extent_m + env.r_ped_m + env.r_wc_m + pl.d_stop_m + 0.5 * pl.detour_clearance_m,
+    )
+
+
+def _point_free(
+    q: Vec,
+    b: Bubble,
+    room: tuple[float, float] | None,
+    others: tuple[tuple[float, float, float], ...],
+    params: Params,
+) -> bool:
+    """Whether the chair centred at ``q`` keeps its footprint in the room by the wall
+    margin, keeps d_stop clearance from the group's members and from still bystanders."""
+    pl, env = params.planner, params.env
+    if room is not None:
+        lo = env.r_wc_m + pl.wall_margin_m
+        if not (lo <= q[0] <= room[0] - lo and lo <= q[1] <= room[1] - lo):
+            return False
+    need = env.r_wc_m + pl.d_stop_m + 0.05
+    for m in b.member_xy:
+        if math.dist(q, m) < need + env.r_ped_m:
+            return False
+    for ox, oy, r in others:
+        if math.hypot(q[0] - ox, q[1] - oy) < need + r:
+            return False
+    return True
+
+
+@functools.lru_cache(maxsize=256)
+def _free_radii(
+    b: Bubble,
+    room: tuple[float, float] | None,
+    others: tuple[tuple[float, float, float], ...],
+    params: Params,
+) -> tuple[tuple[float, float], ...]:
+    """Per bearing (``DETOUR_ANGLE_SAMPLES`` of them, from +x counter-clockwise): the
+    smallest and largest radius (m) on the grid up to the avoidance radius where the chair
+    is free (see :func:`_point_free`) and outside the bubble; (inf, -inf) where none is."""
+    r_full = avoid_radius(b, params)
+    r_low = b.radius_m + GOAL_MARGIN_M
+    n_r = max(1, int(math.floor((r_full - r_low) / DETOUR_RADIUS_STEP_M)))
+    radii = [r_full - k * DETOUR_RADIUS_STEP_M for k in range(n_r + 1)]
+    out = []
+    for a in range(DETOUR_ANGLE_SAMPLES):
+        phi = 2.0 * math.pi * a / DETOUR_ANGLE_SAMPLES
+        ex, ey = math.cos(phi), math.sin(phi)
+        free = [
+            r
+            for r in radii
+            if _point_free((b.centre[0] + ex * r, b.centre[1] + ey * r), b, room, others, params)
+        ]
+        out.append((min(free), max(free)) if free else (math.inf, -math.inf))
+    return tuple(out)
+
+
+def _arc_radius(
+    table: tuple[tuple[float, float], ...], phi_from: float, phi_to: float, orbit: int
+) -> tuple[float, float]:
+    """(radius, arc angle): the largest radius that is free at every tabulated bearing
+    passed going from ``phi_from`` to ``phi_to`` in the ``orbit`` direction (-inf when
+    none is), and the arc's angle (rad)."""
+    n = len(table)
+    span = ((phi_to - phi_from) * orbit) % (2.0 * math.pi)
+    step = 2.0 * math.pi / n
+    lo, hi = -math.inf, math.inf
+    k0 = phi_from / step
+    first = math.floor(k0) if orbit < 0 else math.ceil(k0)
+    count = int(span / step) + 1
+    for j in range(count + 1):
+        k = int(first + orbit * j) % n
+        r_lo, r_hi = table[k]
+        lo, hi = max(lo, r_lo), min(hi, r_hi)
+    return (hi if hi >= lo else -math.inf), span
+
+
+def _toward_orbit(p: Vec, c: Vec, radius: float, orbit: int) -> tuple[float, float]:
+    """Unit heading from ``p`` that follows the circle (c, radius) in the orbit direction:
+    the tangent from outside, along the circle and outwards from inside it."""
+    wx, wy = c[0] - p[0], c[1] - p[1]
+    dist = math.hypot(wx, wy)
+    bx, by = wx / max(dist, 1e-9), wy / max(dist, 1e-9)
+    if dist > radius:
+        beta = -orbit * math.asin(radius / dist)
+        return (
+            bx * math.cos(beta) - by * math.sin(beta),
+            bx * math.sin(beta) + by * math.cos(beta),
+        )
+    dx, dy = (-orbit * -by) - 0.5 * bx, (-orbit * bx) - 0.5 * by
+    norm = math.hypot(dx, dy)
+    return dx / norm, dy / norm
+
+
+def _tangent_angle(dist_m: float, radius_m: float) -> float:
+    """Angle (rad) at the circle centre between a point at ``dist_m`` and its tangent point."""
+    return math.acos(radius_m / dist_m) if dist_m > radius_m else 0.0
+
+
+def _clamp_into_room(q: Vec, room: tuple[float, float] | None, params: Params) -> Vec:
+    if room is None:
+        return q
+    lo = params.env.r_wc_m + params.planner.wall_margin_m
+    return (min(max(q[0], lo), room[0] - lo), min(max(q[1], lo), room[1] - lo))
+
+
+def _members(b: Bubble) -> str:
+    return "+".join(str(m) for m in b.members)
+
+
+def plan_detour(
+    p: Vec,
+    goal: Vec,
+    bubbles: list[Bubble],
+    params: Params,
+    room: tuple[float, float] | None = None,
+    others: tuple[tuple[float, float, float], ...] = (),
+) -> DetourPlan | None:
+    """The detour around the first bubble that stands in the way to the goal, or None.
+
+    Eq. 9 only says the planner "computes a detour waypoint around the group's social
+    bubble"; the readings here are documented in docs/paper_mapping.md:
+
+    * The avoidance circle is :func:`avoid_radius`. A bubble is in the way when the
+      segment to the goal passes within it and its centre lies ahead, or when the goal
+      lies inside it.
+    * Side: the chair passes on the side it is already on when that side has room for
+      the full circle (the room's walls by ``wall_margin_m`` beyond the chair's footprint,
+      the members and still bystanders by d_stop). Otherwise the side whose free circle is
+      larger (then the shorter arc); the circle shrinks to what is free, never into the
+      bubble. With no room on either side the chair waits before the group (``blocked``).
+    * Goal inside the avoidance circle, outside the bubble: pass on the shorter free arc,
+      then turn in once the straight line to the goal stays outside the circle through
+      the goal (``turn_in``). Goal inside the bubble: stop at the free point nearest the
+      goal outside the bubble (``stop_short``); the goal cannot be reached socially.
+    * ``room`` (width, height) m; ``others``: (x, y, radius) of still bystanders.
+    """
     gx, gy = goal[0] - p[0], goal[1] - p[1]
     seg_len = math.hypot(gx, gy)
     if seg_len < 1e-9:
         return None
     ux, uy = gx / seg_len, gy / seg_len
-    best: tuple[float, Vec] | None = None
-    env = params.env
+    best: tuple[float, Bubble, Vec, str] | None = None
     for b in bubbles:
-        r_avoid = max(
-            b.radius_m + pl.detour_clearance_m,
-            b.extent_m + env.r_ped_m + env.r_wc_m + pl.d_stop_m + 0.5 * pl.detour_clearance_m,
-        )
-        if math.dist(goal, b.centre) <= r_avoid:
-            continue
+        r_avoid = avoid_radius(b, params)
+        d_goal = math.dist(goal, b.centre)
         wx, wy = b.centre[0] - p[0], b.centre[1] - p[1]
         along = wx * ux + wy * uy
-        if along <= 0.0:
-            continue
-        t = min(along, seg_len)
-        lateral = math.hypot(wx - t * ux, wy - t * uy)
-        if lateral >= r_avoid:
-            continue
-        dist = math.hypot(wx, wy)
-        side = 1.0 if (ux * wy - uy * wx) > 0 else -1.0  # +1: centre left of the way, pass right
-        bx, by = wx / max(dist, 1e-9), wy / max(dist, 1e-9)
-        if dist > r_avoid:
-            beta = -side * math.asin(r_avoid / dist)
-            dx = bx * math.cos(beta) - by * math.sin(beta)
-            dy = bx * math.sin(beta) + by * math.cos(beta)
-        else:  # inside the avoidance ring: move along the circle and outwards
-            dx, dy = (-side * -by) - 0.5 * bx, (-side * bx) - 0.5 * by
-            norm = math.hypot(dx, dy)
-            dx, dy = dx / norm, dy / norm
-        reach = pl.detour_lookahead_m
-        wp = (p[0] + dx * reach, p[1] + dy * reach)
+        if d_goal > r_avoid:
+            if along <= 0.0:
+                continue
+            t = min(along, seg_len)
+            if math.hypot(wx - t * ux, wy - t * uy) >= r_avoid:
+                continue
+            mode, target = "around", goal
+        elif d_goal > b.radius_m + GOAL_MARGIN_M:
+            mode, target = "turn_in", goal
+        else:
+            mode, target = "stop_short", _stop_point(p, goal, b, room, others, params)
         if best is None or along < best[0]:
-            best = (along, wp)
-    return None if best is None else best[1]
+            best = (along, b, target, mode)
+    if best is None:
+        return None
+    _, b, target, mode = best
+    return _route(p, goal, target, mode, b, params, room, others)
+
+
+def _stop_point(
+    p: Vec,
+    goal: Vec,
+    b: Bubble,
+    room: tuple[float, float] | None,
+    others: tuple[tuple[float, float, float], ...],
+    params: Params,
+) -> Vec:
+    """The free point nearest the goal outside the bubble, along the ray from the bubble
+    centre through the goal (through the chair if the goal is the centre itself)."""
+    dx, dy = goal[0] - b.centre[0], goal[1] - b.centre[1]
+    norm = math.hypot(dx, dy)
+    if norm < 1e-6:
+        dx, dy = p[0] - b.centre[0], p[1] - b.centre[1]
+        norm = max(math.hypot(dx, dy), 1e-9)
+    ex, ey = dx / norm, dy / norm
+    r = b.radius_m + GOAL_MARGIN_M
+    r_full = avoid_radius(b, params)
+    while r < r_full:
+        q = (b.centre[0] + ex * r, b.centre[1] + ey * r)
+        if _point_free(q, b, room, others, params):
+            return q
+        r += DETOUR_RADIUS_STEP_M
+    return (b.centre[0] + ex * r_full, b.centre[1] + ey * r_full)
+
+
+def _route(
+    p: Vec,
+    goal: Vec,
+    target: Vec,
+    mode: str,
+    b: Bubble,
+    params: Params,
+    room: tuple[float, float] | None,
+    others: tuple[tuple[float, float, float], ...],
+) -> DetourPlan:
+    pl, env = params.planner, params.env
+    c = b.centre
+    r_full = avoid_radius(b, params)
+    table = (
+        _free_radii(b, room, others, params)
+        if (room is not None or others or b.member_xy)
+        else None
+    )
+    phi_p = math.atan2(p[1] - c[1], p[0] - c[0]) % (2.0 * math.pi)
+    phi_t = math.atan2(target[1] - c[1], target[0] - c[0]) % (2.0 * math.pi)
+    if mode != "around":
+        # The straight line to the target stays outside the circle through the target
+        # once the target is that line's point nearest the centre: turn in.
+        tx, ty = target[0] - c[0], target[1] - c[1]
+        if (p[0] - target[0]) * tx + (p[1] - target[1]) * ty >= 0.0:
+            arrived = math.dist(p, target) < env.goal_tolerance_m
+            hold = mode == "stop_short" and arrived
+            note = (
+                f"turning in to the goal beside the social bubble of {_members(b)}"
+                if mode == "turn_in"
+                else f"the goal lies inside the social bubble of {_members(b)}: "
+                + ("stopped short at its edge" if hold else "stopping short at its edge")
+            )
+            return DetourPlan(target, b, mode, 0, math.dist(target, c), hold, note)
+    # The paper's side: the one the chair is already on relative to the way to the target.
+    gx, gy = target[0] - p[0], target[1] - p[1]
+    wx, wy = c[0] - p[0], c[1] - p[1]
+    default = 1 if (gx * wy - gy * wx) > 0 else -1
+    options = []
+    for orbit in (default, -default):
+        # The arc the chair follows: from its tangent point to the target's.
+        phi_from = phi_p + orbit * _tangent_angle(math.dist(p, c), r_full)
+        phi_to = phi_t - orbit * _tangent_angle(math.dist(target, c), r_full)
+        if table is None:
+            radius, span = r_full, ((phi_to - phi_from) * orbit) % (2.0 * math.pi)
+        else:
+            radius, span = _arc_radius(table, phi_from % (2.0 * math.pi), phi_to, orbit)
+        options.append((orbit, radius, span))
+    if mode == "around" and options[0][1] >= r_full - 1e-9:
+        chosen = options[0]
+    else:
+        feasible = [o for o in options if o[1] > -math.inf]
+        if not feasible:
+            d_c = math.dist(p, c)
+            hold = d_c <= r_full + pl.detour_lookahead_m
+            note = (
+                f"the social bubble of {_members(b)} leaves no room on either side "
+                "(walls, bystanders): waiting before the group"
+            )
+            wp = (
+                p
+                if hold
+                else _clamp_into_room(
+                    (
+                        p[0] + (c[0] - p[0]) / d_c * pl.detour_lookahead_m,
+                        p[1] + (c[1] - p[1]) / d_c * pl.detour_lookahead_m,
+                    ),
+                    room,
+                    params,
+                )
+            )
+            return DetourPlan(wp, b, "blocked", 0, r_full, hold, note)
+        if mode == "around":
+            feasible.sort(key=lambda o: (-round(o[1], 6), o[2]))
+        else:
+            feasible.sort(key=lambda o: (o[2], -o[1]))
+        chosen = feasible[0]
+    orbit, radius, _ = chosen
+    dx, dy = _toward_orbit(p, c, radius, orbit)
+    reach = pl.detour_lookahead_m
+    wp = _clamp_into_room((p[0] + dx * reach, p[1] + dy * reach), room, params)
+    keep = "left" if orbit > 0 else "right"
+    if mode == "around":
+        note = f"detouring around the social bubble of {_members(b)}"
+    elif mode == "turn_in":
+        note = f"passing the social bubble of {_members(b)} before turning in to the goal"
+    else:
+        note = (
+            f"the goal lies inside the social bubble of {_members(b)}: "
+            "going round to stop short at its edge"
+        )
+    if radius < r_full - 1e-9 or orbit != default:
+        note += f" with the group on the {keep}, where there is room (circle {radius:.2f} m)"
+    return DetourPlan(wp, b, mode, orbit, radius, False, note)
+
+
+def detour_waypoint(
+    p: Vec,
+    goal: Vec,
+    bubbles: list[Bubble],
+    params: Params,
+    room: tuple[float, float] | None = None,
+    others: tuple[tuple[float, float, float], ...] = (),
+) -> Vec | None:
+    """The waypoint of :func:`plan_detour` (None: no bubble in the way)."""
+    plan = plan_detour(p, goal, bubbles, params, room, others)
+    return None if plan is None else plan.waypoint
 
 
 def rule_plan(
@@ -146,6 +434,7 @@ def rule_plan(
     bubbles: list[Bubble],
     lateral_steering: bool,
     params: Params,
+    room: tuple[float, float] | None = None,
 ) -> PlanOutput:
     """Waypoint and v_ref for the wheelchair at (x, y, theta).
 
@@ -153,7 +442,10 @@ def rule_plan(
     hypothesis's intent per id (None: all constant velocity, as in the Ablation);
     ``bubbles``: social bubbles to route around; ``lateral_steering``: steer away from
     a pedestrian expected to rush (SAATT only): away from where it will be after
-    ``rush_prediction_s`` at alpha_rush times its velocity, i.e. behind it.
+    ``rush_prediction_s`` at alpha_rush times its velocity, i.e. behind it. ``room``
+    (width, height) m makes the detour keep the chair's footprint inside the walls and
+    pick the side with room (:func:`plan_detour`); still pedestrians outside the bubbles
+    count as bystanders there.
     """
     pl, env = params.planner, params.env
     cos_limit = math.cos(math.radians(pl.ahead_half_angle_deg))
@@ -173,7 +465,19 @@ def rule_plan(
         intent = intents.get(nearest, "constant_velocity")
     v_ref = v_ref_for(intent, d_ped, params)
 
-    detour = detour_waypoint((x, y), goal, bubbles, params) if bubbles else None
+    dplan = None
+    if bubbles:
+        in_groups = {m for b in bubbles for m in b.members}
+        still = pl.still_speed_mps
+        others = tuple(
+            (q[1], q[2], q[3])
+            for q in peds
+            if q[0] not in in_groups and math.hypot(q[4], q[5]) < still
+        )
+        dplan = plan_detour((x, y), goal, bubbles, params, room, others)
+    detour = None if dplan is None else dplan.waypoint
+    if dplan is not None and dplan.hold:
+        v_ref = 0.0
     waypoint = detour if detour is not None else goal
     lateral = False
     if (
@@ -206,9 +510,8 @@ def rule_plan(
     )
     if lateral:
         parts.append("steering away from the rushing pedestrian")
-    if detour is not None:
-        parts.append(
-            "detouring around the social bubble of "
-            + ", ".join("+".join(str(m) for m in b.members) for b in bubbles)
-        )
-    return PlanOutput(waypoint, v_ref, d_ped, nearest, intent, detour, lateral, "; ".join(parts))
+    if dplan is not None:
+        parts.append(dplan.note)
+    return PlanOutput(
+        waypoint, v_ref, d_ped, nearest, intent, detour, lateral, "; ".join(parts), dplan
+    )

@@ -6,6 +6,8 @@ the rule planner (Eq. 8 thresholds per intent, lateral steering under rush, bubb
 detour around its groups, Eq. 9); pure pursuit turns the waypoint into a command.
 Ablation: the same planner with every pedestrian constant velocity, no hypotheses, no
 lateral steering, no detour; the safety stop at d_stop stays.
+Both notice when the chair is stuck and back off before planning again
+(:mod:`saatt_mj.nav.progress`; beyond the paper, ``params.recovery``).
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import numpy as np
 
 from saatt_mj.hypotheses.base import HypothesisSource, Scene
 from saatt_mj.nav.planner import Bubble, make_bubble, rule_plan
+from saatt_mj.nav.progress import BackOff
 from saatt_mj.nav.pure_pursuit import pure_pursuit
 from saatt_mj.nav.scorer import rollout_hypothesis
 from saatt_mj.params import Params, TriggerParams
@@ -53,11 +56,16 @@ class AblationMethod:
 
     def __init__(self, params: Params) -> None:
         self.params = params
+        self.recovery = BackOff(params, params.recovery.ablation)
 
     def reset(self, layout: Layout, rng: np.random.Generator) -> None:
         del layout, rng
+        self.recovery.reset()
 
     def act(self, obs: Observation) -> tuple[Command, Decision]:
+        backing = self.recovery.step(obs)
+        if backing is not None:
+            return _recovery_decision(self.name, obs, backing)
         wc = obs.wheelchair
         peds = [(p.id, p.x, p.y, p.radius_m, p.vx, p.vy) for p in obs.pedestrians]
         plan = rule_plan(wc.x, wc.y, wc.theta, obs.goal, peds, None, [], False, self.params)
@@ -74,6 +82,21 @@ class AblationMethod:
         )
 
 
+def _recovery_decision(
+    method: str, obs: Observation, backing: tuple[Command, tuple[float, float], float, str]
+) -> tuple[Command, Decision]:
+    cmd, target, v_ref, why = backing
+    return cmd, Decision(
+        step=obs.step,
+        method=method,
+        command=cmd,
+        waypoint=target,
+        v_ref=v_ref,
+        rationale=f"recovery: {why}",
+        plan={"recovery": list(target)},
+    )
+
+
 class SAATTMethod:
     """SAATT Nav with a pluggable hypothesis source (LLM or heuristic)."""
 
@@ -84,6 +107,7 @@ class SAATTMethod:
         self.source = source
         self._rng = np.random.default_rng(0)
         self._seed = 0
+        self.recovery = BackOff(params, params.recovery.saatt)
         self._reset_state()
 
     def _reset_state(self) -> None:
@@ -93,6 +117,8 @@ class SAATTMethod:
         self._calls = 0
         self.llm_fallbacks = 0
         self.detour_steps = 0
+        self.hold_note = ""  # why the planner holds on purpose (blocked, goal in a bubble)
+        self.recovery.reset()
 
     def reset(self, layout: Layout, rng: np.random.Generator) -> None:
         self._rng = rng
@@ -131,6 +157,15 @@ class SAATTMethod:
         params = self.params
         self._history.append(obs)
         wc = obs.wheelchair
+        known = [
+            (b.centre[0], b.centre[1], b.radius_m)
+            for h in self._hypotheses[:1]
+            for b in bubbles_of(h.groups, obs, params)
+        ]
+        backing = self.recovery.step(obs, known)
+        if backing is not None:
+            self._t_last = -math.inf  # plan again from scratch once clear
+            return _recovery_decision(self.name, obs, backing)
         min_dist = min(
             (math.dist((p.x, p.y), (wc.x, wc.y)) for p in obs.pedestrians), default=math.inf
         )
@@ -165,11 +200,18 @@ class SAATTMethod:
         best = scored[chosen].hypothesis
         own = bubbles_of(best.groups, obs, params)
         peds = [(p.id, p.x, p.y, p.radius_m, p.vx, p.vy) for p in obs.pedestrians]
+        room = (obs.room_width_m, obs.room_height_m)
         plan = rule_plan(
-            wc.x, wc.y, wc.theta, obs.goal, peds, dict(best.intents), own, True, params
+            wc.x, wc.y, wc.theta, obs.goal, peds, dict(best.intents), own, True, params, room
         )
         cmd = pure_pursuit(wc.x, wc.y, wc.theta, wc.v, plan.waypoint, plan.v_ref, params.pursuit)
         self.detour_steps += plan.detour is not None
+        dplan = plan.detour_plan
+        if dplan is not None and dplan.hold:
+            self.recovery.hold()  # waiting on purpose is not being stuck
+            self.hold_note = dplan.note
+        else:
+            self.hold_note = ""
         return cmd, Decision(
             step=obs.step,
             method=self.name,
@@ -190,6 +232,15 @@ class SAATTMethod:
                 "scores": [round(s.s_total, 3) for s in scored],
                 "intent": plan.intent,
                 "lateral": plan.lateral,
+                **(
+                    {}
+                    if dplan is None
+                    else {
+                        "detour_mode": dplan.mode,
+                        "detour_orbit": dplan.orbit,
+                        "detour_radius": round(dplan.radius_m, 3),
+                    }
+                ),
             },
         )
 
@@ -200,3 +251,7 @@ class SAATTMethod:
             "source_calls": float(self._calls),
             "detour_steps": float(self.detour_steps),
         }
+
+    def failure_note(self) -> str:
+        """Why the chair ended holding on purpose (empty if it did not)."""
+        return self.hold_note

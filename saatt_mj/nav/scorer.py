@@ -2,7 +2,9 @@
 
 A rollout simulates the wheelchair's own closed loop (rule planner + pure pursuit on the
 kinematic model shared with the 2D world) for ``horizon_steps`` against pedestrians
-moving at the hypothesis's scaled velocities (Eq. 4).
+moving at the hypothesis's scaled velocities (Eq. 4). The room's walls hold the simulated
+chair as the worlds do, and a step where its footprint touches a wall counts in n_coll
+like a pedestrian collision (issue 13; the paper's rollouts have no walls).
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from saatt_mj.nav.planner import Bubble, rule_plan
 from saatt_mj.nav.pure_pursuit import pure_pursuit
 from saatt_mj.params import Params, RolloutParams
 from saatt_mj.types import Hypothesis, Observation, ScoredHypothesis
-from saatt_mj.world2d.kinematics import unicycle_step
+from saatt_mj.world2d.kinematics import clamp_to_room, unicycle_step
 
 
 def scaled_velocity(
@@ -77,6 +79,7 @@ def rollout_hypothesis(
     d0 = math.dist((x, y), goal)
     n_coll, d_min, violated = 0, math.inf, False
     dt = env.dt_s
+    room = (obs.room_width_m, obs.room_height_m)
     for _ in range(ro.horizon_steps):
         plan = rule_plan(
             x,
@@ -88,12 +91,13 @@ def rollout_hypothesis(
             own_bubbles,
             True,
             params,
+            room,
         )
         cmd = pure_pursuit(x, y, theta, v, plan.waypoint, plan.v_ref, pp)
         x, y, theta, v, _ = unicycle_step(
             x, y, theta, v, cmd.a, cmd.omega, dt, env.v_max_mps, env.omega_max_radps
         )
-        step_coll = False
+        x, y, step_coll = clamp_to_room(x, y, env.r_wc_m, room[0], room[1])
         for q in peds:
             q[1] += q[4] * dt
             q[2] += q[5] * dt

@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from saatt_mj.nav.progress import BackOff
 from saatt_mj.nav.pure_pursuit import pure_pursuit
 from saatt_mj.params import Params
 from saatt_mj.types import Command, Decision, Layout, Observation
@@ -55,11 +56,26 @@ class SFMMethod:
 
     def __init__(self, params: Params) -> None:
         self.params = params
+        # Off by default: the paper's SFM has no recovery (params.recovery.sfm).
+        self.recovery = BackOff(params, params.recovery.sfm)
 
     def reset(self, layout: Layout, rng: np.random.Generator) -> None:
-        del layout, rng  # stateless, deterministic
+        del layout, rng  # deterministic
+        self.recovery.reset()
 
     def act(self, obs: Observation) -> tuple[Command, Decision]:
+        backing = self.recovery.step(obs)
+        if backing is not None:
+            cmd, target, v_ref, why = backing
+            return cmd, Decision(
+                step=obs.step,
+                method=self.name,
+                command=cmd,
+                waypoint=target,
+                v_ref=v_ref,
+                rationale=f"SFM: recovery: {why}",
+                plan={"recovery": list(target)},
+            )
         force, parts = social_force(obs, self.params)
         wc = obs.wheelchair
         norm = float(np.linalg.norm(force))
