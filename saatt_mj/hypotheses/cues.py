@@ -1,0 +1,311 @@
+"""Observable cues of a scene: what a person watching it can see, per pedestrian and pair.
+
+One module, used by the trained model's prompt (:mod:`saatt_mj.hypotheses.llm.prompt`),
+by the training-scene generator's rationales (:mod:`saatt_mj.training`) and by the
+rationale checker (``saatt_mj.metrics``), so a rationale is composed from, and checked
+against, the same facts. Everything here is computed from the observation and its
+history only (never from the layout's true intents or groups).
+
+Per pedestrian (:class:`PedCue`): the motion (``MOTIONS``), whom it faces, its distance
+from the wheelchair W, which side of W's straight path to the goal it is on, whether W
+is ahead of it (in its walking direction), and the closest approach if W drives that
+path at max(v, 1.5 m/s) and the pedestrian keeps its velocity.
+
+Per pair (:class:`PairCue`): the centre distance and the relation (``RELATIONS``):
+
+* ``face to face``: both still, each facing the other (within ``GROUP_FACING_TOL_DEG``);
+* ``walking together``: both walking, closer than ``SIDE_BY_SIDE_M``, similar velocity;
+* ``walking toward each other``: both walking, each facing the other;
+* ``back to back``: each facing away from the other;
+* ``side by side``: both still, close, facing the same way;
+* ``""``: none of these.
+
+Rationale vocabulary (:data:`MOTION_PHRASES`, :data:`RELATION_PHRASES`): the phrases a
+trained rationale uses for each cue. A checker maps a phrase found next to a pedestrian
+name back to the cue and compares it with :func:`scene_cues` of the same scene.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from saatt_mj.types import Observation, PedestrianState
+
+if TYPE_CHECKING:
+    from saatt_mj.hypotheses.base import Scene
+
+STILL_MPS = 0.1  # below this a pedestrian is not walking (m/s)
+TREND_WINDOW_S = 2.0  # speed trend: now against this long ago (s)
+TREND_MPS = 0.1  # a speed change above this is a trend (m/s)
+PLAN_SPEED_MPS = 1.5  # v_nom (Table II): the speed W is taken to drive its path at
+HORIZON_S = 10.0  # closest approach is looked for within this time (s)
+FACING_TOL_DEG = 45.0  # "faces X": X within this angle of the body yaw
+GROUP_FACING_TOL_DEG = 60.0  # members of a circle of 3-4 face the centre, not each other
+GROUP_DISTANCE_M = 3.5  # pairs farther apart than this are not described
+SIDE_BY_SIDE_M = 2.0  # walking together / side by side: closer than this (m)
+SAME_VELOCITY_MPS = 0.3  # walking together: velocity difference below this (m/s)
+COURSE_M = 1.5  # "heads for W's path": closest approach below this (m) ...
+COURSE_S = 6.0  # ... within this time (s)
+
+MOTIONS: tuple[str, ...] = ("still", "stopping", "slowing down", "speeding up", "walking steady")
+RELATIONS: tuple[str, ...] = (
+    "face to face",
+    "walking together",
+    "walking toward each other",
+    "back to back",
+    "side by side",
+)
+# motion cue -> the phrase a rationale uses ("P3 slows down ...")
+MOTION_PHRASES: dict[str, str] = {
+    "still": "stands still",
+    "stopping": "stops",
+    "slowing down": "slows down",
+    "speeding up": "speeds up",
+    "walking steady": "walks on steadily",
+}
+# pair relation -> the phrase a rationale uses ("P0 and P1 stand face to face ...")
+RELATION_PHRASES: dict[str, str] = {
+    "face to face": "stand face to face",
+    "walking together": "walk together",
+    "walking toward each other": "walk toward each other",
+    "back to back": "stand back to back",
+    "side by side": "stand side by side",
+}
+GROUP_RELATIONS = ("face to face", "walking together")  # relations a social group shows
+
+
+@dataclass(frozen=True)
+class PedCue:
+    """What can be seen of one pedestrian (metres, seconds, m/s)."""
+
+    id: int
+    xy: tuple[float, float]
+    speed_mps: float
+    speed_then_mps: float  # TREND_WINDOW_S ago (or the oldest seen)
+    motion: str  # one of MOTIONS
+    direction: str  # walking direction word (+x, -x+y, ...) or "" when still
+    faces: tuple[str, ...]  # "P<i>" of pedestrians it faces, then "W"
+    facing_deg: int  # body yaw, degrees in [0, 360)
+    dist_w_m: float
+    lateral_m: float  # left of W's path > 0
+    ahead_of_w: bool  # in front of W along its path
+    w_ahead: bool  # W is in front of the pedestrian (in its walking direction)
+    approach_m: float  # closest approach to W driving its path
+    approach_s: float
+
+    @property
+    def walking(self) -> bool:
+        return self.motion not in ("still", "stopping")
+
+    @property
+    def faces_w(self) -> bool:
+        return "W" in self.faces
+
+    @property
+    def heads_for_path(self) -> bool:
+        """Walking and coming within COURSE_M of W within COURSE_S."""
+        return self.walking and self.approach_m < COURSE_M and self.approach_s < COURSE_S
+
+    @property
+    def facing_cue(self) -> str:
+        """The first pedestrian it faces, else "W", else "away" (the schema's cue)."""
+        return self.faces[0] if self.faces else "away"
+
+
+@dataclass(frozen=True)
+class PairCue:
+    """Two pedestrians (ids a < b): centre distance (m) and relation (RELATIONS or "")."""
+
+    a: int
+    b: int
+    distance_m: float
+    relation: str
+
+
+@dataclass(frozen=True)
+class SceneCues:
+    """All cues of one scene, pedestrians by id."""
+
+    peds: dict[int, PedCue]
+    pairs: tuple[PairCue, ...]
+    clusters: tuple[tuple[int, ...], ...] = field(default=())  # linked by GROUP_RELATIONS
+
+    def pair(self, a: int, b: int) -> PairCue | None:
+        lo, hi = min(a, b), max(a, b)
+        return next((p for p in self.pairs if p.a == lo and p.b == hi), None)
+
+
+# ------------------------------------------------------------------------ geometry
+def faces(yaw: float, src: np.ndarray, dst: np.ndarray, tol_deg: float = FACING_TOL_DEG) -> bool:
+    """Whether a body at ``src`` with yaw ``yaw`` (rad) faces ``dst`` within ``tol_deg``."""
+    d = dst - src
+    if float(np.hypot(*d)) < 1e-6:
+        return False
+    diff = math.atan2(d[1], d[0]) - yaw
+    diff = (diff + math.pi) % (2 * math.pi) - math.pi
+    return abs(math.degrees(diff)) <= tol_deg
+
+
+def direction_word(vx: float, vy: float) -> str:
+    """Compass-like word of a direction: +x, +x+y, +y, -x+y, -x, -x-y, -y, +x-y."""
+    ang = math.degrees(math.atan2(vy, vx)) % 360.0
+    names = ["+x", "+x+y", "+y", "-x+y", "-x", "-x-y", "-y", "+x-y"]
+    return names[int(((ang + 22.5) % 360.0) // 45.0)]
+
+
+def speed_history(scene: Scene, ped_id: int) -> list[tuple[float, float]]:
+    """(t_s, speed) of ``ped_id`` over the history window, oldest first."""
+    out = []
+    for obs in scene.history or (scene.obs,):
+        for p in obs.pedestrians:
+            if p.id == ped_id:
+                out.append((obs.t_s, p.speed))
+    return out
+
+
+def closest_approach(
+    obs: Observation, ped_xy: np.ndarray, ped_vel: np.ndarray
+) -> tuple[float, float, float, float]:
+    """(distance m, time s, lateral offset m (left > 0), along-path m) of a pedestrian.
+
+    The wheelchair is taken to drive straight to its goal at ``max(v, v_nom)``; the
+    pedestrian keeps its velocity. The time is limited to ``[0, HORIZON_S]``.
+    """
+    wc = obs.wheelchair
+    p0 = wc.xy
+    to_goal = obs.goal_xy - p0
+    dist_goal = float(np.hypot(*to_goal))
+    u = (
+        to_goal / dist_goal
+        if dist_goal > 1e-6
+        else np.array([math.cos(wc.theta), math.sin(wc.theta)])
+    )
+    v_plan = max(wc.v, PLAN_SPEED_MPS)
+    rel_p = ped_xy - p0
+    rel_v = ped_vel - u * v_plan
+    vv = float(rel_v @ rel_v)
+    t_star = 0.0 if vv < 1e-9 else float(np.clip(-(rel_p @ rel_v) / vv, 0.0, HORIZON_S))
+    # the wheelchair stops at its goal
+    t_goal = dist_goal / v_plan if v_plan > 0 else 0.0
+    if t_star > t_goal:
+        ts = np.linspace(0.0, HORIZON_S, 101)
+        wc_path = p0[None, :] + u[None, :] * np.minimum(ts, t_goal)[:, None] * v_plan
+        ped_path = ped_xy[None, :] + ped_vel[None, :] * ts[:, None]
+        d = np.hypot(*(ped_path - wc_path).T)
+        i = int(np.argmin(d))
+        d_star, t_star = float(d[i]), float(ts[i])
+    else:
+        d_star = float(np.hypot(*(rel_p + rel_v * t_star)))
+    lateral = float(u[0] * rel_p[1] - u[1] * rel_p[0])
+    along = float(rel_p @ u)
+    return d_star, t_star, lateral, along
+
+
+# ---------------------------------------------------------------------------- cues
+def motion_cue(scene: Scene, p: PedestrianState) -> tuple[str, float]:
+    """(motion cue, speed TREND_WINDOW_S ago) of pedestrian ``p`` in ``scene``."""
+    hist = speed_history(scene, p.id)
+    t_now = scene.obs.t_s
+    past = [s for t, s in hist if t >= t_now - TREND_WINDOW_S - 1e-9]
+    s_then = past[0] if past else p.speed
+    still = p.speed < STILL_MPS and all(
+        s < STILL_MPS for _, s in hist[-int(TREND_WINDOW_S / scene.dt_s) - 1 :]
+    )
+    if still:
+        return "still", s_then
+    if p.speed < STILL_MPS:
+        return "stopping", s_then
+    if p.speed - s_then > TREND_MPS:
+        return "speeding up", s_then
+    if s_then - p.speed > TREND_MPS:
+        return "slowing down", s_then
+    return "walking steady", s_then
+
+
+def pair_relation(a: PedestrianState, b: PedestrianState, motion_a: str, motion_b: str) -> str:
+    """The relation of two pedestrians (one of RELATIONS, or "")."""
+    d = float(np.hypot(*(a.xy - b.xy)))
+    walk_a = motion_a not in ("still", "stopping")
+    walk_b = motion_b not in ("still", "stopping")
+    if walk_a and walk_b:
+        if d < SIDE_BY_SIDE_M and float(np.hypot(*(a.velocity - b.velocity))) < SAME_VELOCITY_MPS:
+            return "walking together"
+        if faces(a.yaw, a.xy, b.xy) and faces(b.yaw, b.xy, a.xy):
+            return "walking toward each other"
+        return ""
+    if walk_a or walk_b:
+        return ""
+    tol = GROUP_FACING_TOL_DEG
+    if faces(a.yaw, a.xy, b.xy, tol) and faces(b.yaw, b.xy, a.xy, tol):
+        return "face to face"
+    if faces(a.yaw + math.pi, a.xy, b.xy) and faces(b.yaw + math.pi, b.xy, a.xy):
+        return "back to back"
+    same_way = abs(((a.yaw - b.yaw) + math.pi) % (2 * math.pi) - math.pi) < math.radians(45.0)
+    if d < SIDE_BY_SIDE_M and same_way:
+        return "side by side"
+    return ""
+
+
+def _components(ids: list[int], links: list[tuple[int, int]]) -> tuple[tuple[int, ...], ...]:
+    parent = {i: i for i in ids}
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for a, b in links:
+        parent[find(a)] = find(b)
+    comps: dict[int, list[int]] = {}
+    for i in ids:
+        comps.setdefault(find(i), []).append(i)
+    return tuple(sorted(tuple(sorted(c)) for c in comps.values() if len(c) >= 2))
+
+
+def scene_cues(scene: Scene) -> SceneCues:
+    """Every visible pedestrian's cues and the cues of pairs closer than GROUP_DISTANCE_M."""
+    obs = scene.obs
+    wc = obs.wheelchair
+    peds = sorted(obs.pedestrians, key=lambda p: p.id)
+    out: dict[int, PedCue] = {}
+    for p in peds:
+        motion, s_then = motion_cue(scene, p)
+        whom = [f"P{q.id}" for q in peds if q.id != p.id and faces(p.yaw, p.xy, q.xy)]
+        if faces(p.yaw, p.xy, wc.xy):
+            whom.append("W")
+        d_star, t_star, lateral, along = closest_approach(obs, p.xy, p.velocity)
+        rel = wc.xy - p.xy
+        walking = motion not in ("still", "stopping")
+        heading = p.velocity if p.speed > 1e-6 else np.array([math.cos(p.yaw), math.sin(p.yaw)])
+        out[p.id] = PedCue(
+            id=p.id,
+            xy=(float(p.x), float(p.y)),
+            speed_mps=float(p.speed),
+            speed_then_mps=float(s_then),
+            motion=motion,
+            direction=direction_word(p.vx, p.vy) if walking else "",
+            faces=tuple(whom),
+            facing_deg=int(round(math.degrees(p.yaw))) % 360,
+            dist_w_m=float(np.hypot(*rel)),
+            lateral_m=lateral,
+            ahead_of_w=along > 0,
+            w_ahead=float(rel @ heading) > 0.0,
+            approach_m=d_star,
+            approach_s=t_star,
+        )
+    pairs = []
+    for i, a in enumerate(peds):
+        for b in peds[i + 1 :]:
+            d = float(np.hypot(*(a.xy - b.xy)))
+            if d > GROUP_DISTANCE_M:
+                continue
+            rel = pair_relation(a, b, out[a.id].motion, out[b.id].motion)
+            pairs.append(PairCue(a.id, b.id, d, rel))
+    links = [(p.a, p.b) for p in pairs if p.relation in GROUP_RELATIONS]
+    clusters = _components([p.id for p in peds], links)
+    return SceneCues(out, tuple(pairs), clusters)
