@@ -98,6 +98,9 @@ class SAATTMethod:
         self._rng = rng
         self._seed = layout.seed
         self._reset_state()
+        read_truth = getattr(self.source, "reset", None)
+        if callable(read_truth):  # a layout-aware source (the oracle) reads the truth here
+            read_truth(layout)
 
     def _refresh(self, obs: Observation) -> dict | None:
         """Ask the source for k hypotheses; returns the call's record."""

@@ -179,6 +179,14 @@ class MujocoWorld:
     def failure_reason(self) -> str | None:
         return self._failure
 
+    def pedestrians_reacting(self) -> frozenset[int]:
+        """Ids of the pedestrians reacting to the chair in the last step (yielding or
+        rushing, ``PedestrianMotion.reacting``): ground truth for the metrics, never
+        part of the observation. Empty before the first reset."""
+        if self._env is None:
+            return frozenset()
+        return frozenset(m.script.id for m in self.task.motions if m.reacting)
+
     def episode_extras(self) -> dict[str, float]:
         """Physics-only columns of episodes.csv for the episode so far (units in names)."""
         acc = np.array(self._seat_acc) if self._seat_acc else np.zeros((0, 3))

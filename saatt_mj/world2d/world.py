@@ -124,6 +124,12 @@ class World2D:
     def failure_reason(self) -> str | None:
         return None
 
+    def pedestrians_reacting(self) -> frozenset[int]:
+        """Ids of the pedestrians reacting to the chair in the last step (yielding or
+        rushing, ``PedestrianMotion.reacting``): ground truth for the metrics, never
+        part of the observation."""
+        return frozenset(m.script.id for m in self.pedestrians if m.reacting)
+
     def episode_extras(self) -> dict[str, float]:
         return {"wall_contact_steps": float(self.wall_contact_steps)}
 
