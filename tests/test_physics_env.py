@@ -48,3 +48,24 @@ def test_observation_and_action_specs() -> None:
     layout = env.task.layout
     assert np.allclose(state[:2], layout.start[:2], atol=1e-9)
     env.close()
+
+
+def test_discount_is_zero_at_the_terminal_goal_and_one_at_the_time_limit() -> None:
+    """dm_env: a terminal state has discount 0; a time-limit end (truncation) keeps 1."""
+    layout = load("C").sample(0)
+    # a tolerance that covers the room: the first step already lies inside the goal
+    env = make_environment(
+        layout, seed=0, time_limit_s=1.0, terminate_at_goal=True, goal_tolerance_m=100.0
+    )
+    env.reset()
+    ts = env.step(np.zeros(2))
+    assert ts.last() and ts.reward == 1.0 and ts.discount == 0.0
+    env.close()
+    env = make_environment(layout, seed=0, time_limit_s=0.3, terminate_at_goal=True)
+    ts = env.reset()
+    discounts = []
+    while not ts.last():
+        ts = env.step(np.zeros(2))
+        discounts.append(ts.discount)
+    assert discounts == [1.0, 1.0, 1.0]  # ended by the time limit, far from the goal
+    env.close()

@@ -23,7 +23,26 @@ table.tex, figures/*.png|pdf.  Exit codes: 0 done, 1 failure, 2 bad input, 130 i
 """
 
 
+def _choices() -> dict[str, str]:
+    """What --help lists, read from the registries and the shipped files (never stale)."""
+    from saatt_mj.hypotheses import SOURCES
+    from saatt_mj.nav import METHODS
+    from saatt_mj.paths import suites_dir
+    from saatt_mj.scenarios import available
+    from saatt_mj.worlds import BACKENDS
+
+    suites = sorted(f.stem for f in suites_dir().glob("*.toml"))
+    return {
+        "backends": "|".join(BACKENDS),
+        "suites": ", ".join(suites),
+        "methods": ", ".join(METHODS),
+        "sources": ", ".join(SOURCES),
+        "scenarios": ", ".join(available()),
+    }
+
+
 def build_parser() -> argparse.ArgumentParser:
+    c = _choices()
     p = argparse.ArgumentParser(
         prog="python -m saatt_mj.eval",
         description=(
@@ -39,22 +58,25 @@ def build_parser() -> argparse.ArgumentParser:
         "--suite",
         default="paper",
         metavar="NAME|PATH",
-        help="suite name in eval/ (paper, quick) or a suite TOML file (default: paper)",
+        help=f"suite name in eval/ ({c['suites']}) or a suite TOML file (default: paper)",
     )
     p.add_argument(
         "--backend",
         metavar="NAME",
-        help="world: mujoco (physics) or 2d (the paper's kinematic world)",
+        help=f"world: {c['backends']} (mujoco: physics; 2d: the paper's kinematic world; "
+        "2d-calibrated: 2d with the drive response fitted to mujoco)",
     )
     p.add_argument(
         "--scenarios",
         metavar="LIST",
-        help="comma list of scenario names from tasks/ (A,B,C) and/or scenario TOML paths",
+        help=f"comma list of scenario names from tasks/ ({c['scenarios']}) and/or scenario TOML paths",
     )
-    p.add_argument("--methods", metavar="LIST", help="comma list of saatt, astar, sfm, ablation")
+    p.add_argument("--methods", metavar="LIST", help=f"comma list of {c['methods']}")
     p.add_argument("--seeds", metavar="SPEC", help="seeds: 0-29, 0,3,5 or 0-4,10")
     p.add_argument(
-        "--hypotheses", metavar="SOURCE", help="SAATT's hypothesis source: llm or heuristic"
+        "--hypotheses",
+        metavar="SOURCE",
+        help="SAATT's hypothesis source: llm, heuristic or oracle (the layout's truth)",
     )
     p.add_argument(
         "--llm", metavar="PATH", help="LLM weights for --hypotheses llm (default: the source's own)"

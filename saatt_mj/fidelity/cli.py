@@ -14,7 +14,8 @@ examples:
   python -m saatt_mj.fidelity --out runs/fidelity                       MuJoCo vs 2D, paper suite
   python -m saatt_mj.fidelity --out runs/fidelity --calibrate           + fit and run 2d-calibrated
   python -m saatt_mj.fidelity --seeds 0-4 --scenarios A,C --workers 2   a short look
-  python -m saatt_mj.fidelity --reuse mujoco=runs/paper --out runs/fid  pair with a finished run
+  python -m saatt_mj.fidelity --reuse mujoco=runs/paper --out runs/fid  pair with `make eval`'s run
+  python -m saatt_mj.fidelity --hypotheses heuristic --out runs/fid_h   no LLM: fast, no decoder noise
 
 The first backend is the world under test, the others are models of it; differences are
 world minus model. Runs live in DIR/<backend>/ (ordinary run directories, reused when
@@ -68,9 +69,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", metavar="SPEC", help="override the suite's seeds (0-29, 0,3,5)")
     p.add_argument(
         "--hypotheses",
-        default="heuristic",
+        default=None,
         metavar="SOURCE",
-        help="SAATT's hypothesis source on every world: heuristic (default) or llm",
+        help="SAATT's hypothesis source on every world: llm, heuristic or oracle "
+        "(default: the suite's, so the paper suite's MuJoCo run of `make eval` is reused as it is)",
     )
     p.add_argument("--llm", metavar="PATH", help="LLM weights for --hypotheses llm")
     p.add_argument("--params", metavar="FILE.toml", help="parameter overrides for every world")

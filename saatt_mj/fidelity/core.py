@@ -146,7 +146,7 @@ def run_fidelity(
     scenarios: Any = None,
     methods: Any = None,
     seeds: Any = None,
-    hypotheses: str | None = "heuristic",
+    hypotheses: str | None = None,
     llm: str | None = None,
     params_file: str | None = None,
     reuse: dict[str, Path] | None = None,

@@ -367,6 +367,12 @@ class SocialNavTask(composer.Task):
     def should_terminate_episode(self, physics) -> bool:
         return self._terminate_at_goal and self.distance_to_goal(physics) < self._goal_tolerance_m
 
+    def get_discount(self, physics) -> float:
+        """0 at a terminal goal state (dm_env's convention: nothing follows it), else 1.
+
+        A time-limit end keeps 1 (a truncation, not a terminal state)."""
+        return 0.0 if self.should_terminate_episode(physics) else 1.0
+
     # ------------------------------------------------------------------ helpers
     def distance_to_goal(self, physics) -> float:
         xy = physics.data.site_xpos[self._ref_site_id]

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shlex
 import shutil
 import signal
 import socket
@@ -59,6 +60,20 @@ def rerun_executable() -> list[str]:
     if found:
         return [found]
     return [sys.executable, "-m", "rerun"]
+
+
+VIEWER_DEPS_HINT = "sudo apt-get install xvfb mesa-vulkan-drivers"
+VULKAN_ICD_DIRS = ("/usr/share/vulkan/icd.d", "/etc/vulkan/icd.d", "/usr/local/share/vulkan/icd.d")
+
+
+def vulkan_icds() -> list[Path]:
+    """Vulkan driver manifests (ICDs) installed on this machine: rerun's headless
+    renderer needs one (on a machine without a GPU, Mesa's lavapipe ``lvp_icd*.json``).
+    ``$VK_ICD_FILENAMES`` / ``$VK_DRIVER_FILES`` are honoured."""
+    listed = os.environ.get("VK_DRIVER_FILES") or os.environ.get("VK_ICD_FILENAMES")
+    if listed:
+        return [Path(f) for f in listed.split(os.pathsep) if Path(f).is_file()]
+    return sorted(f for d in VULKAN_ICD_DIRS if Path(d).is_dir() for f in Path(d).glob("*.json"))
 
 
 def free_port(preferred: int) -> int:
@@ -114,7 +129,9 @@ def build_command(
     bound to 127.0.0.1: rerun itself would bind 0.0.0.0.
     """
     exe = rerun_executable()
-    files = [str(recording), str(layout)]
+    # The blueprint must come first: rerun applies a .rbl given after the .rrd only to
+    # a recording that is already open, and shows its automatic grid otherwise.
+    files = [str(layout), str(recording)]
     if web:
         g = grpc_port if grpc_port is not None else free_port(DEFAULT_GRPC_PORT)
         w = web_port if web_port is not None else free_port(DEFAULT_WEB_PORT)
@@ -147,9 +164,14 @@ def build_command(
         ]
         if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
             xvfb = shutil.which("xvfb-run")
-            if xvfb is None:
+            missing = [] if xvfb else ["xvfb"]
+            if not vulkan_icds():
+                missing.append("mesa-vulkan-drivers")
+            if missing:
                 raise RecordingError(
-                    "--screenshot needs a display, or xvfb-run (package xvfb) to make one"
+                    "--screenshot without a display needs xvfb-run and a Vulkan driver "
+                    f"(Mesa's software lavapipe); missing: {', '.join(missing)}. Install with "
+                    f"`{VIEWER_DEPS_HINT}` (or `make viewer-deps`)"
                 )
             argv = [xvfb, "-a", "-s", "-screen 0 1920x1080x24", *argv, "--renderer", "vulkan"]
     return ViewCommand(argv, recording, layout)
@@ -267,7 +289,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     if args.print_command:
-        print(" ".join(cmd.argv))
+        print(shlex.join(cmd.argv))
         if cmd.url:
             print(cmd.url)
         return 0
