@@ -13,12 +13,15 @@ import io
 import json
 import math
 import os
+import re
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from saatt_mj.errors import ConfigError
 from saatt_mj.metrics import METRIC_NAMES
+from saatt_mj.names import check_episode_name, check_name, inside
 
 REQUIRED_COLUMNS: tuple[str, ...] = (
     "suite",
@@ -34,7 +37,13 @@ ERROR_PREFIX = "error:"
 
 
 def episode_name(scenario: str, method: str, seed: int | str) -> str:
-    return f"{scenario}_{method}_{seed}"
+    """``<scenario>_<method>_<seed>``; refuses parts that are not plain names (they become
+    file names: no ``/``, ``..``, NUL, newline; see :mod:`saatt_mj.names`)."""
+    check_name(scenario, "scenario")
+    check_name(method, "method")
+    if isinstance(seed, bool) or not re.fullmatch(r"[0-9]{1,20}", str(seed)):
+        raise ConfigError(f"seed: must be a non-negative integer, got {seed!r}")
+    return f"{scenario}_{method}_{int(seed)}"
 
 
 def fsync_dir(path: Path) -> None:
@@ -242,16 +251,25 @@ class RunStore:
         recording_tmp: str | None = None,
     ) -> None:
         """Trajectory npz and decision log (and move the recording into place)."""
+        check_episode_name(name, "episode name")
+        traj, dec, rec = (
+            inside(self.root, d / f"{name}{ext}")
+            for d, ext in (
+                (self.traj_dir, ".npz"),
+                (self.dec_dir, ".jsonl"),
+                (self.rec_dir, ".rrd"),
+            )
+        )
         buf = io.BytesIO()
         np.savez_compressed(buf, **{k: np.asarray(v) for k, v in arrays.items()})
-        atomic_write_bytes(self.traj_dir / f"{name}.npz", buf.getvalue())
+        atomic_write_bytes(traj, buf.getvalue())
         lines = "".join(dumps(d) + "\n" for d in decisions)
-        atomic_write_text(self.dec_dir / f"{name}.jsonl", lines)
+        atomic_write_text(dec, lines)
         if recording_tmp:
             src = Path(recording_tmp)
             if src.exists():
                 self.rec_dir.mkdir(parents=True, exist_ok=True)
-                os.replace(src, self.rec_dir / f"{name}.rrd")
+                os.replace(src, inside(self.root, rec))
 
     def close(self) -> None:
         if self._fh is not None:

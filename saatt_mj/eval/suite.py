@@ -33,6 +33,7 @@ from typing import Any
 
 from saatt_mj.errors import ConfigError, SaattError
 from saatt_mj.hypotheses import SOURCES
+from saatt_mj.names import check_suite_name
 from saatt_mj.nav import METHODS
 from saatt_mj.params import Params, params_from_dict, params_to_dict
 from saatt_mj.paths import suites_dir
@@ -225,10 +226,10 @@ def load_suite(name_or_path: str | Path) -> Suite:
         )
     if "name" not in raw:
         raise ConfigError(f"{where}: field 'name' is missing")
-    if not isinstance(raw["name"], str) or not re.fullmatch(r"[A-Za-z0-9_.-]+", raw["name"]):
-        raise ConfigError(
-            f"{where}: field 'name' must be a simple identifier (letters, digits, _.-), got {raw['name']!r}"
-        )
+    try:  # the default output folder is runs/<name>: no "..", "/" or leading dot
+        check_suite_name(raw["name"], "field 'name'")
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from exc
     vals = {**_DEFAULTS, **raw}
     base = path.parent
     try:

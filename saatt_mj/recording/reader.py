@@ -11,7 +11,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from saatt_mj.errors import RecordingError
+from saatt_mj.errors import ConfigError, RecordingError
+from saatt_mj.names import check_episode_name
 from saatt_mj.recording.recorder import LAYOUT_FILE, RECORDINGS_DIR
 
 
@@ -124,6 +125,11 @@ def resolve_episode(path: str | Path, episode: str | int | None = None) -> Path:
         key = str(episode).strip()
         if key.endswith(".rrd"):
             key = key[:-4]
+        if not re.fullmatch(r"-?[0-9]+", key):
+            try:  # a name, never a path: refuse "../x", "/abs", NUL, newlines up front
+                check_episode_name(key, "--episode")
+            except ConfigError as exc:
+                raise RecordingError(str(exc)) from exc
         by_name = {e.name: e for e in entries}
         if key in by_name:
             return validate_recording(by_name[key].path)

@@ -34,7 +34,8 @@ from typing import Any
 
 import numpy as np
 
-from saatt_mj.errors import ScenarioError
+from saatt_mj.errors import ConfigError, ScenarioError
+from saatt_mj.names import check_name, is_name
 from saatt_mj.paths import tasks_dir
 from saatt_mj.types import Layout, PedestrianScript
 
@@ -341,8 +342,7 @@ def _validate(raw: dict[str, Any], source: str) -> ScenarioSpec:
     for key in ("name", "room", "start", "goal"):
         if key not in raw:
             raise ScenarioError(f"{key}: missing (required keys: name, room, start, goal)")
-    if not isinstance(raw["name"], str) or not raw["name"]:
-        raise ScenarioError(f"name: expected a non-empty string, got {raw['name']!r}")
+    check_name(raw["name"], "name")  # it becomes part of every episode's file names
     room = _table(raw["room"], "room", _ROOM_KEYS)
     width = Range(room.get("width_m", 10.0), "room.width_m", 1.0)
     height = Range(room.get("height_m", 10.0), "room.height_m", 1.0)
@@ -434,7 +434,7 @@ def load(name_or_path: str | Path) -> ScenarioSpec:
     path = Path(name_or_path)
     if path.suffix != ".toml":
         path = tasks_dir() / f"{name_or_path}.toml"
-        if not path.is_file():
+        if not is_name(str(name_or_path)) or not path.is_file():
             raise ScenarioError(f"unknown scenario {str(name_or_path)!r}; available: {available()}")
     if not path.is_file():
         raise ScenarioError(f"scenario file {str(path)!r} not found")
@@ -442,4 +442,7 @@ def load(name_or_path: str | Path) -> ScenarioSpec:
         raw = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: not valid TOML: {exc}") from exc
-    return _validate(raw, str(path))
+    try:
+        return _validate(raw, str(path))
+    except ConfigError as exc:
+        raise ScenarioError(f"{path}: {exc}") from exc
