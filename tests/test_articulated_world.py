@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from saatt_mj.eval.episode import run_episode
+from saatt_mj.episode import run_episode
 from saatt_mj.nav import make_method
 from saatt_mj.params import Params, params_from_dict
 from saatt_mj.scenarios import load

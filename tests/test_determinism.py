@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from saatt_mj.eval.episode import run_episode
+from saatt_mj.episode import run_episode
 from saatt_mj.hypotheses import make_source
 from saatt_mj.nav import METHODS, make_method
 from saatt_mj.params import Params

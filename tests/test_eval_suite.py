@@ -184,7 +184,7 @@ def test_report_only_on_missing_dir(tmp_path, capsys):
 
 
 def test_user_suite_file_and_suite_timing(tmp_path):
-    from saatt_mj.eval.timing import paper_suite_wall_s
+    from saatt_mj.benches.suite_timing import paper_suite_wall_s
 
     suite = _suite(
         tmp_path,

@@ -12,7 +12,7 @@ pytest.importorskip("transformers")
 
 from saatt_mj.errors import ModelError  # noqa: E402
 from saatt_mj.hypotheses.llm import LLMSource, loader  # noqa: E402
-from saatt_mj.hypotheses.llm.bench import bench_scenes  # noqa: E402
+from saatt_mj.benches.llm import bench_scenes  # noqa: E402
 from saatt_mj.types import INTENTS  # noqa: E402
 
 

@@ -243,7 +243,7 @@ def test_padded_batched_forward_matches_a_plain_forward(tiny_backend):
 
 
 def test_prompt_describes_the_scene():
-    from saatt_mj.hypotheses.llm.bench import bench_scenes
+    from saatt_mj.benches.llm import bench_scenes
     from saatt_mj.hypotheses.llm.prompt import build_prompt
 
     b_scene = bench_scenes(1, scenarios=("B",))[0]

@@ -11,7 +11,7 @@ import pytest
 from saatt_mj.errors import ConfigError
 from saatt_mj.pedestrians import Facing, PedestrianPoser, PedSample, facing_of, facing_targets
 from saatt_mj.pedestrians import constants as C
-from saatt_mj.pedestrians.bench import measure_ped_ik
+from saatt_mj.benches.pedestrian_ik import measure_ped_ik
 from saatt_mj.pedestrians.gait import Gait
 from saatt_mj.scenarios import load
 from saatt_mj.scenarios.motion import PedestrianMotion

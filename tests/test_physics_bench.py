@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from saatt_mj.physics.bench import measure
+from saatt_mj.benches.physics import measure
 
 
 def test_measure_returns_the_issue_fields() -> None:

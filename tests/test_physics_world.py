@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from saatt_mj.errors import ConfigError, SimulationError
-from saatt_mj.eval.episode import run_episode
+from saatt_mj.episode import run_episode
 from saatt_mj.params import Params
 from saatt_mj.physics import MujocoWorld, PhysicsOptions
 from saatt_mj.scenarios import load
@@ -97,7 +97,7 @@ def test_pedestrians_follow_the_script_like_the_2d_world(world: MujocoWorld) -> 
 
 
 def _episode(world: MujocoWorld, layout: Layout):
-    from saatt_mj.physics.bench import episode_method
+    from saatt_mj.benches.physics import episode_method
 
     return run_episode(world, episode_method(PARAMS), layout, PARAMS)
 

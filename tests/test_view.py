@@ -12,7 +12,7 @@ import pytest
 
 from saatt_mj import scenarios
 from saatt_mj.errors import RecordingError
-from saatt_mj.eval.episode import run_episode
+from saatt_mj.episode import run_episode
 from saatt_mj.params import Params
 from saatt_mj.recording import EpisodeRecorder, list_episodes, recording_path, resolve_episode
 from saatt_mj.view import HOST, build_command, free_port, main, web_url

@@ -10,7 +10,6 @@ whose ``failure_reason`` starts with ``error:``; it never stops the run.
 from __future__ import annotations
 
 import datetime as _dt
-import math
 import multiprocessing as mp
 import os
 import signal
@@ -120,30 +119,6 @@ def recorder_available() -> bool:
     return True
 
 
-def start_trajectory(layout: Any) -> Any:
-    """A one-step trajectory at the layout's start (an episode that never stepped)."""
-    import numpy as np
-
-    from saatt_mj.types import Trajectory
-
-    sx, sy, sth = layout.start
-    peds = np.array([p.state_at(0.0)[0] for p in layout.pedestrians], float).reshape(
-        1, len(layout.pedestrians), 2
-    )
-    z = np.zeros(1)
-    return Trajectory(
-        t=z.copy(),
-        x=np.array([sx]),
-        y=np.array([sy]),
-        theta=np.array([sth]),
-        v=z.copy(),
-        omega=z.copy(),
-        ped_xy=peds,
-        cmd_a=np.full(1, np.nan),
-        cmd_omega=np.full(1, np.nan),
-    )
-
-
 class WorkerContext:
     """One worker's world, source and methods, built once and reused."""
 
@@ -178,7 +153,7 @@ class WorkerContext:
         self.world = make_world(self.backend, self.params)
 
     def run(self, task: tuple[str, str, int]) -> dict[str, Any]:
-        from saatt_mj.eval.episode import run_episode
+        from saatt_mj.episode import run_episode
 
         scenario, method_name, seed = task
         name = episode_name(scenario, method_name, seed)
@@ -199,7 +174,7 @@ class WorkerContext:
         method = self.methods[method_name]
         try:
             result = run_episode(self.world, method, layout, self.params, collector)
-            row = result.row()
+            row = result.csv_row(self.init["suite"], self.backend)
             arrays = result.trajectory.arrays()
             decisions = [d.to_dict() for d in result.decisions]
         except Exception as exc:
@@ -236,53 +211,28 @@ class WorkerContext:
         exc: BaseException,
         started: float,
     ) -> tuple[dict[str, Any], dict[str, Any], list[dict[str, Any]]]:
-        from saatt_mj.eval.episode import EpisodeResult, trajectory_from
-        from saatt_mj.metrics import compute_metrics
+        from saatt_mj.episode import EpisodeResult
 
-        env = self.params.env
-        if collector.observations:
-            traj = trajectory_from(collector.observations, collector.commands, env.dt_s)
-        else:
-            traj = start_trajectory(layout)
-        try:
-            metrics = compute_metrics(traj, layout, env, self.params.planner)
-        except Exception:
-            metrics = {}
-        metrics["success"] = 0.0
         tb = traceback.extract_tb(exc.__traceback__)
         where = f" at {Path(tb[-1].filename).name}:{tb[-1].lineno}" if tb else ""
-        reason = f"{ERROR_PREFIX} {type(exc).__name__}: {exc}{where}"
-        row = {
-            "scenario": layout.scenario,
-            "method": method_name,
-            "seed": layout.seed,
-            **metrics,
-            "steps": len(traj.t) - 1,
-            "llm_calls": sum(bool(d.llm_called) for d in collector.decisions),
-            "failure_reason": reason,
-            "wall_time_s": round(time.perf_counter() - started, 3),
-        }
-        decisions = []
-        for d in collector.decisions:
-            try:
-                decisions.append(d.to_dict())
-            except Exception:
-                pass
-        try:
-            collector.on_end(
-                EpisodeResult(
-                    layout=layout,
-                    method=method_name,
-                    backend=self.backend,
-                    trajectory=traj,
-                    decisions=collector.decisions,
-                    metrics=metrics,
-                    failure_reason=reason,
-                )
-            )
-        except Exception:
-            pass
-        return row, traj.arrays(), decisions
+        result = EpisodeResult.failed(
+            layout,
+            method_name,
+            self.backend,
+            self.params,
+            f"{ERROR_PREFIX} {type(exc).__name__}: {exc}{where}",
+            observations=collector.observations,
+            commands=collector.commands,
+            decisions=collector.decisions,
+            wall_time_s=time.perf_counter() - started,
+        )
+        decisions = [d.to_dict() for d in result.decisions]
+        collector.on_end(result)
+        return (
+            result.csv_row(self.init["suite"], self.backend),
+            result.trajectory.arrays(),
+            decisions,
+        )
 
     def close(self) -> None:
         try:
@@ -511,6 +461,7 @@ def run_suite(
         meta["model_id"] = cfg.hypotheses
     write_json(store.run_json, meta)
     init = {
+        "suite": cfg.suite,
         "params": cfg.params,
         "backend": cfg.backend,
         "scenarios": cfg.scenarios,
@@ -529,7 +480,7 @@ def run_suite(
         store.write_episode_files(
             name, payload["arrays"], payload["decisions"], payload.get("recording")
         )
-        row = {"suite": cfg.suite, "backend": cfg.backend, **payload["row"]}
+        row = payload["row"]
         store.append_row(row)
         outcome.done += 1
         outcome.ran += 1
@@ -740,32 +691,26 @@ def _worker_died(w: _Worker, finish: Any, init: dict[str, Any]) -> None:
     task, w.task = w.task, None
     sc, m, s = task
     from saatt_mj import scenarios
-    from saatt_mj.metrics import compute_metrics
+    from saatt_mj.episode import EpisodeResult
 
     try:
         spec = next(x for x in (scenarios.load(a) for a in init["scenarios"]) if x.name == sc)
         layout = spec.sample(s)
-        traj = start_trajectory(layout)
-        metrics = compute_metrics(traj, layout, init["params"].env, init["params"].planner)
     except Exception as exc:  # cannot even rebuild the layout: leave the episode to --resume
         print(f"warning: {sc}_{m}_{s} lost with its worker: {exc!r}", file=sys.stderr)
         return
-    metrics["success"] = 0.0
-    row = {
-        "scenario": sc,
-        "method": m,
-        "seed": s,
-        **metrics,
-        "steps": 0,
-        "llm_calls": 0,
-        "failure_reason": f"{ERROR_PREFIX} worker process died (exit code {w.proc.exitcode})",
-        "wall_time_s": math.nan,
-    }
+    result = EpisodeResult.failed(
+        layout,
+        m,
+        init["backend"],
+        init["params"],
+        f"{ERROR_PREFIX} worker process died (exit code {w.proc.exitcode})",
+    )
     finish(
         {
             "task": task,
-            "row": row,
-            "arrays": traj.arrays(),
+            "row": result.csv_row(init["suite"], init["backend"]),
+            "arrays": result.trajectory.arrays(),
             "decisions": [],
             "recording": None,
             "model_id": None,

@@ -36,7 +36,7 @@ _CODE_GLOBS = (
     "worlds.py",
     "params.py",
     "types.py",
-    "eval/episode.py",
+    "episode.py",
 )
 
 

@@ -1,7 +1,8 @@
 """Rerun recordings of episodes: one ``.rrd`` per episode plus a default layout (``.rbl``).
 
 ``recorder`` is the one module that writes rerun data; ``reader`` reads recordings back
-(for tests and ``python -m saatt_mj.view``); ``bench`` measures the recording overhead.
+(for tests and ``python -m saatt_mj.view``); :mod:`saatt_mj.benches.recording` measures
+the recording overhead.
 """
 
 from saatt_mj.recording.reader import (

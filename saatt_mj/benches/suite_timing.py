@@ -1,6 +1,6 @@
 """Wall time of the paper suite, for ``python -m saatt_mj.bench --suite-timing``.
 
-Never run by default: the full suite takes minutes. The lead wires the bench flag.
+Never run by default: the full suite takes minutes.
 """
 
 from __future__ import annotations

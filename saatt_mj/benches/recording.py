@@ -4,7 +4,7 @@
 needed) with and without recording, interleaved and repeated, and compares the medians.
 Rerun's one-time start-up cost in a process (importing its encoders, about 0.2-0.5 s) is
 paid once by a warm-up episode before timing and reported on its own as
-``recording_first_write_s``. ``python -m saatt_mj.recording.bench [--all-methods]
+``recording_first_write_s``. ``python -m saatt_mj.benches.recording [--all-methods]
 [--mujoco]`` prints the JSON.
 """
 
@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from saatt_mj.eval.episode import run_episode
+from saatt_mj.episode import run_episode
 from saatt_mj.params import Params
 from saatt_mj.recording.recorder import EpisodeRecorder, recording_path
 

@@ -23,7 +23,6 @@ import numpy as np
 
 from saatt_mj.params import Params
 from saatt_mj.physics.options import PhysicsOptions
-from saatt_mj.types import Command, Observation
 
 
 def _layout(scenario: str, seed: int):
@@ -32,35 +31,11 @@ def _layout(scenario: str, seed: int):
     return load(scenario).sample(seed)
 
 
-def _go_to_goal(params: Params):
-    """A stand-in method (pure pursuit straight at the goal) if A* is unavailable."""
-    from saatt_mj.nav.pure_pursuit import pure_pursuit
-    from saatt_mj.types import Decision
+def episode_method(params: Params) -> Any:
+    """The A* method of the episode figures."""
+    from saatt_mj.nav import make_method
 
-    class GoToGoal:
-        name = "go_to_goal"
-
-        def reset(self, layout, rng) -> None:
-            pass
-
-        def act(self, obs: Observation) -> tuple[Command, Decision]:
-            w = obs.wheelchair
-            cmd = pure_pursuit(
-                w.x, w.y, w.theta, w.v, obs.goal, params.planner.v_nom_mps, params.pursuit
-            )
-            return cmd, Decision(obs.step, self.name, cmd, obs.goal, params.planner.v_nom_mps)
-
-    return GoToGoal()
-
-
-def episode_method(params: Params):
-    """The A* method (``saatt_mj.nav.make_method("astar")``), else go-to-goal pursuit."""
-    try:
-        from saatt_mj.nav import make_method
-
-        return make_method("astar", params)
-    except Exception:  # noqa: BLE001 - A* still being written elsewhere
-        return _go_to_goal(params)
+    return make_method("astar", params)
 
 
 def measure(
@@ -72,7 +47,7 @@ def measure(
     options: PhysicsOptions | None = None,
 ) -> dict[str, Any]:
     """Throughput figures of the MuJoCo world (see the module docstring)."""
-    from saatt_mj.eval.episode import run_episode
+    from saatt_mj.episode import run_episode
     from saatt_mj.physics.world import MujocoWorld, make_environment
 
     params = Params()

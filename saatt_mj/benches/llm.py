@@ -3,7 +3,7 @@
 ``measure()`` returns the ``bench`` fields of issue 4: ``llm_call_p50_s``,
 ``llm_call_p95_s``, ``llm_tokens_per_s`` and ``llm_budget_ratio`` (p95 over the
 paper's dt_min = 15 steps = 1.5 s), plus context (model, dtype, threads, calls).
-Run it as ``python -m saatt_mj.hypotheses.llm.bench``.
+Run it as ``python -m saatt_mj.benches.llm``.
 """
 
 from __future__ import annotations

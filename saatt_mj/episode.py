@@ -1,10 +1,18 @@
-"""Run one episode: a world, a method, a layout -> trajectory, decisions, metrics."""
+"""One episode: a world, a method, a layout -> trajectory, decisions, metrics, csv row.
+
+The core loop of the suite (no evaluation machinery): :func:`run_episode` drives a
+method in a world until the goal, the step limit or a world failure, and returns an
+:class:`EpisodeResult`. :meth:`EpisodeResult.csv_row` is the one place an episodes.csv
+row is built, for finished episodes and for episodes whose code raised or whose worker
+died (see :meth:`EpisodeResult.failed`).
+"""
 
 from __future__ import annotations
 
 import math
 import time
 import zlib
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -15,6 +23,12 @@ from saatt_mj.metrics import compute_metrics
 from saatt_mj.metrics.reading import reading_scores
 from saatt_mj.params import Params
 from saatt_mj.types import Decision, Layout, Method, Observation, Trajectory, World
+
+# failure_reason of an episode whose code raised (or whose worker died): kept out of
+# the statistics.
+ERROR_PREFIX = "error:"
+# failure_reason of an episode that used all ``max_steps`` steps without reaching the goal.
+TIMEOUT = "timeout"
 
 
 class EpisodeObserver(Protocol):
@@ -29,7 +43,7 @@ class EpisodeObserver(Protocol):
 
 @dataclass
 class EpisodeResult:
-    """Everything one episode produced."""
+    """Everything one episode produced (``wall_time_s``: wall-clock seconds, NaN if unknown)."""
 
     layout: Layout
     method: str
@@ -41,24 +55,85 @@ class EpisodeResult:
     failure_reason: str = ""
     wall_time_s: float = 0.0
 
-    def row(self) -> dict[str, Any]:
-        """The episode's episodes.csv row (without suite/backend keys)."""
+    @property
+    def is_error(self) -> bool:
+        """The episode's code raised (or its worker died): not a navigation outcome."""
+        return self.failure_reason.startswith(ERROR_PREFIX)
+
+    def csv_row(self, suite: str, backend: str | None = None) -> dict[str, Any]:
+        """The episode's episodes.csv row; ``backend`` defaults to the world's name."""
         return {
+            "suite": suite,
+            "backend": self.backend if backend is None else backend,
             "scenario": self.layout.scenario,
             "method": self.method,
             "seed": self.layout.seed,
             **self.metrics,
             **self.extras,
             "steps": len(self.trajectory.t) - 1,
-            "llm_calls": sum(d.llm_called for d in self.decisions),
+            "llm_calls": sum(bool(d.llm_called) for d in self.decisions),
             "failure_reason": self.failure_reason,
             "wall_time_s": round(self.wall_time_s, 3),
         }
+
+    @classmethod
+    def failed(
+        cls,
+        layout: Layout,
+        method: str,
+        backend: str,
+        params: Params,
+        reason: str,
+        *,
+        observations: list[Observation] | None = None,
+        commands: list[tuple[float, float]] | None = None,
+        decisions: list[Decision] | None = None,
+        wall_time_s: float = math.nan,
+    ) -> EpisodeResult:
+        """An episode that did not finish normally: ``reason`` (``error: ...``), the steps it
+        made (``observations``/``commands``; none: it stands at the start), success 0."""
+        if observations:
+            traj = trajectory_from(observations, commands or [], params.env.dt_s)
+        else:
+            traj = start_trajectory(layout)
+        try:
+            metrics = compute_metrics(traj, layout, params.env, params.planner)
+        except Exception:  # noqa: BLE001 - the code that broke may be the metrics: NaN cells
+            metrics = {}
+        metrics["success"] = 0.0
+        return cls(
+            layout=layout,
+            method=method,
+            backend=backend,
+            trajectory=traj,
+            decisions=list(decisions or []),
+            metrics=metrics,
+            failure_reason=reason,
+            wall_time_s=wall_time_s,
+        )
 
 
 def method_rng(seed: int, stream: str) -> np.random.Generator:
     """A generator derived from the episode seed for one named stream of randomness."""
     return np.random.default_rng([int(seed), zlib.crc32(stream.encode())])
+
+
+def end_reason(
+    observations: list[Observation], layout: Layout, params: Params, world_failure: str
+) -> str:
+    """Why the episode stopped, for ``failure_reason`` ("" when it reached its goal).
+
+    A world failure (collision, a wedged chair...) or an exception is kept as is; an
+    episode that used every step without reaching the goal is ``"timeout"``. (A finer
+    split of timeouts, e.g. "stuck" when the chair made no progress, belongs here.)
+    """
+    if world_failure:
+        return world_failure
+    goal = np.asarray(layout.goal, float)
+    at_goal = np.linalg.norm(observations[-1].wheelchair.xy - goal) < params.env.goal_tolerance_m
+    if not at_goal and len(observations) - 1 >= params.env.max_steps:
+        return TIMEOUT
+    return ""
 
 
 def run_episode(
@@ -134,9 +209,10 @@ def run_episode(
 
 
 def trajectory_from(
-    observations: list[Observation], commands: list[tuple[float, float]], dt_s: float
+    observations: list[Observation], commands: Iterable[tuple[float, float]], dt_s: float
 ) -> Trajectory:
     """Stack observations into a :class:`Trajectory` (commands padded with NaN at the end)."""
+    commands = list(commands)
     n_ped = len(observations[0].pedestrians)
     ped_xy = np.zeros((len(observations), n_ped, 2))
     for k, o in enumerate(observations):
@@ -156,4 +232,24 @@ def trajectory_from(
         ped_xy=ped_xy,
         cmd_a=cmds[:, 0],
         cmd_omega=cmds[:, 1],
+    )
+
+
+def start_trajectory(layout: Layout) -> Trajectory:
+    """A one-step trajectory at the layout's start (an episode that never stepped)."""
+    sx, sy, sth = layout.start
+    peds = np.array([p.state_at(0.0)[0] for p in layout.pedestrians], float).reshape(
+        1, len(layout.pedestrians), 2
+    )
+    z = np.zeros(1)
+    return Trajectory(
+        t=z.copy(),
+        x=np.array([sx]),
+        y=np.array([sy]),
+        theta=np.array([sth]),
+        v=z.copy(),
+        omega=z.copy(),
+        ped_xy=peds,
+        cmd_a=np.full(1, np.nan),
+        cmd_omega=np.full(1, np.nan),
     )
