@@ -1,15 +1,17 @@
-"""Backend names -> world objects."""
+"""The worlds' factories (registered in :mod:`saatt_mj.registry`) and backend lookup."""
 
 from __future__ import annotations
 
+from dataclasses import asdict
 from pathlib import Path
+from typing import Any
 
-from saatt_mj.errors import ConfigError
+from saatt_mj import registry
 from saatt_mj.params import Params
 from saatt_mj.paths import assets_dir
 from saatt_mj.types import World
 
-BACKENDS: tuple[str, ...] = ("2d", "mujoco", "2d-calibrated")
+BACKENDS: tuple[str, ...] = tuple(registry.names("world", builtin_only=True))
 
 
 def calibration_path() -> Path:
@@ -18,20 +20,36 @@ def calibration_path() -> Path:
 
 
 def make_world(backend: str, params: Params) -> World:
-    """A fresh world for ``backend``: "2d", "mujoco" or "2d-calibrated"."""
-    if backend == "2d":
-        from saatt_mj.world2d import World2D
+    """A fresh world for ``backend`` (a registered world name: "2d", "mujoco", ...)."""
+    return registry.world(backend).make(params)
 
-        return World2D(params.env)
-    if backend == "2d-calibrated":
-        from saatt_mj.world2d import World2D
-        from saatt_mj.world2d.response import FirstOrderResponse
 
-        return World2D(params.env, FirstOrderResponse.load(calibration_path()))
-    if backend == "mujoco":
-        from saatt_mj.physics import MujocoWorld, PhysicsOptions
+def make_2d(params: Params) -> World:
+    """The paper's kinematic world."""
+    from saatt_mj.world2d import World2D
 
-        return MujocoWorld(
-            params, PhysicsOptions(articulated_pedestrians=params.env.articulated_pedestrians)
-        )
-    raise ConfigError(f"unknown backend {backend!r}; valid: {list(BACKENDS)}")
+    return World2D(params.env)
+
+
+def make_2d_calibrated(params: Params) -> World:
+    """The kinematic world behind the drive response fitted to the MuJoCo wheelchair."""
+    from saatt_mj.world2d import World2D
+    from saatt_mj.world2d.response import FirstOrderResponse
+
+    return World2D(params.env, FirstOrderResponse.load(calibration_path()))
+
+
+def calibrated_identity() -> dict[str, Any]:
+    """The fitted response: part of the ``2d-calibrated`` world's identity."""
+    from saatt_mj.world2d.response import FirstOrderResponse
+
+    return asdict(FirstOrderResponse.load(calibration_path()))
+
+
+def make_mujoco(params: Params) -> World:
+    """The MuJoCo physics world (articulated pedestrians per ``params.env``)."""
+    from saatt_mj.physics import MujocoWorld, PhysicsOptions
+
+    return MujocoWorld(
+        params, PhysicsOptions(articulated_pedestrians=params.env.articulated_pedestrians)
+    )

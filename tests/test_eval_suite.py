@@ -65,7 +65,7 @@ def _suite(tmp_path: Path, body: str) -> Path:
         ('name = "x"\nmethods = ["saatt", "dwa"]\n', "methods"),
         ('name = "x"\nbackend = "bullet"\n', "backend"),
         ('name = "x"\nseeds = "0-x"\n', "seeds"),
-        ('name = "x"\nhypotheses = "oracle"\n', "hypotheses"),
+        ('name = "x"\nhypotheses = "crystal-ball"\n', "hypotheses"),
         ('name = "x"\nrecord = "yes"\n', "record"),
         ('name = "x"\nworkers = 3\n', "workers"),
         ('description = "no name"\n', "name"),
@@ -140,7 +140,7 @@ def test_overrides_and_params_file(tmp_path):
         (["--scenarios", "A,Z"], "unknown scenario 'Z'"),
         (["--seeds", "x"], "--seeds"),
         (["--suite", "nosuch"], "unknown suite"),
-        (["--hypotheses", "oracle"], "--hypotheses"),
+        (["--hypotheses", "crystal-ball"], "--hypotheses"),
     ],
 )
 def test_cli_bad_input_exit_code_2(args, needle, capsys, tmp_path):

@@ -20,20 +20,13 @@ from typing import Any
 
 import numpy as np
 
+from saatt_mj import registry
 from saatt_mj.eval.stats import METRIC_BY_KEY, METRICS, display
 from saatt_mj.eval.store import ERROR_PREFIX, as_float, episode_name
 
-COLORS = {"saatt": "#2ca02c", "astar": "#d62728", "sfm": "#1f77b4", "ablation": "#ff7f0e"}
-SHORT = {
-    "collision_count": "Collisions",
-    "min_ped_distance": "Min ped dist",
-    "bubble_intrusion_steps": "Bubble steps",
-    "travel_time": "Travel time",
-    "path_length": "Path length",
-    "success": "Success",
-    "mean_angular_velocity": "Mean |omega|",
-    "mean_jerk": "Mean jerk",
-}
+# Colours and short metric names come from the registry (one entry per method / metric).
+COLORS = {m: registry.color(m) for m in registry.names("method", builtin_only=True)}
+SHORT = {m.key: m.short for m in METRICS}
 
 
 def _plt():
@@ -58,7 +51,7 @@ def _save(fig: Any, fig_dir: Path, stem: str) -> list[Path]:
 
 
 def _color(m: str) -> str:
-    return COLORS.get(m, "#7f7f7f")
+    return registry.color(m)
 
 
 # ---------------------------------------------------------------------------- radar
@@ -77,7 +70,7 @@ def radar_values(
                 s = 0.5
             else:
                 s = (v - lo) / (hi - lo)
-                if key not in ("success", "min_ped_distance"):
+                if not registry.metric(key).higher_is_better:
                     s = 1.0 - s
             out[m].append(float(s))
     return out
@@ -299,7 +292,7 @@ def rationale(
 ) -> list[Path]:
     plt = _plt()
     params = _params(run_json)
-    method = "saatt"
+    method = registry.proposed_method() or "saatt"
     cand = [r for r in rows if r["scenario"] == scenario and r["method"] == method]
     seed = representative_seed(rows, scenario, [method]) if cand else None
     fig = plt.figure(figsize=(12, 5.6))

@@ -15,6 +15,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from saatt_mj import registry
 from saatt_mj.errors import SaattError
 from saatt_mj.eval.store import RunStore, as_float, episode_name
 from saatt_mj.metrics.hypothesis_quality import quality_figures
@@ -51,8 +52,9 @@ def reading_summary(
     """Per scenario: the SAATT episodes' reading columns and hypothesis-quality figures."""
     store = RunStore(Path(run_dir))
     out: dict[str, Any] = {}
+    reader = registry.proposed_method() or "saatt"
     for scenario in dict.fromkeys(r["scenario"] for r in rows):
-        saatt = [r for r in rows if r["scenario"] == scenario and r["method"] == "saatt"]
+        saatt = [r for r in rows if r["scenario"] == scenario and r["method"] == reader]
         if not saatt:
             continue
         entry: dict[str, Any] = {"episodes": len(saatt)}
@@ -61,7 +63,7 @@ def reading_summary(
         decisions: list[dict[str, Any]] = []
         pair: tuple[int, ...] = (0, 1)
         for r in saatt:
-            path = store.dec_dir / f"{episode_name(scenario, 'saatt', r['seed'])}.jsonl"
+            path = store.dec_dir / f"{episode_name(scenario, reader, r['seed'])}.jsonl"
             if not path.is_file():
                 continue
             decisions += [

@@ -27,49 +27,29 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from saatt_mj import registry
 from saatt_mj.eval.store import ERROR_PREFIX, as_float
 
 ALPHA = 0.05
 P_ADJUST = "holm"
 POSTHOC = "conover-friedman (scikit_posthocs.posthoc_conover_friedman)"
 
-DISPLAY: dict[str, str] = {"saatt": "SAATT", "astar": "A*", "sfm": "SFM", "ablation": "Ablation"}
-METHOD_ORDER: tuple[str, ...] = ("saatt", "astar", "sfm", "ablation")
-
-
-@dataclass(frozen=True)
-class MetricInfo:
-    key: str
-    category: str
-    label: str
-    higher_is_better: bool
-
-    @property
-    def direction(self) -> str:
-        return "high to low" if self.higher_is_better else "low to high"
-
-
+# Methods and metrics come from the registry (display names, order, direction, unit,
+# when defined); these names stay for the modules that read them.
+MetricInfo = registry.MetricInfo
+METHOD_ORDER: tuple[str, ...] = tuple(registry.names("method", builtin_only=True))
+DISPLAY: dict[str, str] = {m: registry.display(m) for m in METHOD_ORDER}
 # Table I's rows, in its order.
-METRICS: tuple[MetricInfo, ...] = (
-    MetricInfo("collision_count", "Safety", "Collision Count", False),
-    MetricInfo("min_ped_distance", "Safety", "Minimum Pedestrian Distance (m)", True),
-    MetricInfo("bubble_intrusion_steps", "Social Compliance", "Bubble Intrusion Steps", False),
-    MetricInfo("travel_time", "Efficiency", "Travel Time (s)", False),
-    MetricInfo("path_length", "Efficiency", "Path Length (m)", False),
-    MetricInfo("success", "Efficiency", "Success Rate", True),
-    MetricInfo("mean_angular_velocity", "Comfort", "Mean Angular Velocity (rad/s)", False),
-    MetricInfo("mean_jerk", "Comfort", "Mean Jerk (m/s^3)", False),
-)
+METRICS: tuple[MetricInfo, ...] = tuple(registry.table_metrics())
 METRIC_BY_KEY = {m.key: m for m in METRICS}
 
 
 def display(method: str) -> str:
-    return DISPLAY.get(method, method)
+    return registry.display(method)
 
 
 def ranking_text(groups: list[list[str]]) -> str:
@@ -144,7 +124,7 @@ def group_methods(
 def _classify(groups: list[list[str]]) -> str:
     if len(groups) <= 1:
         return "gray"
-    return "green" if "saatt" in groups[0] else "red"
+    return "green" if registry.proposed_method() in groups[0] else "red"
 
 
 def _shapiro(values: np.ndarray) -> dict[str, Any]:
@@ -207,7 +187,7 @@ def analyze_cell(
         cell["reason"] = "no method differs from another in any seed"
         cell["test"] = {"name": "friedman" if k > 2 else "wilcoxon", "statistic": None, "p": 1.0}
         return cell
-    if metric.key == "success":
+    if metric.binary:
         test, pmat = _cochran(x, methods)
     else:
         test, pmat = _friedman(x, methods)
@@ -324,7 +304,7 @@ def _cochran(x: np.ndarray, methods: list[str]) -> tuple[dict[str, Any], dict | 
 
 # ---------------------------------------------------------------------- whole run
 def _order_methods(present: list[str]) -> list[str]:
-    known = [m for m in METHOD_ORDER if m in present]
+    known = [m for m in registry.method_names() if m in present]
     return known + [m for m in present if m not in known]
 
 
@@ -365,11 +345,10 @@ def analyze(
         srows = [r for r in ok_rows if r["scenario"] == sc]
         seeds = sorted({int(r["seed"]) for r in srows})
         index = {(r["method"], int(r["seed"])): r for r in srows}
-        has_peds = any(math.isfinite(as_float(r.get("min_ped_distance"))) for r in srows)
-        has_group = any(math.isfinite(as_float(r.get("bubble_intrusion_steps"))) for r in srows)
+        holds = {c: test(srows) for c, (test, _) in registry.CONDITIONS.items()}
         out["cells"][sc] = {}
         out["summary"][sc] = {}
-        for metric in METRICS:
+        for metric in registry.table_metrics():
             data = np.full((len(seeds), len(methods)), math.nan)
             for i, s in enumerate(seeds):
                 for j, m in enumerate(methods):
@@ -377,10 +356,8 @@ def analyze(
                     if r is not None:
                         data[i, j] = as_float(r.get(metric.key))
             out["summary"][sc][metric.key] = {m: summary(data[:, j]) for j, m in enumerate(methods)}
-            if metric.key in ("collision_count", "min_ped_distance") and not has_peds:
-                cell = _undefined(metric, "no pedestrians in this scenario")
-            elif metric.key == "bubble_intrusion_steps" and not has_group:
-                cell = _undefined(metric, "no social group in this scenario")
+            if not holds[metric.defined_when]:
+                cell = _undefined(metric, registry.CONDITIONS[metric.defined_when][1])
             else:
                 cell = analyze_cell(data, methods, metric)
             cell["scenario"] = sc

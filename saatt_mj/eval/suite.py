@@ -31,13 +31,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from saatt_mj import registry
 from saatt_mj.errors import ConfigError, SaattError
-from saatt_mj.hypotheses import SOURCES
 from saatt_mj.names import check_suite_name
-from saatt_mj.nav import METHODS
 from saatt_mj.params import Params, params_from_dict, params_to_dict
 from saatt_mj.paths import suites_dir
-from saatt_mj.worlds import BACKENDS, calibration_path
 
 _SUITE_KEYS = {
     "name",
@@ -57,7 +55,7 @@ _DEFAULTS: dict[str, Any] = {
     "description": "",
     "backend": "mujoco",
     "scenarios": ["A", "B", "C"],
-    "methods": list(METHODS),
+    "methods": registry.names("method", builtin_only=True),
     "seeds": "0-29",
     "hypotheses": "llm",
     "llm": None,
@@ -137,10 +135,20 @@ def _name_list(value: Any, where: str, valid: tuple[str, ...] | None, kind: str 
     return out
 
 
-def _choice(value: Any, where: str, valid: tuple[str, ...]) -> str:
-    if value not in valid:
-        raise ConfigError(f"{where}: unknown value {value!r}; valid: {list(valid)}")
-    return str(value)
+def _registered(kind: registry.Kind, value: Any, where: str) -> str:
+    """A registered name of ``kind`` (a ``module:attribute`` token loads a plug-in)."""
+    if not isinstance(value, str) or not value:
+        raise ConfigError(f"{where}: unknown value {value!r}; valid: {registry.names(kind)}")
+    return registry.resolve_names(kind, [value], where)[0]
+
+
+def _methods(value: Any, where: str) -> list[str]:
+    """Method names (plug-in tokens loaded and replaced by their names), no repeats."""
+    names = [_registered("method", v, where) for v in _name_list(value, where, None, "method")]
+    for i, name in enumerate(names):
+        if name in names[:i]:
+            raise ConfigError(f"{where}: {name!r} is listed twice")
+    return names
 
 
 # ----------------------------------------------------------------------------- suites
@@ -153,7 +161,7 @@ class Suite:
     description: str = ""
     backend: str = "mujoco"
     scenarios: list[str] = field(default_factory=lambda: ["A", "B", "C"])
-    methods: list[str] = field(default_factory=lambda: list(METHODS))
+    methods: list[str] = field(default_factory=lambda: registry.names("method", builtin_only=True))
     seeds: tuple[int, ...] = tuple(range(30))
     hypotheses: str = "llm"
     llm: str | None = None
@@ -235,12 +243,12 @@ def load_suite(name_or_path: str | Path) -> Suite:
     try:
         if not isinstance(vals["description"], str):
             raise ConfigError(f"field 'description' must be a string, got {vals['description']!r}")
-        backend = _choice(vals["backend"], "field 'backend'", BACKENDS)
+        backend = _registered("world", vals["backend"], "field 'backend'")
         scenarios = _name_list(vals["scenarios"], "field 'scenarios'", None)
         scenarios = [_resolve_rel(s, base) if s.endswith(".toml") else s for s in scenarios]
-        methods = _name_list(vals["methods"], "field 'methods'", METHODS, "method")
+        methods = _methods(vals["methods"], "field 'methods'")
         seeds = parse_seeds(vals["seeds"], "field 'seeds'")
-        hyp = _choice(vals["hypotheses"], "field 'hypotheses'", SOURCES)
+        hyp = _registered("source", vals["hypotheses"], "field 'hypotheses'")
         for key in ("llm", "llm_cache"):
             if vals[key] is not None and (not isinstance(vals[key], str) or not vals[key]):
                 raise ConfigError(f"field {key!r} must be a path (string), got {vals[key]!r}")
@@ -311,12 +319,17 @@ class RunConfig:
 
     @property
     def uses_llm(self) -> bool:
-        return "saatt" in self.methods and self.hypotheses == "llm"
+        return self.uses_hypotheses and registry.source(self.hypotheses).uses_llm
+
+    @property
+    def uses_hypotheses(self) -> bool:
+        """Whether a method of the run takes a hypothesis source."""
+        return registry.uses_hypotheses(self.methods)
 
     def source_options(self) -> dict[str, Any]:
         """Options for ``make_source`` (only what was given)."""
         opts: dict[str, Any] = {}
-        if self.hypotheses == "llm":
+        if registry.source(self.hypotheses).uses_llm:
             if self.llm:
                 opts["llm_path"] = self.llm
             if self.llm_cache:
@@ -337,10 +350,10 @@ class RunConfig:
             ],
             "methods": list(self.methods),
             "seeds": list(self.seeds),
-            "hypotheses": self.hypotheses if "saatt" in self.methods else None,
+            "hypotheses": self.hypotheses if self.uses_hypotheses else None,
             "llm": (self.llm or "default") if self.uses_llm else None,
             "params": params_to_dict(self.params),
-            "drive_response": _drive_response(self.backend),
+            "drive_response": registry.world(self.backend).identity_dict(),
         }
 
     def config_hash(self) -> str:
@@ -356,17 +369,6 @@ class RunConfig:
             "record": self.record,
             "param_overrides": self.param_overrides,
         }
-
-
-def _drive_response(backend: str) -> dict[str, Any] | None:
-    """The calibrated 2D world's fitted response (part of its identity), else None."""
-    if backend != "2d-calibrated":
-        return None
-    from dataclasses import asdict
-
-    from saatt_mj.world2d.response import FirstOrderResponse
-
-    return asdict(FirstOrderResponse.load(calibration_path()))
 
 
 def hash_of(obj: Any) -> str:
@@ -390,20 +392,18 @@ def resolve(
     """Apply command-line overrides to a suite and validate the result."""
     from saatt_mj import scenarios as scen
 
-    be = _choice(backend, "--backend", BACKENDS) if backend is not None else suite.backend
+    be = _registered("world", backend, "--backend") if backend is not None else suite.backend
     if scenarios is not None:
         items = _name_list(scenarios, "--scenarios", None)
         items = [str(Path(s).resolve()) if s.endswith(".toml") else s for s in items]
     else:
         items = list(suite.scenarios)
-    meth = (
-        _name_list(methods, "--methods", METHODS, "method")
-        if methods is not None
-        else list(suite.methods)
-    )
+    meth = _methods(methods, "--methods") if methods is not None else list(suite.methods)
     sd = parse_seeds(seeds, "--seeds") if seeds is not None else suite.seeds
     hyp = (
-        _choice(hypotheses, "--hypotheses", SOURCES) if hypotheses is not None else suite.hypotheses
+        _registered("source", hypotheses, "--hypotheses")
+        if hypotheses is not None
+        else suite.hypotheses
     )
     overrides = suite.params
     if params_file is not None:

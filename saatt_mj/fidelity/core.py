@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from saatt_mj import registry
 from saatt_mj.errors import ConfigError
 from saatt_mj.eval.store import ERROR_PREFIX, REQUIRED_COLUMNS, STANDARD_TAIL, as_float
 from saatt_mj.fidelity.calibration import fit_response
@@ -273,7 +274,7 @@ def run_fidelity(
                     r[f"world_{k}"] = v
     notes = []
     hyp = cfgs[backends[0]].hypotheses
-    if hyp != "llm" and "saatt" in cfgs[backends[0]].methods:
+    if cfgs[backends[0]].uses_hypotheses and not registry.source(hyp).uses_llm:
         notes.append(
             f"SAATT ran with the {hyp!r} hypothesis source on every world "
             "(the paper suite's LLM would add decoder noise to both sides; pass --hypotheses llm)"

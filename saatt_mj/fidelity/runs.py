@@ -98,10 +98,9 @@ def make_config(
     params_file: str | None = None,
 ) -> RunConfig:
     """The suite resolved for ``backend`` (recordings off: fidelity does not need them)."""
-    from saatt_mj.worlds import BACKENDS
+    from saatt_mj import registry
 
-    if backend not in BACKENDS:
-        raise ConfigError(f"unknown backend {backend!r}; valid: {list(BACKENDS)}")
+    registry.world(backend)  # an unknown backend is a ConfigError naming the valid ones
     return resolve(
         load_suite(suite),
         backend=backend,

@@ -1,13 +1,16 @@
-"""Hypothesis sources for SAATT: ``heuristic`` (rule-based) and ``llm`` (local HF model)."""
+"""Hypothesis sources for SAATT: ``heuristic`` (rule-based) and ``llm`` (local HF model).
+
+The sources are entries of :mod:`saatt_mj.registry`; docs/extending.md shows how to add one.
+"""
 
 from __future__ import annotations
 
 from typing import Any
 
-from saatt_mj.errors import ConfigError
+from saatt_mj import registry
 from saatt_mj.hypotheses.base import GenerationResult, HypothesisSource, Scene, fallback_hypothesis
 
-SOURCES: tuple[str, ...] = ("llm", "heuristic")
+SOURCES: tuple[str, ...] = tuple(registry.names("source", builtin_only=True))
 
 __all__ = [
     "SOURCES",
@@ -21,12 +24,4 @@ __all__ = [
 
 def make_source(name: str, **options: Any) -> HypothesisSource:
     """A hypothesis source by name; ``options`` go to the source (e.g. llm_path, llm_cache)."""
-    if name == "heuristic":
-        from saatt_mj.hypotheses.heuristic import HeuristicSource
-
-        return HeuristicSource()
-    if name == "llm":
-        from saatt_mj.hypotheses.llm import LLMSource
-
-        return LLMSource(**options)
-    raise ConfigError(f"unknown hypothesis source {name!r}; valid: {list(SOURCES)}")
+    return registry.source(name).make(**options)
