@@ -4,7 +4,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup eval quick test bench lint clean
+.PHONY: setup eval quick test bench lint clean viewer-deps
 
 setup: $(STAMP)
 
@@ -32,6 +32,13 @@ bench: setup
 
 lint: setup
 	$(VENV)/bin/ruff check saatt_mj tests
+
+# System packages for the headless viewer screenshot (`view --screenshot`: xvfb and Mesa's
+# software Vulkan) and for offscreen MuJoCo rendering (`view --video`: EGL / OSMesa).
+VIEWER_DEB := xvfb mesa-vulkan-drivers libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6
+viewer-deps:
+	$(if $(filter 0,$(shell id -u)),,sudo) apt-get update
+	$(if $(filter 0,$(shell id -u)),,sudo) env DEBIAN_FRONTEND=noninteractive apt-get install -y $(VIEWER_DEB)
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache

@@ -173,7 +173,8 @@ def build_command(
                     f"(Mesa's software lavapipe); missing: {', '.join(missing)}. Install with "
                     f"`{VIEWER_DEPS_HINT}` (or `make viewer-deps`)"
                 )
-            argv = [xvfb, "-a", "-s", "-screen 0 1920x1080x24", *argv, "--renderer", "vulkan"]
+            # a screen larger than the window keeps the pointer (at its centre) off the viewer
+            argv = [xvfb, "-a", "-s", "-screen 0 3840x2400x24", *argv, "--renderer", "vulkan"]
     return ViewCommand(argv, recording, layout)
 
 
