@@ -5,7 +5,8 @@ The default model is SmolLM2-135M-Instruct, shipped as a Q4_1 GGUF file inside t
 file is only located). A GGUF file is dequantised once and saved as safetensors in a
 cache directory (``$SAATT_MJ_CACHE/models/<name>``, default ``~/.cache/saatt_mj``), so
 later loads take a fraction of a second. Weights are read only from safetensors or GGUF;
-``trust_remote_code`` is never set and nothing is unpickled.
+every ``from_pretrained`` passes ``trust_remote_code=False``, a directory whose config
+names custom code (``auto_map``) is refused up front, and nothing is unpickled.
 
 Loading is lazy and happens once per process and path (episodes run in worker
 processes): :func:`load_backend` keeps a module-level cache.
@@ -76,6 +77,54 @@ def default_gguf_path() -> Path:
     raise ModelError(f"default LLM {DEFAULT_GGUF} not found; {INSTALL_HINT}")
 
 
+# The Hugging Face files that can name Python code to import (``auto_map``).
+REMOTE_CODE_FILES = (
+    "config.json",
+    "tokenizer_config.json",
+    "processor_config.json",
+    "preprocessor_config.json",
+    "feature_extractor_config.json",
+    "image_processor_config.json",
+    "video_preprocessor_config.json",
+    "generation_config.json",
+)
+_CONFIG_MAX_BYTES = 64 * 2**20
+
+
+def refuse_remote_code(directory: str | os.PathLike[str]) -> None:
+    """Raise :class:`ModelError` if a config file in ``directory`` names Python code.
+
+    A model directory whose ``config.json`` / ``tokenizer_config.json`` (or another
+    config file above) has an ``auto_map`` asks transformers to import the directory's own
+    ``.py`` files; the suite never runs them (every ``from_pretrained`` also passes
+    ``trust_remote_code=False``), and says so here, before transformers is called.
+    """
+    d = Path(directory)
+    for name in REMOTE_CODE_FILES:
+        f = d / name
+        if not f.is_file():
+            continue
+        if f.stat().st_size > _CONFIG_MAX_BYTES:
+            raise ModelError(
+                f"{f}: larger than {_CONFIG_MAX_BYTES // 2**20} MiB; not a config file"
+            )
+        try:
+            data = json.loads(f.read_bytes().decode("utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise ModelError(f"{f}: not valid UTF-8 JSON ({exc})") from exc
+        if isinstance(data, dict) and "auto_map" in data:
+            raise ModelError(
+                f"{f}: field 'auto_map' names custom Python code "
+                f"({_short(data['auto_map'])}); the suite never runs a model's own code "
+                "(trust_remote_code=False): use a model of a built-in transformers architecture"
+            )
+
+
+def _short(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 120 else text[:117] + "..."
+
+
 def resolve_path(llm_path: str | os.PathLike[str] | None) -> Path:
     """The model path to load: ``llm_path`` checked, or the default GGUF."""
     if llm_path is None or str(llm_path) in ("", "default"):
@@ -89,6 +138,7 @@ def resolve_path(llm_path: str | os.PathLike[str] | None) -> Path:
                 f"LLM file {str(path)!r} is not a .gguf file (only GGUF files or directories "
                 f"with safetensors weights are loaded); {INSTALL_HINT}"
             )
+        refuse_remote_code(path.parent)
         return path
     if not (path / "config.json").is_file():
         raise ModelError(f"LLM directory {str(path)!r} has no config.json; {INSTALL_HINT}")
@@ -97,6 +147,7 @@ def resolve_path(llm_path: str | os.PathLike[str] | None) -> Path:
             f"LLM directory {str(path)!r} has no *.safetensors weights (pickled .bin/.pt "
             f"weights are never loaded); {INSTALL_HINT}"
         )
+    refuse_remote_code(path)
     return path
 
 
@@ -117,8 +168,12 @@ def convert_gguf(gguf: Path, models_dir: Path | None = None) -> Path:
     t0 = time.perf_counter()
     log.info("converting %s to safetensors in %s (once)", gguf, out)
     try:
-        tokenizer = AutoTokenizer.from_pretrained(str(gguf.parent), gguf_file=gguf.name)
-        model = AutoModelForCausalLM.from_pretrained(str(gguf.parent), gguf_file=gguf.name)
+        tokenizer = AutoTokenizer.from_pretrained(
+            str(gguf.parent), gguf_file=gguf.name, trust_remote_code=False
+        )
+        model = AutoModelForCausalLM.from_pretrained(
+            str(gguf.parent), gguf_file=gguf.name, trust_remote_code=False
+        )
     except Exception as exc:  # unreadable / unsupported GGUF
         raise ModelError(f"cannot read GGUF model {str(gguf)!r}: {exc}; {INSTALL_HINT}") from exc
     # save_pretrained refuses a model that still says it is (GGUF-)quantised; the weights
@@ -158,8 +213,9 @@ def load_tokenizer(llm_path: str | os.PathLike[str] | None = None) -> Any:
     from transformers import AutoTokenizer
 
     d = model_dir_for(llm_path)
+    refuse_remote_code(d)
     try:
-        return AutoTokenizer.from_pretrained(str(d))
+        return AutoTokenizer.from_pretrained(str(d), trust_remote_code=False)
     except Exception as exc:
         raise ModelError(f"cannot read the tokenizer of {str(d)!r}: {exc}; {INSTALL_HINT}") from exc
 
@@ -195,8 +251,9 @@ def load_backend(
         from transformers.utils import logging as hf_logging
 
         hf_logging.disable_progress_bar()  # one bar per worker process would drown the run's own
+        refuse_remote_code(d)
         try:
-            tokenizer = AutoTokenizer.from_pretrained(str(d))
+            tokenizer = AutoTokenizer.from_pretrained(str(d), trust_remote_code=False)
             model = AutoModelForCausalLM.from_pretrained(
                 str(d),
                 dtype=getattr(torch, dtype),
