@@ -25,18 +25,16 @@ table.tex, figures/*.png|pdf.  Exit codes: 0 done, 1 failure, 2 bad input, 130 i
 
 def _choices() -> dict[str, str]:
     """What --help lists, read from the registries and the shipped files (never stale)."""
-    from saatt_mj.hypotheses import SOURCES
-    from saatt_mj.nav import METHODS
+    from saatt_mj import registry
     from saatt_mj.paths import suites_dir
     from saatt_mj.scenarios import available
-    from saatt_mj.worlds import BACKENDS
 
     suites = sorted(f.stem for f in suites_dir().glob("*.toml"))
     return {
-        "backends": "|".join(BACKENDS),
+        "backends": "|".join(registry.world_names()),
         "suites": ", ".join(suites),
-        "methods": ", ".join(METHODS),
-        "sources": ", ".join(SOURCES),
+        "methods": ", ".join(registry.method_names()),
+        "sources": ", ".join(registry.source_names()),
         "scenarios": ", ".join(available()),
     }
 
