@@ -21,6 +21,7 @@ from multiprocessing.connection import Connection, wait
 from pathlib import Path
 from typing import Any
 
+from saatt_mj import registry
 from saatt_mj.errors import ConfigError, SaattError
 from saatt_mj.eval.store import ERROR_PREFIX, RunStore, episode_name, write_json
 from saatt_mj.eval.suite import RunConfig
@@ -129,6 +130,7 @@ class WorkerContext:
         from saatt_mj.worlds import make_world
 
         self.init = init
+        registry.load_plugins(init.get("plugins"))  # module:attribute methods of the run
         self.params = init["params"]
         self.backend = init["backend"]
         self.specs = {}
@@ -137,7 +139,7 @@ class WorkerContext:
             self.specs[spec.name] = spec
         self.world = make_world(self.backend, self.params)
         self.source = None
-        if "saatt" in init["methods"]:
+        if registry.uses_hypotheses(init["methods"]):
             self.source = make_source(init["hypotheses"], **init["source_options"])
         self.methods = {m: make_method(m, self.params, self.source) for m in init["methods"]}
         self.model_id = model_id_of(self.source, init)
@@ -457,7 +459,7 @@ def run_suite(
     }
     if cfg.uses_llm and meta["model_id"] is None:
         meta["model_id"] = cfg.llm or "default"
-    elif "saatt" in cfg.methods and not cfg.uses_llm:
+    elif cfg.uses_hypotheses and not cfg.uses_llm:
         meta["model_id"] = cfg.hypotheses
     write_json(store.run_json, meta)
     init = {
@@ -469,6 +471,7 @@ def run_suite(
         "hypotheses": cfg.hypotheses,
         "source_options": cfg.source_options(),
         "rec_tmp": str(rec_tmp) if record else None,
+        "plugins": registry.plugin_tokens(),
     }
     outcome = RunOutcome(total=total, done=len(done), ran=0)
     started = time.perf_counter()
