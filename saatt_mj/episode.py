@@ -30,6 +30,7 @@ from saatt_mj.types import Decision, Layout, Method, Observation, Trajectory, Wo
 ERROR_PREFIX = "error:"
 # failure_reason of an episode that used all ``max_steps`` steps without reaching the goal.
 TIMEOUT = "timeout"
+STUCK = "stuck"  # timed out while making no progress (issue 13)
 
 
 class EpisodeObserver(Protocol):
@@ -120,20 +121,32 @@ def method_rng(seed: int, stream: str) -> np.random.Generator:
 
 
 def end_reason(
-    observations: list[Observation], layout: Layout, params: Params, world_failure: str
+    observations: list[Observation],
+    layout: Layout,
+    params: Params,
+    world_failure: str,
+    held: str = "",
 ) -> str:
     """Why the episode stopped, for ``failure_reason`` ("" when it reached its goal).
 
-    A world failure (collision, a wedged chair...) or an exception is kept as is; an
-    episode that used every step without reaching the goal is ``"timeout"``. (A finer
-    split of timeouts, e.g. "stuck" when the chair made no progress, belongs here.)
+    A world failure (collision, a wedged chair...) or an exception is kept as is. An
+    episode that used every step without reaching the goal is ``"held: <why>"`` when the
+    method says it held on purpose (``held``: a group blocks the way, the goal lies in a
+    social bubble), ``"stuck"`` when the chair made no progress over the last stuck
+    window (:func:`saatt_mj.nav.progress.stuck_flags`), else ``"timeout"``.
     """
     if world_failure:
         return world_failure
     goal = np.asarray(layout.goal, float)
     at_goal = np.linalg.norm(observations[-1].wheelchair.xy - goal) < params.env.goal_tolerance_m
     if not at_goal and len(observations) - 1 >= params.env.max_steps:
-        return TIMEOUT
+        if held:
+            return f"held: {held}"
+        xs = [o.wheelchair.x for o in observations]
+        ys = [o.wheelchair.y for o in observations]
+        env = params.env
+        stuck = stuck_flags(xs, ys, layout.goal, params.recovery, env.dt_s, env.goal_tolerance_m)
+        return STUCK if stuck[-1] else TIMEOUT
     return ""
 
 
@@ -182,13 +195,12 @@ def run_episode(
     metrics = compute_metrics(traj, layout, env, params.planner)
     if failure:
         metrics["success"] = 0.0
-    stuck = stuck_flags(traj.x, traj.y, layout.goal, params.recovery, env.dt_s, env.goal_tolerance_m)
-    if not failure and not metrics["success"]:
-        # Ended at the step limit: say why (H-runner's "timeout", refined by issue 13).
-        note = getattr(method, "failure_note", None)
-        held = note() if note is not None else ""
-        failure = f"held: {held}" if held else ("stuck" if stuck[-1] else "timeout")
+    note = getattr(method, "failure_note", None)
+    failure = end_reason(observations, layout, params, failure, note() if note else "")
     extras = dict(world.episode_extras())
+    stuck = stuck_flags(
+        traj.x, traj.y, layout.goal, params.recovery, env.dt_s, env.goal_tolerance_m
+    )
     extras["stuck_steps"] = float(stuck.sum())
     recovery = getattr(method, "recovery", None)
     extras["recoveries"] = float(getattr(recovery, "count", 0))

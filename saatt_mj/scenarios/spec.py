@@ -11,6 +11,14 @@ Pedestrian kinds:
                         across the wheelchair's path so the path runs through their gap
                         (``spacing_m`` is the centre distance).
   * ``back_to_back_pair`` the same placement, facing away from each other: not a group.
+  * ``conversing_group`` ``size`` (2-5) still people on a circle of ``circle_radius_m``
+                        around a centre (``x``/``y``, or ``along``/``offset_m``), facing
+                        it: a true social group (an F-formation). ``rotation_deg`` turns
+                        the circle: 0 puts the first member on the path's left normal, so
+                        a pair's axis lies across the path as for ``conversing_pair``.
+  * ``walking_group``   ``size`` (2-5) people walking side by side, ``spacing_m`` apart
+                        across their direction, along the absolute ``waypoints`` of the
+                        group centre at ``speed_mps``: a true (moving) group.
   * ``crossing``        walks horizontally (along x) across the path at ``speed_mps``,
                         timed to reach the path point when the wheelchair would.
   * ``path``            walks absolute ``waypoints`` at ``speed_mps``.
@@ -47,6 +55,27 @@ _PED_KEYS = {
     "standing": {"kind", "x", "y", "along", "offset_m", "facing_deg", "radius_m", "behaviour"},
     "conversing_pair": {"kind", "along", "offset_m", "spacing_m", "radius_m"},
     "back_to_back_pair": {"kind", "along", "offset_m", "spacing_m", "radius_m"},
+    "conversing_group": {
+        "kind",
+        "size",
+        "x",
+        "y",
+        "along",
+        "offset_m",
+        "circle_radius_m",
+        "rotation_deg",
+        "radius_m",
+    },
+    "walking_group": {
+        "kind",
+        "size",
+        "spacing_m",
+        "waypoints",
+        "speed_mps",
+        "start_delay_s",
+        "radius_m",
+        "behaviour",
+    },
     "walkers": {"kind", "count", "speed_mps", "min_walk_m", "radius_m", "behaviour"},
     "crossing": {
         "kind",
@@ -62,6 +91,8 @@ _PED_KEYS = {
     "path": {"kind", "waypoints", "speed_mps", "start_delay_s", "radius_m", "behaviour"},
 }
 _BEHAVIOURS = {"constant_velocity", "yield", "rush"}
+_GROUP_KINDS = ("conversing_pair", "conversing_group", "walking_group")  # true social groups
+_GROUP_SIZE = (2, 5)  # members of a conversing or walking group
 _WALL_MARGIN_M = 0.05
 _WHEELCHAIR_RADIUS_M = 0.4
 _WALKER_LEGS = 40  # back-and-forth legs: enough to keep walking for the 100 s episode
@@ -95,6 +126,46 @@ class Range:
 
     def sample(self, rng: np.random.Generator) -> float:
         return self.lo if self.lo == self.hi else float(rng.uniform(self.lo, self.hi))
+
+
+def _group_size(value: Any, field: str, rng: np.random.Generator) -> int:
+    """A group's member count: an integer (or [low, high] range of integers) in 2-5."""
+    r = Range(value, field)
+    lo, hi = _GROUP_SIZE
+    if r.lo != int(r.lo) or r.hi != int(r.hi) or r.lo < lo or r.hi > hi:
+        raise ScenarioError(f"{field}: a group has {lo} to {hi} members (integers), got {value!r}")
+    return int(r.lo) if r.lo == r.hi else int(rng.integers(int(r.lo), int(r.hi) + 1))
+
+
+def _waypoints(wps: Any, field: str) -> tuple[tuple[float, float], ...]:
+    if (
+        not isinstance(wps, list)
+        or not wps
+        or not all(
+            isinstance(w, list)
+            and len(w) == 2
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in w)
+            for w in wps
+        )
+    ):
+        raise ScenarioError(f"{field}: expected a list of [x, y] pairs")
+    return tuple((float(w[0]), float(w[1])) for w in wps)
+
+
+def _vertex_normals(path: tuple[tuple[float, float], ...]) -> list[np.ndarray]:
+    """Unit left normals at each vertex (mean of the adjacent segments' directions)."""
+    pts = np.asarray(path, float)
+    if len(pts) < 2:
+        return [np.array([0.0, 1.0])] * len(pts)
+    segs = np.diff(pts, axis=0)
+    norms = np.linalg.norm(segs, axis=1, keepdims=True)
+    dirs = segs / np.maximum(norms, 1e-12)
+    out = []
+    for k in range(len(pts)):
+        d = dirs[min(k, len(dirs) - 1)] + dirs[max(k - 1, 0)]
+        d = d / max(float(np.linalg.norm(d)), 1e-12)
+        out.append(np.array([-d[1], d[0]]))
+    return out
 
 
 def _table(data: Any, field: str, keys: set[str]) -> dict[str, Any]:
@@ -148,7 +219,7 @@ class ScenarioSpec:
         groups: list[tuple[int, ...]] = []
         for i, ped in enumerate(raw.get("pedestrians", [])):
             new = self._sample_pedestrian(ped, i, peds, rng, (sx, sy), (gx, gy))
-            if ped["kind"] == "conversing_pair":
+            if ped["kind"] in _GROUP_KINDS:
                 groups.append(tuple(p.id for p in new))
             peds.extend(new)
         layout = Layout(
@@ -221,6 +292,46 @@ class ScenarioSpec:
                 PedestrianScript(next_id, (_pt(p1),), 0.0, 0.0, radius, yaw1),
                 PedestrianScript(next_id + 1, (_pt(p2),), 0.0, 0.0, radius, yaw2),
             ]
+        if kind == "conversing_group":
+            size = _group_size(ped.get("size", 3), f"{field}.size", rng)
+            if "x" in ped or "y" in ped:
+                centre = np.array(
+                    [
+                        Range(ped.get("x", 0.0), f"{field}.x").sample(rng),
+                        Range(ped.get("y", 0.0), f"{field}.y").sample(rng),
+                    ]
+                )
+            else:
+                centre = relative_point()
+            circle = Range(ped["circle_radius_m"], f"{field}.circle_radius_m", radius).sample(rng)
+            rotation = math.radians(
+                Range(ped.get("rotation_deg", 0.0), f"{field}.rotation_deg").sample(rng)
+            )
+            base = math.atan2(left[1], left[0]) + rotation
+            out = []
+            for k in range(size):
+                a = base + 2.0 * math.pi * k / size
+                q = centre + circle * np.array([math.cos(a), math.sin(a)])
+                yaw = math.atan2(centre[1] - q[1], centre[0] - q[0])  # facing the centre
+                out.append(PedestrianScript(next_id + k, (_pt(q),), 0.0, 0.0, radius, yaw))
+            return out
+        if kind == "walking_group":
+            size = _group_size(ped.get("size", 2), f"{field}.size", rng)
+            spacing = Range(ped["spacing_m"], f"{field}.spacing_m", 2 * radius).sample(rng)
+            centre_path = _waypoints(ped.get("waypoints"), f"{field}.waypoints")
+            speed = Range(ped.get("speed_mps", 1.0), f"{field}.speed_mps", 0.0).sample(rng)
+            delay = Range(ped.get("start_delay_s", 0.0), f"{field}.start_delay_s", 0.0).sample(rng)
+            normals = _vertex_normals(centre_path)
+            out = []
+            for k in range(size):
+                off = (k - (size - 1) / 2.0) * spacing
+                wps = tuple(
+                    _pt(np.asarray(w) + off * n) for w, n in zip(centre_path, normals, strict=True)
+                )
+                out.append(
+                    PedestrianScript(next_id + k, wps, speed, delay, radius, None, behaviour)
+                )
+            return out
         if kind == "crossing":
             meet = relative_point()
             speed = Range(ped["speed_mps"], f"{field}.speed_mps", 0.01).sample(rng)
@@ -402,6 +513,7 @@ def _validate(raw: dict[str, Any], source: str) -> ScenarioSpec:
             "start_delay_s",
             "meet_speed_mps",
             "count",
+            "circle_radius_m",
         ):
             if key in ped:
                 Range(ped[key], f"{field}.{key}", 0.0)
@@ -409,6 +521,16 @@ def _validate(raw: dict[str, Any], source: str) -> ScenarioSpec:
             raise ScenarioError(f"{field}.speed_mps: missing (crossing pedestrians need a speed)")
         if ped["kind"] in ("conversing_pair", "back_to_back_pair") and "spacing_m" not in ped:
             raise ScenarioError(f"{field}.spacing_m: missing (the pair's centre distance)")
+        if ped["kind"] == "conversing_group" and "circle_radius_m" not in ped:
+            raise ScenarioError(
+                f"{field}.circle_radius_m: missing (each member's distance from the centre)"
+            )
+        if ped["kind"] == "walking_group":
+            for key in ("spacing_m", "waypoints"):
+                if key not in ped:
+                    raise ScenarioError(f"{field}.{key}: missing (walking groups need it)")
+        if ped["kind"] in ("conversing_group", "walking_group"):
+            _group_size(ped.get("size", 2), f"{field}.size", np.random.default_rng(0))
         if ped["kind"] == "path" and "waypoints" not in ped:
             raise ScenarioError(f"{field}.waypoints: missing")
     spec = ScenarioSpec(
