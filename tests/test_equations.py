@@ -14,7 +14,14 @@ import pytest
 
 from saatt_mj.hypotheses.base import GenerationResult
 from saatt_mj.metrics import bubble_of_group
-from saatt_mj.nav.planner import bubble_radius, detour_waypoint, make_bubble, rule_plan, v_ref_for
+from saatt_mj.nav.planner import (
+    bubble_radius,
+    detour_waypoint,
+    make_bubble,
+    plan_detour,
+    rule_plan,
+    v_ref_for,
+)
 from saatt_mj.nav.pure_pursuit import pure_pursuit
 from saatt_mj.nav.saatt import SAATTMethod, should_call
 from saatt_mj.nav.scorer import progress_score, safety_score, scaled_velocity, total_score
@@ -284,9 +291,11 @@ class TestDetour:
         # beyond the goal along the line
         beyond = self._pair_bubble(5.0, 9.0 + 2.5, half=0.5)  # avoid 0.5 + 1.45 < 2.5
         assert detour_waypoint(self.start, self.goal, [beyond], P) is None
-        # the goal inside the bubble: no detour (it could never be reached otherwise)
+        # the goal inside the bubble: the planner stops short at its edge (issue 13;
+        # it used to switch the detour off and drive in)
         at_goal = self._pair_bubble(5.0, 8.5)
-        assert detour_waypoint(self.start, self.goal, [at_goal], P) is None
+        plan = plan_detour(self.start, self.goal, [at_goal], P, (10.0, 10.0))
+        assert plan is not None and plan.mode == "stop_short"
 
     def test_rule_plan_routes_via_detour(self):
         b = self._pair_bubble(5.2, 5.0)

@@ -94,6 +94,8 @@ def v_ref_for(intent: str, d_ped_m: float, params: Params) -> float:
 DETOUR_ANGLE_SAMPLES = 24  # bearings around a bubble where the free radius is tabulated
 DETOUR_RADIUS_STEP_M = 0.05  # radius grid of that table (m)
 GOAL_MARGIN_M = 0.1  # a goal this far outside the bubble can be reached without entering it
+STOP_MARGIN_M = 0.5  # a stop point lies this far outside the bubble (room to coast)
+STOP_APPROACH_M = 2.0  # slow down this close to a stop point (or to a blocking circle)
 
 
 @dataclass(frozen=True)
@@ -106,7 +108,9 @@ class DetourPlan:
     stop at the nearest free point outside it), ``blocked`` (no side has room: wait before
     the group). ``orbit``: +1 passes the group counter-clockwise (group on the chair's
     left), -1 clockwise. ``radius_m``: the circle the chair keeps from the bubble centre;
-    ``hold``: v_ref must be 0 (arrived at the stop point, or blocked). ``note`` says why.
+    ``hold``: v_ref must be 0 (arrived at the stop point, or blocked); ``v_cap_mps``: the
+    slow approach to such a stop (v_slow of the yield set within ``STOP_APPROACH_M``), so
+    that the chair does not coast into the bubble. ``note`` says why.
     """
 
     waypoint: Vec
@@ -116,6 +120,7 @@ class DetourPlan:
     radius_m: float
     hold: bool
     note: str
+    v_cap_mps: float = math.inf  # speed limit while closing in on a stop (m/s)
 
 
 def avoid_radius(b: Bubble, params: Params) -> float:
@@ -191,11 +196,11 @@ def _arc_radius(
     lo, hi = -math.inf, math.inf
     k0 = phi_from / step
     first = math.floor(k0) if orbit < 0 else math.ceil(k0)
-    count = int(span / step) + 1
-    for j in range(count + 1):
-        k = int(first + orbit * j) % n
-        r_lo, r_hi = table[k]
+    j = 0
+    while abs(first + orbit * j - k0) * step <= span + 1e-9:  # bearings within the arc
+        r_lo, r_hi = table[int(first + orbit * j) % n]
         lo, hi = max(lo, r_lo), min(hi, r_hi)
+        j += 1
     return (hi if hi >= lo else -math.inf), span
 
 
@@ -297,22 +302,34 @@ def _stop_point(
     others: tuple[tuple[float, float, float], ...],
     params: Params,
 ) -> Vec:
-    """The free point nearest the goal outside the bubble, along the ray from the bubble
-    centre through the goal (through the chair if the goal is the centre itself)."""
+    """The free point (:func:`_point_free`) nearest the goal, ``STOP_MARGIN_M`` or more
+    outside the bubble and within the avoidance circle: first along the ray from the
+    centre through the goal, else at any tabulated bearing; the chair's own position if
+    none is free."""
     dx, dy = goal[0] - b.centre[0], goal[1] - b.centre[1]
     norm = math.hypot(dx, dy)
     if norm < 1e-6:
         dx, dy = p[0] - b.centre[0], p[1] - b.centre[1]
         norm = max(math.hypot(dx, dy), 1e-9)
-    ex, ey = dx / norm, dy / norm
-    r = b.radius_m + GOAL_MARGIN_M
     r_full = avoid_radius(b, params)
-    while r < r_full:
-        q = (b.centre[0] + ex * r, b.centre[1] + ey * r)
-        if _point_free(q, b, room, others, params):
-            return q
-        r += DETOUR_RADIUS_STEP_M
-    return (b.centre[0] + ex * r_full, b.centre[1] + ey * r_full)
+    r_low = min(b.radius_m + STOP_MARGIN_M, r_full)
+    bearings = [math.atan2(dy, dx)] + [
+        2.0 * math.pi * a / DETOUR_ANGLE_SAMPLES for a in range(DETOUR_ANGLE_SAMPLES)
+    ]
+    best: tuple[float, Vec] | None = None
+    for k, phi in enumerate(bearings):
+        r = r_low
+        while r <= r_full + 1e-9:
+            q = (b.centre[0] + math.cos(phi) * r, b.centre[1] + math.sin(phi) * r)
+            if _point_free(q, b, room, others, params):
+                if k == 0:
+                    return q
+                d = math.dist(q, goal)
+                if best is None or d < best[0]:
+                    best = (d, q)
+                break
+            r += DETOUR_RADIUS_STEP_M
+    return p if best is None else best[1]
 
 
 def _route(
@@ -339,16 +356,23 @@ def _route(
         # The straight line to the target stays outside the circle through the target
         # once the target is that line's point nearest the centre: turn in.
         tx, ty = target[0] - c[0], target[1] - c[1]
-        if (p[0] - target[0]) * tx + (p[1] - target[1]) * ty >= 0.0:
-            arrived = math.dist(p, target) < env.goal_tolerance_m
+        near_stop = mode == "stop_short" and math.dist(p, target) < STOP_MARGIN_M + 0.5
+        if near_stop or (p[0] - target[0]) * tx + (p[1] - target[1]) * ty >= 0.0:
+            to_stop = math.dist(p, target)
+            arrived = to_stop < 0.5 * env.goal_tolerance_m or math.dist(p, c) < math.dist(target, c)
             hold = mode == "stop_short" and arrived
+            v_cap = (
+                pl.yield_thresholds.v_slow_mps
+                if mode == "stop_short" and to_stop < STOP_APPROACH_M
+                else math.inf
+            )
             note = (
                 f"turning in to the goal beside the social bubble of {_members(b)}"
                 if mode == "turn_in"
                 else f"the goal lies inside the social bubble of {_members(b)}: "
                 + ("stopped short at its edge" if hold else "stopping short at its edge")
             )
-            return DetourPlan(target, b, mode, 0, math.dist(target, c), hold, note)
+            return DetourPlan(target, b, mode, 0, math.dist(target, c), hold, note, v_cap)
     # The paper's side: the one the chair is already on relative to the way to the target.
     gx, gy = target[0] - p[0], target[1] - p[1]
     wx, wy = c[0] - p[0], c[1] - p[1]
@@ -386,7 +410,12 @@ def _route(
                     params,
                 )
             )
-            return DetourPlan(wp, b, "blocked", 0, r_full, hold, note)
+            v_cap = (
+                pl.yield_thresholds.v_slow_mps
+                if d_c <= r_full + pl.detour_lookahead_m + STOP_APPROACH_M
+                else math.inf
+            )
+            return DetourPlan(wp, b, "blocked", 0, r_full, hold, note, v_cap)
         if mode == "around":
             feasible.sort(key=lambda o: (-round(o[1], 6), o[2]))
         else:
@@ -476,8 +505,8 @@ def rule_plan(
         )
         dplan = plan_detour((x, y), goal, bubbles, params, room, others)
     detour = None if dplan is None else dplan.waypoint
-    if dplan is not None and dplan.hold:
-        v_ref = 0.0
+    if dplan is not None:
+        v_ref = 0.0 if dplan.hold else min(v_ref, dplan.v_cap_mps)
     waypoint = detour if detour is not None else goal
     lateral = False
     if (

@@ -1,0 +1,428 @@
+"""Issue 13: SAATT in rooms the paper never drew (walls, wide groups, groups of any size),
+stuck detection and recovery, groups in scenario files, the heuristic's facing groups.
+
+Scenes here are generated (random rooms, groups placed by either wall, turned, sizes 2-5),
+never the files in tasks/.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from saatt_mj.episode import run_episode
+from saatt_mj.errors import ScenarioError
+from saatt_mj.hypotheses.base import Scene
+from saatt_mj.hypotheses.heuristic import HeuristicSource, facing_groups
+from saatt_mj.nav.planner import avoid_radius, make_bubble, plan_detour, rule_plan
+from saatt_mj.nav.progress import BackOff, ProgressMonitor, back_off_heading, stuck_flags
+from saatt_mj.nav.pure_pursuit import pure_pursuit
+from saatt_mj.nav.scorer import rollout_hypothesis
+from saatt_mj.params import Params, RecoveryParams
+from saatt_mj.scenarios.spec import load
+from saatt_mj.types import (
+    Command,
+    Decision,
+    Hypothesis,
+    Layout,
+    Observation,
+    PedestrianState,
+    WheelchairState,
+)
+from saatt_mj.world2d.kinematics import clamp_to_room, unicycle_step
+from saatt_mj.world2d.world import World2D
+
+P = Params()
+ENV, PL = P.env, P.planner
+
+
+def _circle(centre, n, radius, rot=0.0):
+    """n member positions on a circle around ``centre``, and their yaws facing it."""
+    out = []
+    for k in range(n):
+        a = rot + 2 * math.pi * k / n
+        q = (centre[0] + radius * math.cos(a), centre[1] + radius * math.sin(a))
+        out.append((q, math.atan2(centre[1] - q[1], centre[0] - q[0])))
+    return out
+
+
+def _drive(start, goal, members, room, steps=400, bystanders=()):
+    """Closed loop of the rule planner with the group's bubble on the kinematic model,
+    clamped by the walls as the 2D world does. Returns (xy path, wall steps, last plan)."""
+    x, y, theta = start[0], start[1], math.atan2(goal[1] - start[1], goal[0] - start[0])
+    v = 0.0
+    bubble = make_bubble([(i, q) for i, q in enumerate(members)], P)
+    peds = [(i, q[0], q[1], ENV.r_ped_m, 0.0, 0.0) for i, q in enumerate(members)]
+    peds += [(100 + j, b[0], b[1], ENV.r_ped_m, 0.0, 0.0) for j, b in enumerate(bystanders)]
+    path, wall, plan = [(x, y)], 0, None
+    for _ in range(steps):
+        if math.dist((x, y), goal) < ENV.goal_tolerance_m:
+            break
+        plan = rule_plan(x, y, theta, goal, peds, {}, [bubble], True, P, room)
+        cmd = pure_pursuit(x, y, theta, v, plan.waypoint, plan.v_ref, P.pursuit)
+        x, y, theta, v, _ = unicycle_step(
+            x, y, theta, v, cmd.a, cmd.omega, ENV.dt_s, ENV.v_max_mps, ENV.omega_max_radps
+        )
+        x, y, touched = clamp_to_room(x, y, ENV.r_wc_m, room[0], room[1])
+        wall += touched
+        path.append((x, y))
+    return np.array(path), wall, plan, bubble
+
+
+def _inside_bubble_steps(path, bubble):
+    return int(np.sum(np.linalg.norm(path - np.asarray(bubble.centre), axis=1) < bubble.radius_m))
+
+
+# --------------------------------------------------------------------- room-aware detour
+@pytest.mark.parametrize("wall", ["west", "east", "south", "north"])
+def test_pair_by_a_wall_is_passed_on_the_side_with_room(wall):
+    """A pair 0.2 m (body) from a wall, the chair starting on the wall's side of the way:
+    it passes on the far side, never inside the bubble, never touching the wall."""
+    room = (10.0, 10.0)
+    # Built for a way going north past a west wall, then rotated onto each wall.
+    members = [(0.5, 5.0), (3.5, 5.0)]
+    start, goal = (1.5, 1.0), (1.5, 9.0)
+    turn = {"west": 0, "south": 3, "east": 2, "north": 1}[wall]
+
+    def rot(q):  # quarter turns counter-clockwise about the room centre
+        x, y = q
+        for _ in range(turn):
+            x, y = 10.0 - y, x
+        return (x, y)
+
+    members, start, goal = [rot(q) for q in members], rot(start), rot(goal)
+    path, wall_steps, _, bubble = _drive(start, goal, members, room)
+    assert math.dist(path[-1], goal) < ENV.goal_tolerance_m
+    assert _inside_bubble_steps(path, bubble) == 0
+    assert wall_steps == 0
+    lo = ENV.r_wc_m + PL.wall_margin_m - 1e-6
+    assert path.min() >= lo - 0.05 and path.max() <= 10.0 - lo + 0.05
+
+
+def test_default_side_kept_when_it_has_room():
+    """Open room: the paper's side (the one the chair is on) is kept, at the full circle."""
+    b = make_bubble([(0, (3.7, 5.0)), (1, (6.7, 5.0))], P)  # centre 0.2 m right of x = 5
+    plan = plan_detour((5.0, 1.0), (5.0, 9.0), [b], P, (10.0, 10.0))
+    assert plan is not None and plan.mode == "around"
+    assert plan.waypoint[0] < 5.0  # chair is left of the centre: passes left
+    assert plan.radius_m == pytest.approx(avoid_radius(b, P))
+
+
+def test_waypoint_stays_inside_the_room():
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        room = (rng.uniform(4, 12), rng.uniform(4, 12))
+        c = (rng.uniform(1, room[0] - 1), rng.uniform(1, room[1] - 1))
+        half = rng.uniform(0.6, 1.6)
+        a = rng.uniform(0, math.pi)
+        b = make_bubble(
+            [
+                (0, (c[0] + half * math.cos(a), c[1] + half * math.sin(a))),
+                (1, (c[0] - half * math.cos(a), c[1] - half * math.sin(a))),
+            ],
+            P,
+        )
+        p = (rng.uniform(0.5, room[0] - 0.5), rng.uniform(0.5, room[1] - 0.5))
+        g = (rng.uniform(0.5, room[0] - 0.5), rng.uniform(0.5, room[1] - 0.5))
+        plan = plan_detour(p, g, [b], P, room)
+        if plan is None:
+            continue
+        lo = ENV.r_wc_m + PL.wall_margin_m
+        assert lo - 1e-9 <= plan.waypoint[0] <= room[0] - lo + 1e-9
+        assert lo - 1e-9 <= plan.waypoint[1] <= room[1] - lo + 1e-9
+
+
+def test_generated_rooms_groups_by_walls_any_size():
+    """Random rooms, groups of 2-5 turned at random and pushed towards a random wall (either
+    side of the way), start and goal on the way past them: whenever a lane exists on some
+    side (checked independently of the planner), the chair reaches the goal without
+    entering the bubble or touching a wall."""
+    rng = np.random.default_rng(13)
+    tried = reached = 0
+    for _ in range(40):
+        n = int(rng.integers(2, 6))
+        radius = rng.uniform(0.8, 1.6) if n > 2 else rng.uniform(1.2, 1.9)
+        width = rng.uniform(6.0, 11.0)
+        room = (width, 10.0)
+        flip = rng.random() < 0.5
+        gap = rng.uniform(0.1, 1.2)  # member body to wall
+        cx = radius + ENV.r_ped_m + gap
+        cx = width - cx if flip else cx
+        centre = (cx, rng.uniform(4.0, 6.0))
+        members = [q for q, _ in _circle(centre, n, radius, rng.uniform(0, 2 * math.pi))]
+        if min(q[0] for q in members) < ENV.r_ped_m or max(q[0] for q in members) > width - 0.3:
+            continue
+        lane_x = (cx + radius + ENV.r_ped_m + gap) if not flip else (cx - radius - 0.3 - gap)
+        sx = min(max(lane_x + rng.uniform(-1.0, 1.0), 0.6), width - 0.6)
+        start, goal = (sx, 1.0), (min(max(sx + rng.uniform(-0.5, 0.5), 0.6), width - 0.6), 9.0)
+        b = make_bubble(list(enumerate(members)), P)
+        free_side = width - (cx + avoid_radius(b, P)) if not flip else cx - avoid_radius(b, P)
+        if free_side < ENV.r_wc_m + PL.wall_margin_m + 0.05:
+            continue  # no lane at the full circle on the open side: not this test's case
+        tried += 1
+        path, wall_steps, plan, bubble = _drive(start, goal, members, room, steps=500)
+        assert _inside_bubble_steps(path, bubble) == 0, (n, room, centre, start)
+        assert wall_steps == 0, (n, room, centre, start)
+        reached += math.dist(path[-1], goal) < ENV.goal_tolerance_m
+    assert tried >= 20
+    assert reached == tried
+
+
+def test_goal_inside_the_avoidance_circle_pass_then_turn_in():
+    """Wide pair (3.8 m apart), goal 3.0 m behind its centre: inside the avoidance circle
+    (3.35 m), outside the bubble (2.5 m). The chair goes round and turns in."""
+    members = [(3.1, 5.5), (6.9, 5.5)]
+    goal = (5.0, 8.5)
+    b = make_bubble(list(enumerate(members)), P)
+    assert b.radius_m < math.dist(goal, b.centre) < avoid_radius(b, P)
+    path, wall_steps, plan, bubble = _drive((5.0, 1.0), goal, members, (10.0, 10.0))
+    assert math.dist(path[-1], goal) < ENV.goal_tolerance_m
+    assert _inside_bubble_steps(path, bubble) == 0
+    assert wall_steps == 0
+
+
+def test_goal_inside_the_bubble_stops_short_and_says_why():
+    members = [(3.5, 6.0), (6.5, 6.0)]
+    goal = (5.0, 6.8)  # inside the bubble (radius 2.1 m)
+    path, _, plan, bubble = _drive((5.0, 1.0), goal, members, (10.0, 10.0), steps=300)
+    assert _inside_bubble_steps(path, bubble) == 0
+    assert plan is not None and plan.v_ref == 0.0
+    assert plan.detour_plan is not None and plan.detour_plan.mode == "stop_short"
+    assert "inside the social bubble" in plan.reason
+    assert math.dist(path[-1], goal) > ENV.goal_tolerance_m  # it did not go in
+
+
+def test_no_room_on_either_side_waits_before_the_group():
+    """A 4 m corridor with a pair standing across it: no side has room, the chair holds
+    before the group instead of cutting through it."""
+    room = (4.0, 10.0)
+    members = [(0.8, 5.0), (3.2, 5.0)]
+    path, wall_steps, plan, bubble = _drive((2.0, 1.0), (2.0, 9.0), members, room, steps=200)
+    assert _inside_bubble_steps(path, bubble) == 0
+    assert plan is not None and plan.detour_plan is not None
+    assert plan.detour_plan.mode == "blocked" and plan.v_ref == 0.0
+    assert "no room on either side" in plan.reason
+
+
+def test_bystander_closes_a_side():
+    """A still bystander standing in the lane on the chair's side sends it round the other
+    side (both sides are otherwise open)."""
+    members = [(3.7, 5.0), (6.7, 5.0)]  # centre x = 5.2: the chair (x = 5) would pass left
+    b = make_bubble(list(enumerate(members)), P)
+    r = avoid_radius(b, P)
+    bystander = (5.2 - r, 5.0)
+    plan = plan_detour((5.0, 1.0), (5.0, 9.0), [b], P, (10.0, 10.0), ((*bystander, 0.3),))
+    assert plan is not None and plan.waypoint[0] > 5.0
+
+
+# ------------------------------------------------------------------ rollouts and walls
+def test_rollout_counts_wall_contact_as_collision():
+    wc = WheelchairState(0.6, 5.0, math.pi, 1.5)  # 0.2 m from the west wall, driving at it
+    obs = Observation(0, 0.0, wc, (), (0.5, 9.0), 10.0, 10.0)
+    scored = rollout_hypothesis(obs, Hypothesis.make({}), [], [], P)
+    assert scored.n_coll > 0 and scored.s_total < 0
+    free = Observation(0, 0.0, WheelchairState(5.0, 2.0, math.pi / 2, 1.0), (), (5.0, 8.0), 10, 10)
+    assert rollout_hypothesis(free, Hypothesis.make({}), [], [], P).n_coll == 0
+
+
+# ------------------------------------------------------------------- stuck and recovery
+def test_stuck_flags_and_monitor_agree():
+    rec = RecoveryParams()
+    rng = np.random.default_rng(0)
+    xs = np.concatenate([np.linspace(1, 4, 60), np.full(80, 4.0) + rng.normal(0, 0.005, 80)])
+    ys = np.full_like(xs, 2.0)
+    flags = stuck_flags(xs, ys, (9.0, 9.0), rec, 0.1, 0.5)
+    assert not flags[:100].any() or flags[:100].argmax() >= 50
+    assert flags[-1] and flags.sum() > 0
+    mon = ProgressMonitor(rec, 0.1, 0.5)
+    online = np.array([mon.update((x, y), (9.0, 9.0)) for x, y in zip(xs, ys, strict=True)])
+    np.testing.assert_array_equal(online, flags)
+    # at the goal it is not stuck
+    assert not stuck_flags(xs, ys, (4.0, 2.0), rec, 0.1, 0.5).any()
+
+
+def test_back_off_points_away_from_the_wall():
+    wc = WheelchairState(0.45, 5.0, math.pi, 0.0)
+    obs = Observation(0, 0.0, wc, (), (0.5, 9.0), 10.0, 10.0)
+    heading, length = back_off_heading(obs, P)
+    assert math.cos(heading) > 0.5 and length >= P.recovery.back_off_m
+
+
+class _Frozen:
+    """A method that never moves (a chair wedged for good)."""
+
+    name = "frozen"
+
+    def __init__(self, params):
+        self.recovery = BackOff(params, params.recovery.saatt)
+
+    def reset(self, layout, rng):
+        self.recovery.reset()
+
+    def act(self, obs):
+        backing = self.recovery.step(obs)
+        cmd = backing[0] if backing else Command(0.0, 0.0)
+        return cmd, Decision(obs.step, self.name, cmd, obs.goal, 0.0)
+
+
+def test_episode_records_stuck_and_recovery_moves_the_chair():
+    params = Params(env=ENV.__class__(max_steps=150))
+    layout = Layout("t", 0, 10.0, 10.0, (5.0, 2.0, math.pi / 2), (5.0, 8.0))
+    frozen = _Frozen(Params(env=params.env, recovery=RecoveryParams(saatt=False)))
+    res = run_episode(World2D(params.env), frozen, layout, params)
+    assert res.failure_reason == "stuck"
+    assert res.extras["stuck_steps"] == 150 - 50 + 1
+    assert res.extras["recoveries"] == 0
+    trying = _Frozen(params)
+    res = run_episode(World2D(params.env), trying, layout, params)
+    assert res.extras["recoveries"] >= 1
+    assert np.hypot(np.diff(res.trajectory.x), np.diff(res.trajectory.y)).sum() > 0.5
+
+
+def test_astar_and_sfm_keep_the_paper_behaviour_by_default():
+    from saatt_mj.nav.astar import AStarMethod
+    from saatt_mj.nav.sfm import SFMMethod
+
+    assert not AStarMethod(P).recovery.enabled and not SFMMethod(P).recovery.enabled
+    on = Params(recovery=RecoveryParams(astar=True, sfm=True))
+    assert AStarMethod(on).recovery.enabled and SFMMethod(on).recovery.enabled
+
+
+# ----------------------------------------------------------------- heuristic's grouping
+def _peds(specs):
+    return tuple(
+        PedestrianState(i, q[0], q[1], v[0], v[1], 0.3, yaw) for i, (q, yaw, v) in enumerate(specs)
+    )
+
+
+def _obs(peds):
+    return Observation(0, 0.0, WheelchairState(5.0, 1.0, math.pi / 2, 0.0), peds, (5, 9), 10, 10)
+
+
+@pytest.mark.parametrize("n", [2, 3, 4, 5])
+def test_circles_of_any_size_are_groups(n):
+    rng = np.random.default_rng(n)
+    for _ in range(10):
+        radius = rng.uniform(0.8, 1.5) if n > 2 else rng.uniform(1.0, 2.05)
+        members = _circle((5.0, 5.0), n, radius, rng.uniform(0, 2 * math.pi))
+        peds = _peds([(q, yaw, (0.0, 0.0)) for q, yaw in members])
+        assert facing_groups(_obs(peds), PL) == [list(range(n))]
+
+
+def test_not_groups_back_to_back_too_far_walking_or_looking_away():
+    pair = _circle((5.0, 5.0), 2, 1.5)
+    back = _peds([(q, yaw + math.pi, (0.0, 0.0)) for q, yaw in pair])
+    assert facing_groups(_obs(back), PL) == []
+    far = _peds([(q, yaw, (0.0, 0.0)) for q, yaw in _circle((5.0, 5.0), 2, 2.3)])  # 4.6 m
+    assert facing_groups(_obs(far), PL) == []
+    walking = _peds([(q, yaw, (0.8, 0.0)) for q, yaw in pair])
+    assert facing_groups(_obs(walking), PL) == []
+    # a bystander beside a trio, facing away from it, is not a member
+    trio = _circle((5.0, 5.0), 3, 1.0)
+    peds = _peds([(q, yaw, (0.0, 0.0)) for q, yaw in trio] + [((7.0, 5.0), 0.0, (0.0, 0.0))])
+    assert facing_groups(_obs(peds), PL) == [[0, 1, 2]]
+
+
+def test_wide_pair_grouped_by_the_heuristic_source():
+    """3.3-4.0 m apart facing each other: grouped (the fixed 3.6 m used to miss them)."""
+    for half in (1.65, 1.8, 2.0):
+        peds = _peds([(q, yaw, (0.0, 0.0)) for q, yaw in _circle((5.0, 5.0), 2, half)])
+        obs = _obs(peds)
+        h = HeuristicSource(PL).base_hypothesis(Scene(obs=obs, history=(obs,)))
+        assert h.groups == ((0, 1),)
+
+
+# ------------------------------------------------------------------ groups in scenarios
+def _write(tmp_path: Path, body: str) -> Path:
+    path = tmp_path / "g.toml"
+    path.write_text(
+        'name = "g"\n[room]\nwidth_m = 10.0\nheight_m = 10.0\n'
+        "[start]\nx = 5.0\ny = 1.0\n[goal]\nx = 5.0\ny = 9.0\n" + body
+    )
+    return path
+
+
+@pytest.mark.parametrize("n", [2, 3, 4, 5])
+def test_conversing_group_of_any_size_faces_its_centre_in_the_2d_world(tmp_path, n):
+    spec = load(
+        _write(
+            tmp_path,
+            f'[[pedestrians]]\nkind = "conversing_group"\nsize = {n}\nalong = 0.5\n'
+            "circle_radius_m = 1.2\nrotation_deg = [0, 360]\n",
+        )
+    )
+    layout = spec.sample(4)
+    assert layout.groups == (tuple(range(n)),)
+    obs = World2D(ENV).reset(layout)
+    centre = np.mean([[p.x, p.y] for p in obs.pedestrians], axis=0)
+    for p in obs.pedestrians:
+        assert math.dist((p.x, p.y), centre) == pytest.approx(1.2)
+        to_c = math.atan2(centre[1] - p.y, centre[0] - p.x)
+        assert abs(math.remainder(p.yaw - to_c, 2 * math.pi)) < 1e-6
+    assert facing_groups(obs, PL) == [list(range(n))]
+
+
+def test_walking_group_side_by_side(tmp_path):
+    spec = load(
+        _write(
+            tmp_path,
+            '[[pedestrians]]\nkind = "walking_group"\nsize = 3\nspacing_m = 0.8\n'
+            "waypoints = [[1.0, 6.0], [9.0, 6.0]]\nspeed_mps = 1.0\n",
+        )
+    )
+    layout = spec.sample(0)
+    assert layout.groups == ((0, 1, 2),)
+    ys = sorted(p.waypoints[0][1] for p in layout.pedestrians)
+    assert ys == pytest.approx([5.2, 6.0, 6.8])
+    world = World2D(ENV)
+    world.reset(layout)
+    obs = world.step(Command(0.0, 0.0))
+    obs = world.step(Command(0.0, 0.0))
+    assert all(p.vx == pytest.approx(1.0) for p in obs.pedestrians)
+    assert facing_groups(obs, PL) == []  # a walking group is no conversation
+
+
+@pytest.mark.parametrize(
+    "body, field",
+    [
+        ('kind = "conversing_group"\nsize = 6\nalong = 0.5\ncircle_radius_m = 1.5\n', "size"),
+        ('kind = "conversing_group"\nsize = 2.5\nalong = 0.5\ncircle_radius_m = 1.5\n', "size"),
+        ('kind = "conversing_group"\nsize = 3\nalong = 0.5\n', "circle_radius_m"),
+        ('kind = "walking_group"\nsize = 2\nwaypoints = [[1, 5], [9, 5]]\n', "spacing_m"),
+        ('kind = "conversing_group"\nsize = 5\nalong = 0.5\ncircle_radius_m = 0.35\n', "overlap"),
+    ],
+)
+def test_group_errors_name_the_field(tmp_path, body, field):
+    with pytest.raises(ScenarioError, match=field):
+        load(_write(tmp_path, "[[pedestrians]]\n" + body))
+
+
+def test_conversing_group_in_the_mujoco_world(tmp_path):
+    """Five people in a circle build, stand and face their centre in the physics world."""
+    pytest.importorskip("mujoco")
+    from saatt_mj.worlds import make_mujoco
+
+    spec = load(
+        _write(
+            tmp_path,
+            '[[pedestrians]]\nkind = "conversing_group"\nsize = 5\nalong = 0.5\n'
+            "circle_radius_m = 1.3\n",
+        )
+    )
+    layout = spec.sample(0)
+    world = make_mujoco(P)
+    try:
+        obs = world.reset(layout)
+        for _ in range(3):
+            obs = world.step(Command(0.0, 0.0))
+    finally:
+        world.close()
+    assert len(obs.pedestrians) == 5
+    centre = np.mean([[p.x, p.y] for p in obs.pedestrians], axis=0)
+    for p in obs.pedestrians:
+        to_c = math.atan2(centre[1] - p.y, centre[0] - p.x)
+        assert abs(math.remainder(p.yaw - to_c, 2 * math.pi)) < 0.05
+    assert facing_groups(obs, PL) == [[0, 1, 2, 3, 4]]
