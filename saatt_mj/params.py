@@ -184,7 +184,11 @@ def _replace_from_dict(obj: Any, values: dict[str, Any], where: str) -> Any:
             if not isinstance(value, dict):
                 raise ConfigError(f"parameter {where}{key} must be a table")
             changes[key] = _replace_from_dict(current, value, f"{where}{key}.")
-        elif isinstance(current, bool) or not isinstance(current, (int, float)):
+        elif isinstance(current, bool):
+            if not isinstance(value, bool):
+                raise ConfigError(f"parameter {where}{key} must be true or false, got {value!r}")
+            changes[key] = value
+        elif not isinstance(current, (int, float)):
             changes[key] = value
         else:
             if not isinstance(value, (int, float)) or isinstance(value, bool):

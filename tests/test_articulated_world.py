@@ -36,7 +36,8 @@ def test_articulated_pedestrians_run_a_crowd_episode_without_failure():
     world = make_world("mujoco", params)
     layout = load("D_crowd").sample(0)
     result = run_episode(world, make_method("astar", params), layout, params)
-    assert result.failure_reason == ""
+    # no physics failure: the 60-step episode ends at the step limit (issue 13's reasons)
+    assert result.failure_reason in ("", "timeout", "stuck")
     assert len(result.trajectory.t) == 61
     # the posed bodies are really in the physics: segments of every person are above the floor
     physics = world.physics

@@ -426,3 +426,41 @@ def test_conversing_group_in_the_mujoco_world(tmp_path):
         to_c = math.atan2(centre[1] - p.y, centre[0] - p.x)
         assert abs(math.remainder(p.yaw - to_c, 2 * math.pi)) < 0.05
     assert facing_groups(obs, PL) == [[0, 1, 2, 3, 4]]
+
+
+def test_recovery_and_grouping_parameters_from_a_params_table():
+    from saatt_mj.errors import ConfigError
+    from saatt_mj.nav.saatt import SAATTMethod
+    from saatt_mj.params import params_from_dict
+
+    params = params_from_dict({"recovery": {"astar": True}, "planner": {"group_facing_deg": 20}})
+    assert params.recovery.astar
+    source = HeuristicSource()
+    SAATTMethod(params, source)
+    assert source.planner.group_facing_deg == 20
+    with pytest.raises(ConfigError, match="recovery.sfm"):
+        params_from_dict({"recovery": {"sfm": "yes"}})
+
+
+def test_articulated_trio_faces_its_centre(tmp_path):
+    """The mink poser turns each trio member's measured torso to the group centre."""
+    pytest.importorskip("mink")
+    from saatt_mj.pedestrians import PedestrianPoser
+    from saatt_mj.scenarios.motion import PedestrianMotion
+
+    spec = load(
+        _write(
+            tmp_path,
+            '[[pedestrians]]\nkind = "conversing_group"\nsize = 3\nalong = 0.5\n'
+            "circle_radius_m = 1.1\nrotation_deg = 40\n",
+        )
+    )
+    layout = spec.sample(0)
+    motions = [PedestrianMotion(p) for p in layout.pedestrians]
+    poser = PedestrianPoser()
+    for _ in range(10):
+        poses = poser.step(0.1, motions, layout.groups)
+    centre = np.mean([m.position for m in motions], axis=0)
+    for m, pose in zip(motions, poses, strict=True):
+        to_c = math.atan2(centre[1] - m.position[1], centre[0] - m.position[0])
+        assert abs(math.degrees(math.remainder(pose.body_yaw - to_c, 2 * math.pi))) < 10.0

@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from saatt_mj.hypotheses.base import GenerationResult, Scene
-from saatt_mj.params import PlannerParams
+from saatt_mj.params import Params, PlannerParams
 from saatt_mj.types import INTENTS, Hypothesis, Observation
 
 TREND_MPS = 0.1
@@ -146,6 +146,10 @@ class HeuristicSource:
 
     def __init__(self, planner: PlannerParams | None = None) -> None:
         self.planner = planner or PlannerParams()
+
+    def use_params(self, params: Params) -> None:
+        """Read the run's planner parameters (still speed, grouping) instead of Table II's."""
+        self.planner = params.planner
 
     def base_hypothesis(self, scene: Scene) -> Hypothesis:
         intents = {}

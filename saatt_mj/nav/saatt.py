@@ -105,6 +105,9 @@ class SAATTMethod:
     def __init__(self, params: Params, source: HypothesisSource) -> None:
         self.params = params
         self.source = source
+        use_params = getattr(source, "use_params", None)
+        if use_params is not None:  # e.g. the heuristic's grouping parameters
+            use_params(params)
         self._rng = np.random.default_rng(0)
         self._seed = 0
         self.recovery = BackOff(params, params.recovery.saatt)
