@@ -464,3 +464,13 @@ def test_articulated_trio_faces_its_centre(tmp_path):
     for m, pose in zip(motions, poses, strict=True):
         to_c = math.atan2(centre[1] - m.position[1], centre[0] - m.position[0])
         assert abs(math.degrees(math.remainder(pose.body_yaw - to_c, 2 * math.pi))) < 10.0
+
+
+def test_short_arc_near_the_exit_keeps_the_full_circle():
+    """Near its exit tangent point the arc holds no tabulated bearing: the circle stays the
+    full avoidance circle (it once came out infinite and bent the chair outwards)."""
+    b = make_bubble([(0, (3.58, 5.247)), (1, (6.656, 4.71))], P)
+    plan = plan_detour((2.9678, 7.2266), (5.64, 8.525), [b], P, (10.0, 10.0))
+    assert plan is not None and plan.radius_m == pytest.approx(avoid_radius(b, P))
+    no_room = plan_detour((2.9678, 7.2266), (5.64, 8.525), [b], P)
+    assert no_room is not None and no_room.waypoint == pytest.approx(plan.waypoint)

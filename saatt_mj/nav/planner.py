@@ -386,6 +386,7 @@ def _route(
             radius, span = r_full, ((phi_to - phi_from) * orbit) % (2.0 * math.pi)
         else:
             radius, span = _arc_radius(table, phi_from % (2.0 * math.pi), phi_to, orbit)
+            radius = min(radius, r_full)  # no bearing within a short arc: the full circle
         options.append((orbit, radius, span))
     if mode == "around" and options[0][1] >= r_full - 1e-9:
         chosen = options[0]
