@@ -20,7 +20,7 @@ import numpy as np
 
 from saatt_mj.errors import SaattError
 from saatt_mj.metrics import compute_metrics
-from saatt_mj.metrics.reading import reading_scores
+from saatt_mj.metrics.reading import episode_reading, reacting_now
 from saatt_mj.params import Params
 from saatt_mj.types import Decision, Layout, Method, Observation, Trajectory, World
 
@@ -155,6 +155,7 @@ def run_episode(
     if observer is not None:
         observer.on_reset(layout, obs, world)
     observations = [obs]
+    reacting = [reacting_now(world)]  # ground truth for the reading metrics, per step
     decisions: list[Decision] = []
     commands: list[tuple[float, float]] = []
     failure = ""
@@ -171,6 +172,7 @@ def run_episode(
         decisions.append(decision)
         commands.append((command.a, command.omega))
         observations.append(obs)
+        reacting.append(reacting_now(world))
         if observer is not None:
             observer.on_step(obs, decision, world)
         reason = world.failure_reason()
@@ -185,11 +187,9 @@ def run_episode(
     method_extras = getattr(method, "episode_extras", None)
     if method_extras is not None:
         extras.update(method_extras())
-        extras.update(
-            reading_scores(
-                (d.to_dict(with_scores=False) for d in decisions),
-                {p.id: p.behaviour for p in layout.pedestrians},  # true intents
-                layout.groups,
+        extras.update(  # against the layout's true intents and groups
+            episode_reading(
+                [d.to_dict() for d in decisions], layout, observations, reacting, env.dt_s
             )
         )
     result = EpisodeResult(

@@ -53,3 +53,104 @@ def test_needless_detours_count_onsets_around_non_groups():
 def test_undefined_scores_are_nan():
     scores = reading_scores([], {}, [])
     assert all(math.isnan(v) for v in scores.values())
+
+
+# ----------------------------------------------------------------- issue 12 figures
+from saatt_mj.metrics.reading import (  # noqa: E402
+    call_figures,
+    faithful_share,
+    reacting_accuracy,
+    reaction_onsets,
+)
+
+
+def _dec(step, intents, called=False, hyps=None, rationale="", source="heuristic"):
+    d = {"step": step, "llm_called": called, "plan": {"chosen_intents": intents}}
+    if called:
+        d["llm"] = {"source": source}
+        d["hypotheses"] = hyps or []
+        d["plan"]["chosen_rationale"] = rationale
+    return d
+
+
+def test_reaction_onsets_and_missing_data():
+    assert reaction_onsets([frozenset(), {1}, set(), {1, 0}]) == {1: 1, 0: 3}
+    assert reaction_onsets([frozenset(), None]) is None
+
+
+def test_intent_accuracy_reacting_counts_only_decisions_after_a_reaction():
+    truth = {0: "yield", 1: "constant_velocity"}
+    rows = [
+        _dec(0, {"0": "constant_velocity", "1": "constant_velocity"}),  # before: left out
+        _dec(1, {"0": "constant_velocity", "1": "constant_velocity"}),
+        _dec(2, {"0": "yield", "1": "constant_velocity"}),
+        _dec(3, {"0": "yield", "1": "rush"}),
+    ]
+    assert reacting_accuracy(rows, truth, {0: 1}) == 1 / 3
+    assert math.isnan(reacting_accuracy(rows, truth, {}))  # nobody reacted
+    assert math.isnan(reacting_accuracy(rows, truth, None))  # the world did not say
+
+
+def test_intent_accuracy_reacting_leaves_out_a_reactive_person_not_yet_reacting():
+    truth = {0: "yield", 1: "rush"}
+    rows = [_dec(5, {"0": "yield", "1": "constant_velocity"})]
+    assert reacting_accuracy(rows, truth, {0: 2}) == 1.0  # P1 looks steady until step 9
+    assert reacting_accuracy(rows, truth, {0: 2, 1: 4}) == 0.0
+
+
+def test_coverage_and_distinct_hypotheses_per_call():
+    truth = {0: "rush"}
+    h = lambda i, g=(): {"intents": {"0": i}, "groups": [list(x) for x in g]}  # noqa: E731
+    rows = [
+        _dec(0, {"0": "rush"}, True, [h("rush"), h("rush"), h("yield")]),
+        _dec(1, {"0": "rush"}),  # not a call
+        _dec(2, {"0": "yield"}, True, [h("yield"), h("yield", [(0, 1)])]),
+        _dec(3, {}, True, [], source="none"),  # nobody visible: the source was not called
+    ]
+    figs = call_figures(rows, truth)
+    assert figs["hypothesis_coverage"] == 0.5
+    assert figs["distinct_hypotheses"] == 2.0  # {rush, yield}; {yield, yield+group}
+    nan = call_figures([_dec(0, {})], truth)
+    assert math.isnan(nan["hypothesis_coverage"]) and math.isnan(nan["distinct_hypotheses"])
+
+
+def test_rationale_faithful_share_checks_each_call_against_its_own_scene():
+    from saatt_mj.types import Observation, PedestrianState, WheelchairState
+
+    wc = WheelchairState(5.0, 1.0, 1.57, 0.5)
+    obs = [
+        Observation(k, k * 0.1, wc, (PedestrianState(0, 8.0, 5.0, -1.0, 0.0),), (5, 9), 10, 10)
+        for k in range(3)
+    ]
+    rows = [
+        _dec(0, {"0": "constant_velocity"}, True, rationale="P0 walks on steadily."),
+        _dec(1, {"0": "constant_velocity"}),
+        _dec(2, {"0": "constant_velocity"}, True, rationale="P0 and P1 stand back to back."),
+    ]
+    assert faithful_share(rows, obs) == 0.5
+    assert math.isnan(faithful_share(rows, []))
+
+
+def test_worlds_expose_who_reacts_and_the_episode_scores_it():
+    from saatt_mj import scenarios
+    from saatt_mj.episode import run_episode
+    from saatt_mj.hypotheses import make_source
+    from saatt_mj.nav import make_method
+    from saatt_mj.params import Params
+    from saatt_mj.world2d import World2D
+
+    params = Params()
+    layout = scenarios.load("C_yield").sample(0)
+    world = World2D(params.env)
+    assert world.pedestrians_reacting() == frozenset()
+    method = make_method("saatt", params, make_source("oracle"))
+    result = run_episode(world, method, layout, params)
+    ex = result.extras
+    assert ex["intent_accuracy_reacting"] == 1.0  # the oracle knows the yielder
+    assert ex["hypothesis_coverage"] == 1.0 and ex["distinct_hypotheses"] == 1.0
+    assert ex["rationale_faithful"] == 1.0  # "oracle" states nothing false
+    method = make_method("saatt", params, make_source("heuristic"))
+    result = run_episode(World2D(params.env), method, layout, params)
+    ex = result.extras
+    assert 0.0 <= ex["intent_accuracy_reacting"] <= 1.0  # the yielder did react
+    assert ex["distinct_hypotheses"] > 1.0  # the heuristic perturbs its base reading

@@ -7,14 +7,23 @@ decision logs can be scored too.
 * ``group_precision``: named groups that are true groups / named groups (over decisions).
 * ``group_recall``: true groups named / true groups (over decisions).
 * ``needless_detours``: detours started around people who are not a true group.
-NaN where undefined (no decisions, no named groups, no true groups).
+* ``intent_accuracy_reacting`` (:func:`reacting_accuracy`): intent accuracy over the
+  decisions taken once a reactive pedestrian (yield or rush) has started reacting.
+* ``hypothesis_coverage``, ``distinct_hypotheses`` (per source call) and
+  ``rationale_faithful`` (share of calls whose chosen rationale is faithful to the
+  scene, :mod:`saatt_mj.metrics.faithful`): see :func:`episode_reading`.
+NaN where undefined (no decisions, no named groups, no true groups, no reaction, no calls).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
+
+from saatt_mj.types import Layout, Observation
+
+HISTORY_STEPS = 30  # observations before a call the checker's scene holds (SAATT's 3 s)
 
 
 def reading_scores(
@@ -60,3 +69,156 @@ def reading_scores(
         "group_recall": true_named / true_total if true_total else math.nan,
         "needless_detours": float(needless) if seen else math.nan,
     }
+
+
+def reacting_now(world: Any) -> frozenset[int] | None:
+    """Ids of the world's pedestrians reacting to the chair now (ground truth, from
+    ``PedestrianMotion.reacting``), or None if the world does not say."""
+    fn = getattr(world, "pedestrians_reacting", None)
+    return frozenset(fn()) if callable(fn) else None
+
+
+def reaction_onsets(reacting: Sequence[Iterable[int] | None]) -> dict[int, int] | None:
+    """First step (index into ``reacting``, one entry per observation) at which each
+    pedestrian reacted; None when the world gave no reaction data."""
+    if not reacting or any(r is None for r in reacting):
+        return None
+    onset: dict[int, int] = {}
+    for step, ids in enumerate(reacting):
+        for i in ids or ():
+            onset.setdefault(int(i), step)
+    return onset
+
+
+def reacting_accuracy(
+    decisions: Iterable[Mapping[str, Any]],
+    true_intents: Mapping[int, str],
+    onsets: Mapping[int, int] | None,
+) -> float:
+    """``intent_accuracy_reacting``: over the decisions at or after the first step at
+    which a reactive pedestrian reacted, the share whose chosen hypothesis gives every
+    pedestrian whose intent can be seen by then its true intent: the constant-velocity
+    ones and the reactive ones that have started reacting (a yielder that has not yet
+    reacted looks like a steady walker, so it is left out until it does). NaN when no
+    pedestrian reacted or ``onsets`` is None."""
+    if not onsets:
+        return math.nan
+    first = min(onsets.values())
+    n = correct = 0
+    for d in decisions:
+        plan = d.get("plan") or {}
+        if "chosen_intents" not in plan or int(d.get("step", -1)) < first:
+            continue
+        step = int(d["step"])
+        intents = {int(k): v for k, v in plan["chosen_intents"].items()}
+        n += 1
+        correct += all(
+            intents.get(pid, "constant_velocity") == truth
+            for pid, truth in true_intents.items()
+            if truth == "constant_velocity" or onsets.get(pid, math.inf) <= step
+        )
+    return correct / n if n else math.nan
+
+
+def _calls(decisions: Iterable[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
+    """The decisions at which the hypothesis source was called (not: nobody visible)."""
+    out = []
+    for d in decisions:
+        rec = d.get("llm")
+        if not d.get("llm_called") or not isinstance(rec, Mapping):
+            continue
+        if rec.get("source") == "none":
+            continue
+        out.append(d)
+    return out
+
+
+def _call_hypotheses(d: Mapping[str, Any]) -> list[Mapping[str, Any]]:
+    """A call's hypotheses: the scored list, else the source record's distinct list."""
+    hyps = d.get("hypotheses")
+    if not hyps:
+        hyps = (d.get("llm") or {}).get("hypotheses") or []
+    return [h for h in hyps if isinstance(h, Mapping)]
+
+
+def call_figures(
+    decisions: Iterable[Mapping[str, Any]], true_intents: Mapping[int, str]
+) -> dict[str, float]:
+    """``hypothesis_coverage``: share of source calls with at least one hypothesis giving
+    every pedestrian it names its true intent; ``distinct_hypotheses``: mean number of
+    distinct (intents, groups) among a call's hypotheses. NaN without calls."""
+    n = covered = distinct = 0
+    for d in _calls(decisions):
+        hyps = _call_hypotheses(d)
+        if not hyps:
+            continue
+        n += 1
+        keys = set()
+        hit = False
+        for h in hyps:
+            intents = {int(k): str(v) for k, v in (h.get("intents") or {}).items()}
+            groups = tuple(sorted(tuple(sorted(int(i) for i in g)) for g in h.get("groups") or []))
+            keys.add((tuple(sorted(intents.items())), groups))
+            hit = hit or all(
+                v == true_intents.get(pid, "constant_velocity") for pid, v in intents.items()
+            )
+        covered += hit
+        distinct += len(keys)
+    return {
+        "hypothesis_coverage": covered / n if n else math.nan,
+        "distinct_hypotheses": distinct / n if n else math.nan,
+    }
+
+
+def _chosen_rationale(d: Mapping[str, Any]) -> str:
+    plan = d.get("plan") or {}
+    if isinstance(plan.get("chosen_rationale"), str):
+        return plan["chosen_rationale"]
+    return str(d.get("rationale", "")).split(" -> ")[0]
+
+
+def faithful_share(
+    decisions: Iterable[Mapping[str, Any]],
+    observations: Sequence[Observation],
+    dt_s: float = 0.1,
+) -> float:
+    """``rationale_faithful``: share of source calls whose chosen hypothesis' rationale is
+    faithful to the scene of the call (its observation and the 3 s before it). NaN without
+    calls or observations."""
+    from saatt_mj.hypotheses.base import Scene
+    from saatt_mj.metrics.faithful import is_faithful
+
+    at = {o.step: k for k, o in enumerate(observations)}
+    n = ok = 0
+    for d in _calls(decisions):
+        k = at.get(int(d.get("step", -1)))
+        if k is None:
+            continue
+        history = tuple(observations[max(0, k - HISTORY_STEPS) : k + 1])
+        scene = Scene(obs=observations[k], history=history, dt_s=dt_s)
+        n += 1
+        ok += is_faithful(_chosen_rationale(d), scene)
+    return ok / n if n else math.nan
+
+
+def episode_reading(
+    decisions: Sequence[Mapping[str, Any]],
+    layout: Layout,
+    observations: Sequence[Observation],
+    reacting: Sequence[Iterable[int] | None] | None = None,
+    dt_s: float = 0.1,
+) -> dict[str, float]:
+    """Every reading column of one episode of a method with a hypothesis source.
+
+    ``decisions``: ``Decision.to_dict()`` rows (with scores); ``observations``: one per
+    step, index 0 at reset; ``reacting``: per observation, the ids reacting then
+    (:func:`reacting_now`), or None when the world does not say.
+    """
+    truth = {p.id: p.behaviour for p in layout.pedestrians}
+    out = reading_scores(decisions, truth, layout.groups)
+    out["intent_accuracy_reacting"] = reacting_accuracy(
+        decisions, truth, reaction_onsets(reacting) if reacting is not None else None
+    )
+    out.update(call_figures(decisions, truth))
+    out["rationale_faithful"] = faithful_share(decisions, observations, dt_s)
+    return out
