@@ -52,7 +52,8 @@ def test_report_and_table(run_dir):
         assert m.label in md
     tex = (run_dir / "table.tex").read_text()
     assert "\\toprule" in tex and "\\midrule" in tex and "\\bottomrule" in tex
-    assert "\\cellcolor{lightgray}" in tex
+    assert "\\cellcolor{saattgray}" in tex and "\\providecolor" not in tex
+    assert (run_dir / "table_column.tex").is_file()
     assert tex.count("\\\\") >= len(METRICS) + 1
 
 

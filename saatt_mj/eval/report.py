@@ -14,12 +14,22 @@ from saatt_mj.eval.stats import METRICS, analyze, display
 from saatt_mj.eval.store import ERROR_PREFIX, RunStore, as_float, atomic_write_text, write_json
 
 MARK = {"green": "🟩", "red": "🟥", "gray": "⬜", "undefined": "▫️"}
-TEX_COLOR = {
-    "green": "lightgreen",
-    "red": "lightred",
-    "gray": "lightgray",
-    "undefined": "lightgray",
+# Table I's cell colours, defined (not \providecolor'd: xcolor already defines
+# "lightgray" as RGB 191) under names of our own so they cannot clash with a paper's.
+TEX_COLORS_RGB = {
+    "saattgray": (225, 225, 225),
+    "saattgreen": (200, 240, 200),
+    "saattred": (245, 200, 200),
 }
+TEX_COLOR = {
+    "green": "saattgreen",
+    "red": "saattred",
+    "gray": "saattgray",
+    "undefined": "saattgray",
+}
+# The two layouts of table.tex: a two-column paper's full width (table*, IEEE \textwidth
+# 7.16 in) and one column (table, IEEE \columnwidth 3.5 in).
+TEX_WIDTH_IN = {"page": 7.16, "column": 3.5}
 
 
 def _cell_md(cell: dict[str, Any]) -> str:
@@ -166,65 +176,154 @@ def _tex_escape(s: str) -> str:
     )
 
 
-def _tex_ranking(ranking: str) -> str:
+def _tex_breakable(name: str) -> str:
+    """A name that may break after "_" or "-" in a narrow column (long scenario names)."""
+    return _tex_escape(name).replace("\\_", "\\_\\allowbreak{}").replace("-", "-\\allowbreak{}")
+
+
+def _tex_ranking(ranking: str, bold: set[str]) -> str:
+    """A ranking "SAATT, Ablation/SFM, A*" as TeX that may break after "," and "/"; a group
+    holding every ``bold`` method (SAATT tied with its ablation) is set in bold."""
     parts = []
     for group in ranking.split(", "):
         names = group.split("/")
-        text = "/".join(_tex_escape(n) for n in names)
-        if "SAATT" in names and "Ablation" in names:
+        text = "/\\allowbreak{}".join(_tex_escape(n) for n in names)
+        if bold and bold <= set(names):
             text = r"\textbf{" + text + "}"
         parts.append(text)
-    return ", ".join(parts)
+    return ",\\allowbreak{} ".join(parts)
 
 
-def table_tex(stats: dict[str, Any], caption: str) -> str:
+def _tex_bold_methods(stats: dict[str, Any]) -> set[str]:
+    """Display names of the proposed method and its ablation (bold where tied)."""
+    from saatt_mj import registry
+
+    names = {registry.display(m) for m in stats.get("methods", []) if m in ("saatt", "ablation")}
+    return names if len(names) == 2 else set()
+
+
+def table_tex(stats: dict[str, Any], caption: str, layout: str = "page") -> str:
+    """Table I as LaTeX (booktabs, ``xcolor``'s ``\\cellcolor``, ``tabularx``).
+
+    ``layout="page"``: a ``table*`` as wide as a two-column paper's text
+    (``\\textwidth``, 7.16 in in IEEE's templates); ``"column"``: a ``table`` one column
+    wide (``\\columnwidth``, 3.5 in), the categories as row headings. Rankings wrap
+    inside their cells, so the table is exactly the line width at any number of
+    scenarios; needs ``\\usepackage{booktabs,tabularx}`` and ``\\usepackage[table]{xcolor}``.
+    """
+    if layout not in TEX_WIDTH_IN:
+        raise ValueError(f"layout must be one of {sorted(TEX_WIDTH_IN)}, got {layout!r}")
+    page = layout == "page"
     scen = stats["scenarios"]
+    bold = _tex_bold_methods(stats)
+    env = "table*" if page else "table"
+    # 8 pt (page) / 7 pt (column) text; one step smaller when many scenarios share the width
+    many = len(scen) > (5 if page else 3)
+    size = (
+        ("\\scriptsize" if many else "\\footnotesize")
+        if page
+        else ("\\tiny" if many else "\\scriptsize")
+    )
+    ragged = ">{\\raggedright\\arraybackslash}"
+    # fixed label columns, the scenarios share the rest equally (X)
+    if page:
+        spec = f"@{{}}{ragged}p{{0.1\\linewidth}}{ragged}p{{0.25\\linewidth}}" + (
+            f"{ragged}X" * len(scen)
+        )
+    else:
+        spec = f"@{{}}{ragged}p{{0.27\\linewidth}}" + f"{ragged}X" * len(scen)
+    # no @{} on the right: colortbl's fill covers a cell's padding, and the last
+    # column's must lie inside the table (with @{} it would stick out by \tabcolsep)
     lines = [
-        "% Table I style results; needs \\usepackage{booktabs} and \\usepackage[table]{xcolor}.",
-        "\\providecolor{lightgray}{RGB}{225,225,225}",
-        "\\providecolor{lightgreen}{RGB}{200,240,200}",
-        "\\providecolor{lightred}{RGB}{245,200,200}",
-        "\\begin{table*}[ht]",
+        f"% Table I style results ({layout} width: {TEX_WIDTH_IN[layout]} in in a two-column "
+        "IEEE paper).",
+        "% Needs \\usepackage{booktabs}, \\usepackage{tabularx} and \\usepackage[table]{xcolor}.",
+        *(
+            f"\\definecolor{{{name}}}{{RGB}}{{{r},{g},{b}}}"
+            for name, (r, g, b) in TEX_COLORS_RGB.items()
+        ),
+        f"\\begin{{{env}}}[t]",
         "\\centering",
         f"\\caption{{{_tex_escape(caption)}}}",
-        "\\label{tab:result_ours}",
-        "\\begin{tabular}{ll" + "l" * len(scen) + "}",
+        f"\\label{{tab:result_ours{'' if page else '_column'}}}",
+        size,
+        f"\\setlength{{\\tabcolsep}}{{{'1.5pt' if many else '3pt'}}}",
+        f"\\begin{{tabularx}}{{\\linewidth}}{{{spec}}}",
         "\\toprule",
-        "\\textbf{Category} & \\textbf{Metric} & "
-        + " & ".join(f"\\textbf{{{_tex_escape(s)}}}" for s in scen)
+        ("\\textbf{Category} & " if page else "")
+        + "\\textbf{Metric} & "
+        + " & ".join(f"\\textbf{{{_tex_breakable(s)}}}" for s in scen)
         + " \\\\",
         "\\midrule",
     ]
     last = None
+    ncols = len(scen) + (2 if page else 1)
     for m in METRICS:
-        if last is not None and m.category != last:
+        new_cat = m.category != last
+        if last is not None and new_cat:
             lines.append("\\midrule")
-        cat = f"\\textbf{{{_tex_escape(m.category)}}}" if m.category != last else ""
+        if new_cat and not page:
+            lines.append(
+                f"\\multicolumn{{{ncols}}}{{@{{}}l}}{{\\textit{{{_tex_escape(m.category)}}}}} \\\\"
+            )
+        cat = f"\\textbf{{{_tex_escape(m.category)}}}" if new_cat else ""
         last = m.category
         label = _tex_escape(m.label).replace("m/s\\^{}3", "m/s$^3$")
+        arrow = "$\\uparrow$" if "high to low" in m.direction else "$\\downarrow$"
+        label = f"{label} ({m.direction})" if page else f"{label} {arrow}"
         cells = []
         for sc in scen:
             c = stats["cells"][sc][m.key]
             color = TEX_COLOR[c["class"]]
-            text = (
-                _tex_ranking(c["ranking"])
-                if c["class"] in ("green", "red") and c.get("ranking")
-                else ("undefined" if c["class"] == "undefined" else "")
-            )
-            cells.append(f"\\cellcolor{{{color}}} {text}".rstrip())
-        lines.append(f"{cat} & {label} ({m.direction}) & " + " & ".join(cells) + " \\\\")
+            if c["class"] in ("green", "red") and c.get("ranking"):
+                text = _tex_ranking(c["ranking"], bold)
+            elif c["class"] == "undefined":
+                text = "undefined" if page else "--"
+            else:
+                text = ""
+            cells.append(f"\\cellcolor{{{color}}}{text}")
+        row = (f"{cat} & " if page else "") + f"{label} & " + " & ".join(cells) + " \\\\"
+        lines.append(row)
+    note = (
+        "Gray: no statistically significant difference (Friedman, or Cochran's Q for "
+        "success, $p \\ge 0.05$); green: SAATT ranked first; red: otherwise. Methods "
+        "separated by ``/'' are not significantly different (Conover post-hoc, "
+        "Holm-adjusted). SAATT/Ablation ties in bold. "
+        + (
+            "``undefined'': the metric does not exist in the scenario or the data are constant."
+            if page
+            else "$\\downarrow$/$\\uparrow$: lower/higher is better; --: undefined in the "
+            "scenario (or constant data)."
+        )
+    )
     lines += [
         "\\bottomrule",
-        "\\end{tabular}",
-        "\\par\\smallskip{\\footnotesize Gray: no statistically significant difference (Friedman, or "
-        "Cochran's Q for success, $p \\ge 0.05$); green: SAATT ranked first; red: otherwise. Methods "
-        "separated by ``/'' are not significantly different (Conover post-hoc, Holm-adjusted). "
-        "SAATT/Ablation combinations in bold. ``undefined'': the metric does not exist in the scenario "
-        "or the data are constant.}",
-        "\\end{table*}",
+        "\\end{tabularx}",
+        f"\\par\\smallskip\\parbox{{\\linewidth}}{{{note}}}",
+        f"\\end{{{env}}}",
         "",
     ]
     return "\n".join(lines)
+
+
+def tex_preview_document(table_file: str, layout: str = "page") -> str:
+    """A stand-alone LaTeX document that sets ``table_file`` as in a two-column IEEE paper
+    (letter paper, 7.16 in text width, 0.33 in column gap: 3.5 in columns), for a look
+    or a width check without the paper itself."""
+    return "\n".join(
+        [
+            "\\documentclass[10pt,twocolumn]{article}",
+            "\\usepackage[letterpaper,textwidth=7.16in,columnsep=0.16in,top=0.75in,bottom=1in]{geometry}",
+            "\\usepackage{booktabs,tabularx}",
+            "\\usepackage[table]{xcolor}",
+            "\\pagestyle{empty}",
+            "\\begin{document}",
+            f"\\input{{{table_file}}}",
+            "\\null" if layout == "page" else "",
+            "\\end{document}",
+            "",
+        ]
+    )
 
 
 def write_all(run_dir: Path) -> list[Path]:
@@ -315,6 +414,7 @@ def write_all(run_dir: Path) -> list[Path]:
     md += [f"![{p.stem}](figures/{p.name})" for p in figs if p.suffix == ".png"] + [""]
     atomic_write_text(run_dir / "report.md", "\n".join(md))
     caption = f"Performance comparison across scenarios ({backend} world, this run)."
-    atomic_write_text(run_dir / "table.tex", table_tex(stats, caption))
-    written += [run_dir / "report.md", run_dir / "table.tex"] + figs
+    atomic_write_text(run_dir / "table.tex", table_tex(stats, caption, "page"))
+    atomic_write_text(run_dir / "table_column.tex", table_tex(stats, caption, "column"))
+    written += [run_dir / "report.md", run_dir / "table.tex", run_dir / "table_column.tex"] + figs
     return written
