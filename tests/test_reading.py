@@ -154,3 +154,22 @@ def test_worlds_expose_who_reacts_and_the_episode_scores_it():
     ex = result.extras
     assert 0.0 <= ex["intent_accuracy_reacting"] <= 1.0  # the yielder did react
     assert ex["distinct_hypotheses"] > 1.0  # the heuristic perturbs its base reading
+
+
+def test_report_reading_section_has_every_new_figure():
+    from saatt_mj.eval.reading import COLUMNS, reading_md
+
+    entry = {c: 0.5 for c in COLUMNS}
+    entry.update(episodes=3, rationale_faithful=0.25, intent_accuracy_reacting=math.nan)
+    entry["quality"] = {"chosen_intent_distribution": {}, "pair_named_call_rate": 1.0}
+    md = "\n".join(reading_md({"C_yield": entry}, "oracle"))
+    for col in (
+        "intent_accuracy_reacting",
+        "hypothesis_coverage",
+        "distinct_hypotheses",
+        "rationale_faithful",
+    ):
+        assert col in COLUMNS
+    assert "source: oracle" in md and "after reaction" in md and "faithful" in md
+    assert "| C_yield | 0.50 | 0.50 | 0.50 | 0.25 |" in md  # calls, coverage, distinct, faithful
+    assert "| C_yield | 3 | 0.50 | – |" in md  # undefined after-reaction accuracy shows as –

@@ -1,8 +1,10 @@
-"""The report's section on SAATT's reading of people (issues 4 and 8).
+"""The report's section on SAATT's reading of people (issues 4, 8 and 12).
 
 Per scenario, over the SAATT episodes of a run: the episode columns ``intent_accuracy``,
-``group_precision``, ``group_recall``, ``needless_detours``, ``detour_steps``,
-``llm_fallbacks`` and ``source_calls`` (means), and the hypothesis-quality figures of
+``intent_accuracy_reacting``, ``group_precision``, ``group_recall``, ``needless_detours``,
+``detour_steps``, ``llm_fallbacks``, ``source_calls``, ``hypothesis_coverage``,
+``distinct_hypotheses`` and ``rationale_faithful`` (means over the episodes where they
+are defined; see :mod:`saatt_mj.metrics.reading`), and the hypothesis-quality figures of
 :mod:`saatt_mj.metrics.hypothesis_quality` from the decision logs (how often a call
 names the scenario's pair as a group, how often the chosen hypothesis has a group, the
 intent distribution).
@@ -23,12 +25,16 @@ from saatt_mj.scenarios import load
 
 COLUMNS = (
     "intent_accuracy",
+    "intent_accuracy_reacting",
     "group_precision",
     "group_recall",
     "needless_detours",
     "detour_steps",
     "llm_fallbacks",
     "source_calls",
+    "hypothesis_coverage",
+    "distinct_hypotheses",
+    "rationale_faithful",
 )
 
 
@@ -80,32 +86,53 @@ def _fmt(v: Any) -> str:
 
 
 def reading_md(summary: dict[str, Any], source: str) -> list[str]:
-    """Markdown tables of :func:`reading_summary`."""
+    """Markdown tables of :func:`reading_summary`: reading people, then the source's calls."""
     if not summary:
         return []
     lines = [
         f"## SAATT's reading of people (hypothesis source: {source})",
         "",
-        "Means over SAATT's episodes. intent accuracy: share of decisions whose chosen "
-        "hypothesis gives every pedestrian its true intent; group precision / recall: named "
-        "groups against the scenario's true groups; needless detours: detours started around "
-        "people who are not a group; calls: hypothesis-source calls per episode.",
+        "Means over SAATT's episodes (– where undefined). intent accuracy: share of decisions "
+        "whose chosen hypothesis gives every pedestrian its true intent; after reaction: the "
+        "same over the decisions once a yielder or rusher has started reacting (pedestrians "
+        "not yet reacting left out); group precision / recall: named groups against the "
+        "scenario's true groups; needless detours: detours started around people who are not "
+        "a group.",
         "",
-        "| scenario | episodes | intent accuracy | group precision | group recall | needless detours "
-        "| detour steps | fallbacks | calls | calls naming the pair | chosen has a group "
-        "| chosen intents (yield / rush / const.) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| scenario | episodes | intent accuracy | after reaction | group precision "
+        "| group recall | needless detours | detour steps | chosen intents (yield / rush / const.) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for scenario, e in summary.items():
-        q = e["quality"]
-        ci = q.get("chosen_intent_distribution", {})
+        ci = e["quality"].get("chosen_intent_distribution", {})
         intents = " / ".join(
             _fmt(ci.get(k, math.nan)) for k in ("yield", "rush", "constant_velocity")
         )
         lines.append(
-            f"| {scenario} | {e['episodes']} | {_fmt(e['intent_accuracy'])} | {_fmt(e['group_precision'])} "
-            f"| {_fmt(e['group_recall'])} | {_fmt(e['needless_detours'])} | {_fmt(e['detour_steps'])} "
-            f"| {_fmt(e['llm_fallbacks'])} | {_fmt(e['source_calls'])} "
-            f"| {_fmt(q.get('pair_named_call_rate'))} | {_fmt(q.get('chosen_group_rate'))} | {intents} |"
+            f"| {scenario} | {e['episodes']} | {_fmt(e['intent_accuracy'])} "
+            f"| {_fmt(e['intent_accuracy_reacting'])} | {_fmt(e['group_precision'])} "
+            f"| {_fmt(e['group_recall'])} | {_fmt(e['needless_detours'])} "
+            f"| {_fmt(e['detour_steps'])} | {intents} |"
+        )
+    lines += [
+        "",
+        "Per hypothesis-source call. calls: per episode; coverage: share of calls with the "
+        "true intents among the k hypotheses; distinct: distinct hypotheses per call; "
+        "faithful: share of calls whose chosen rationale names only visible pedestrians and "
+        "states only what the observation shows (docs/reading.md); fallbacks: unusable "
+        "samples per episode; naming the pair: share of calls grouping the scenario's pair; "
+        "chosen has a group: share of decisions.",
+        "",
+        "| scenario | calls | coverage | distinct | faithful | fallbacks | calls naming the pair "
+        "| chosen has a group |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for scenario, e in summary.items():
+        q = e["quality"]
+        lines.append(
+            f"| {scenario} | {_fmt(e['source_calls'])} | {_fmt(e['hypothesis_coverage'])} "
+            f"| {_fmt(e['distinct_hypotheses'])} | {_fmt(e['rationale_faithful'])} "
+            f"| {_fmt(e['llm_fallbacks'])} | {_fmt(q.get('pair_named_call_rate'))} "
+            f"| {_fmt(q.get('chosen_group_rate'))} |"
         )
     return lines + [""]
