@@ -8,7 +8,7 @@ A suite file holds (every key optional except ``name``)::
     scenarios = ["A", "B", "C"]    # names from tasks/ or paths to scenario TOML files
     methods = ["saatt", "astar", "sfm", "ablation"]
     seeds = "0-29"                 # "0-29", "0,3,5", "0-4,10", an integer or a list
-    hypotheses = "llm"             # SAATT's source: "llm" | "heuristic"
+    hypotheses = "llm"             # SAATT's source: "llm" | "heuristic" | "oracle"
     llm = "path/to/model"          # optional: LLM weights (default: the source's own)
     llm_cache = "dir"              # optional: the LLM source's cache folder
     record = true                  # write a rerun recording per episode
