@@ -147,8 +147,61 @@ class Command:
     omega: float
 
 
+# ------------------------------------------------------------------ what a world draws
+@dataclass(frozen=True, eq=False)
+class SceneGeom:
+    """A shape of a body, in the body's frame: ``kind`` is box, sphere, ellipsoid,
+    capsule, cylinder or mesh; ``size`` as MuJoCo's ``geom_size`` (m, half sizes);
+    ``color`` RGBA 0-255; ``mesh`` (vertices (n, 3) float32, faces (m, 3) uint32)."""
+
+    kind: str
+    size: tuple[float, ...]
+    translation: tuple[float, float, float]
+    quat_xyzw: tuple[float, float, float, float]
+    color: tuple[int, int, int, int]
+    mesh: tuple[np.ndarray, np.ndarray] | None = None
+    gid: int = -1
+
+    def key(self) -> tuple:
+        """What identifies the shape's drawing (meshes by their geom id)."""
+        return (
+            self.translation,
+            self.quat_xyzw,
+            self.kind,
+            self.size,
+            self.color,
+            self.gid if self.mesh is not None else -1,
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class SceneEntity:
+    """A moving thing a world draws with its own shapes: the wheelchair (``ped_id``
+    None) or a pedestrian. ``bodies`` are (column in :meth:`World.body_poses`, name)
+    with the root first; ``geoms`` are (index into ``bodies``, shape)."""
+
+    ped_id: int | None
+    bodies: tuple[tuple[int, str], ...]
+    geoms: tuple[tuple[int, SceneGeom], ...]
+
+
+@dataclass(frozen=True, eq=False)
+class WorldScene:
+    """What a recorder draws of a world beyond the observations: the moving entities'
+    bodies and shapes, and the static scenery's shapes (in the world frame)."""
+
+    entities: tuple[SceneEntity, ...]
+    static_geoms: tuple[SceneGeom, ...]
+
+
 class World(Protocol):
-    """A simulated world (2D kinematic or MuJoCo physics)."""
+    """A simulated world (2D kinematic or MuJoCo physics).
+
+    ``scene`` (after ``reset``) and ``body_poses`` let a recorder draw the world's own
+    shapes (None / unused where the world has none: the recorder then draws cylinders
+    from the observations); ``contact_force_n`` is the wheelchair's contact force of the
+    last step (N), None where the world does not measure one.
+    """
 
     name: str
 
@@ -163,6 +216,14 @@ class World(Protocol):
     def episode_extras(self) -> dict[str, float]:
         """Per-episode extra columns only this world can measure (may be empty)."""
         ...
+
+    def scene(self) -> WorldScene | None: ...
+
+    def body_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """Positions (n, 3) and quaternions (n, 4, w first) of the scene's bodies now."""
+        ...
+
+    def contact_force_n(self) -> float | None: ...
 
     def close(self) -> None: ...
 
@@ -228,6 +289,83 @@ class ScoredHypothesis:
         }
 
 
+# ------------------------------------------------------------------- decision traces
+@dataclass(frozen=True)
+class BubbleTrace:
+    """A social bubble a planner steered around (Eq. 9): centre (m), radius (m), members."""
+
+    centre: tuple[float, float]
+    radius_m: float
+    members: tuple[int, ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"centre": list(self.centre), "radius": self.radius_m, "members": list(self.members)}
+
+
+@dataclass(frozen=True)
+class PlanTrace:
+    """What a method planned at one step, beyond its waypoint (subclasses per kind).
+
+    ``to_dict`` gives the ``plan`` object of the decisions ``.jsonl`` files.
+    """
+
+    def to_dict(self) -> dict[str, Any]:
+        return {}
+
+
+@dataclass(frozen=True, eq=False)
+class PathTrace(PlanTrace):
+    """A planned path (n, 2) in m, subsampled (A*)."""
+
+    path: np.ndarray
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"path": self.path.tolist()}
+
+
+@dataclass(frozen=True, eq=False)
+class ForceTrace(PlanTrace):
+    """A net force (2,) on the wheelchair and its named parts, in the SFM's units (SFM)."""
+
+    force: np.ndarray
+    parts: tuple[tuple[str, np.ndarray], ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "force": self.force.tolist(),
+            **{f"force_{name}": value.tolist() for name, value in self.parts},
+        }
+
+
+@dataclass(frozen=True)
+class HypothesisPlanTrace(PlanTrace):
+    """SAATT's step: the hypothesis that drives the rule planner and what it planned.
+
+    ``detour``: the detour waypoint (m) around ``bubbles`` or None; ``scores``: every
+    scored hypothesis's S_total (rounded to 3 decimals); ``intent``: the planner's intent
+    for the nearest pedestrian ahead; ``lateral``: lateral steering (rush) was applied.
+    """
+
+    detour: tuple[float, float] | None
+    bubbles: tuple[BubbleTrace, ...]
+    chosen: Hypothesis
+    scores: tuple[float, ...]
+    intent: str
+    lateral: bool
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "detour": list(self.detour) if self.detour is not None else None,
+            "bubbles": [b.to_dict() for b in self.bubbles],
+            "chosen_intents": {str(k): v for k, v in self.chosen.intents},
+            "chosen_groups": [list(g) for g in self.chosen.groups],
+            "chosen_rationale": self.chosen.rationale,
+            "scores": list(self.scores),
+            "intent": self.intent,
+            "lateral": self.lateral,
+        }
+
+
 @dataclass
 class Decision:
     """What a method decided at one step, and why (for logs and recordings)."""
@@ -242,13 +380,17 @@ class Decision:
     chosen: int | None = None
     llm_called: bool = False
     llm_record: dict[str, Any] | None = None
-    plan: dict[str, Any] = field(default_factory=dict)
+    plan: PlanTrace | None = None
 
     @property
     def chosen_hypothesis(self) -> Hypothesis | None:
-        if self.chosen is None or not self.scored:
-            return None
-        return self.scored[self.chosen].hypothesis
+        """The hypothesis this step's plan follows: the chosen scored one at a source
+        call, else the one the plan trace carries (None for methods without hypotheses)."""
+        if self.chosen is not None and self.scored:
+            return self.scored[self.chosen].hypothesis
+        if isinstance(self.plan, HypothesisPlanTrace):
+            return self.plan.chosen
+        return None
 
     def to_dict(self, with_scores: bool = True) -> dict[str, Any]:
         out: dict[str, Any] = {
@@ -261,7 +403,7 @@ class Decision:
             "rationale": self.rationale,
             "chosen": self.chosen,
             "llm_called": self.llm_called,
-            "plan": _jsonable(self.plan),
+            "plan": _jsonable(self.plan.to_dict()) if self.plan is not None else {},
         }
         if with_scores and self.scored:
             out["hypotheses"] = [s.to_dict() for s in self.scored]

@@ -278,7 +278,14 @@ class _StubSaatt:
         self.k = 0
 
     def act(self, obs):
-        from saatt_mj.types import Command, Decision, Hypothesis, ScoredHypothesis
+        from saatt_mj.types import (
+            BubbleTrace,
+            Command,
+            Decision,
+            Hypothesis,
+            HypothesisPlanTrace,
+            ScoredHypothesis,
+        )
 
         called = self.k % 5 == 0
         self.k += 1
@@ -313,10 +320,14 @@ class _StubSaatt:
             chosen=0,
             llm_called=called,
             llm_record={"latency_s": 0.25 + 0.01 * obs.step} if called else None,
-            plan={
-                "detour": None if obs.step % 2 else [1.0, 2.0],
-                "bubbles": [{"centre": [5.0, 5.0], "radius": 1.2, "members": ids}],
-            },
+            plan=HypothesisPlanTrace(
+                detour=None if obs.step % 2 else (1.0, 2.0),
+                bubbles=(BubbleTrace((5.0, 5.0), 1.2, tuple(ids)),),
+                chosen=hyps[0].hypothesis,
+                scores=tuple(h.s_total for h in hyps),
+                intent="yield",
+                lateral=False,
+            ),
         )
 
 

@@ -19,7 +19,7 @@ from typing import Any
 
 from saatt_mj.episode import run_episode
 from saatt_mj.params import Params
-from saatt_mj.recording.recorder import EpisodeRecorder, recording_path
+from saatt_mj.recording import EpisodeRecorder, recording_path
 
 
 def _make_method(name: str, params: Params) -> Any:

@@ -16,7 +16,7 @@ import numpy as np
 
 from saatt_mj.nav.pure_pursuit import pure_pursuit
 from saatt_mj.params import Params
-from saatt_mj.types import Command, Decision, Layout, Observation
+from saatt_mj.types import Command, Decision, Layout, Observation, PathTrace
 
 BLOCKED_COST = 50.0
 _SQRT2 = math.sqrt(2.0)
@@ -167,6 +167,6 @@ class AStarMethod:
             waypoint=(float(wp[0]), float(wp[1])),
             v_ref=v_ref,
             rationale="A*: shortest grid path, pedestrians as static obstacles",
-            plan={"path": path[:: max(1, len(path) // 40)].round(3).tolist()},
+            plan=PathTrace(path[:: max(1, len(path) // 40)].round(3)),
         )
         return cmd, decision

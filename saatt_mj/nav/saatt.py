@@ -20,7 +20,16 @@ from saatt_mj.nav.planner import Bubble, make_bubble, rule_plan
 from saatt_mj.nav.pure_pursuit import pure_pursuit
 from saatt_mj.nav.scorer import rollout_hypothesis
 from saatt_mj.params import Params, TriggerParams
-from saatt_mj.types import Command, Decision, Hypothesis, Layout, Observation, ScoredHypothesis
+from saatt_mj.types import (
+    BubbleTrace,
+    Command,
+    Decision,
+    Hypothesis,
+    HypothesisPlanTrace,
+    Layout,
+    Observation,
+    ScoredHypothesis,
+)
 
 HISTORY_STEPS = 30  # observations kept for the hypothesis source (3 s at dt = 0.1 s)
 
@@ -184,16 +193,14 @@ class SAATTMethod:
             chosen=chosen,
             llm_called=called,
             llm_record=record,
-            plan={
-                "detour": list(plan.detour) if plan.detour is not None else None,
-                "bubbles": [b.to_dict() for b in own],
-                "chosen_intents": {str(k): v for k, v in best.intents},
-                "chosen_groups": [list(g) for g in best.groups],
-                "chosen_rationale": best.rationale,
-                "scores": [round(s.s_total, 3) for s in scored],
-                "intent": plan.intent,
-                "lateral": plan.lateral,
-            },
+            plan=HypothesisPlanTrace(
+                detour=plan.detour,
+                bubbles=tuple(BubbleTrace(b.centre, b.radius_m, b.members) for b in own),
+                chosen=best,
+                scores=tuple(round(s.s_total, 3) for s in scored),
+                intent=plan.intent,
+                lateral=plan.lateral,
+            ),
         )
 
     def episode_extras(self) -> dict[str, float]:

@@ -16,7 +16,7 @@ import numpy as np
 
 from saatt_mj.nav.pure_pursuit import pure_pursuit
 from saatt_mj.params import Params
-from saatt_mj.types import Command, Decision, Layout, Observation
+from saatt_mj.types import Command, Decision, ForceTrace, Layout, Observation
 
 
 def social_force(obs: Observation, params: Params) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -80,9 +80,6 @@ class SFMMethod:
             waypoint=(float(subgoal[0]), float(subgoal[1])),
             v_ref=v_ref,
             rationale="SFM: follow the net social force",
-            plan={
-                "force": force.round(4).tolist(),
-                **{f"force_{k}": v.round(4).tolist() for k, v in parts.items()},
-            },
+            plan=ForceTrace(force.round(4), tuple((k, v.round(4)) for k, v in parts.items())),
         )
         return cmd, decision

@@ -15,9 +15,10 @@ from saatt_mj.physics import constants as C
 from saatt_mj.physics.adapter import DiffDriveAdapter
 from saatt_mj.physics.entities import STATE_SLICES
 from saatt_mj.physics.options import PhysicsOptions
+from saatt_mj.physics.scene import build_scene
 from saatt_mj.physics.task import SocialNavTask, layout_structure
 from saatt_mj.scenarios.motion import PedestrianMotion
-from saatt_mj.types import Command, Layout, Observation, WheelchairState
+from saatt_mj.types import Command, Layout, Observation, WheelchairState, WorldScene
 
 _STATE_KEY = "wheelchair/state"
 
@@ -98,6 +99,8 @@ class MujocoWorld:
         self._step = 0
         self._failure: str | None = None
         self._last_obs: Observation | None = None
+        self._scenes: dict[tuple, tuple[WorldScene, np.ndarray]] = {}
+        self._scene_ids = np.zeros(0, int)
         self._reset_accumulators()
 
     # ------------------------------------------------------------------ access
@@ -205,6 +208,28 @@ class MujocoWorld:
             "tracking_rmse_omega": _rmse(cmd[:, 1] - ach[:, 1]),
             "wall_contact_steps": float(self._wall_steps),
         }
+
+    # ------------------------------------------------------------------ recorder view
+    def scene(self) -> WorldScene | None:
+        """The wheelchair's and pedestrians' bodies and geoms and the static scenery
+        (after ``reset``; built once per compiled room and cast, then reused)."""
+        if self._env is None or self._layout is None:
+            return None
+        key = (self._structure, tuple(p.id for p in self._layout.pedestrians))
+        cached = self._scenes.get(key)
+        if cached is None:
+            cached = self._scenes[key] = build_scene(self._env.physics, self.task)
+        self._scene_ids = cached[1]
+        return cached[0]
+
+    def body_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """Positions (n, 3) and (w, x, y, z) quaternions (n, 4) of the scene's bodies now."""
+        data = self._env.physics.data
+        return data.xpos[self._scene_ids], data.xquat[self._scene_ids]  # fancy indexing copies
+
+    def contact_force_n(self) -> float | None:
+        """Peak wheelchair-pedestrian normal force during the last control step (N)."""
+        return float(self.task.step_peak_force_n) if self._env is not None else None
 
     def close(self) -> None:
         envs, self._envs = list(self._envs.values()), {}

@@ -13,7 +13,7 @@ from typing import Any
 
 from saatt_mj.errors import ConfigError, RecordingError
 from saatt_mj.names import check_episode_name
-from saatt_mj.recording.recorder import LAYOUT_FILE, RECORDINGS_DIR
+from saatt_mj.recording.entities import LAYOUT_FILE, RECORDINGS_DIR
 
 
 def _reader(path: Path) -> Any:

@@ -110,7 +110,7 @@ def ensure_layout(recording: Path) -> Path:
     found = layout_for(recording)
     if found is not None:
         return found
-    from saatt_mj.recording.recorder import save_layout
+    from saatt_mj.recording.blueprint import save_layout
 
     return save_layout(Path(tempfile.mkdtemp(prefix="saatt_layout_")))
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from collections import deque
 
+import numpy as np
+
 from saatt_mj.params import EnvironmentParams
 from saatt_mj.pedestrians.facing import observed_pedestrians
 from saatt_mj.scenarios.motion import PedestrianMotion
@@ -132,6 +134,17 @@ class World2D:
 
     def episode_extras(self) -> dict[str, float]:
         return {"wall_contact_steps": float(self.wall_contact_steps)}
+
+    def scene(self) -> None:
+        """No shapes of its own: a recorder draws cylinders from the observations."""
+        return None
+
+    def body_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.zeros((0, 3)), np.zeros((0, 4))
+
+    def contact_force_n(self) -> None:
+        """Contacts are not simulated (the wall clamp is counted in wall_contact_steps)."""
+        return None
 
     def close(self) -> None:
         pass
