@@ -7,6 +7,7 @@ Override with ``dataclasses.replace`` or :func:`params_from_dict` (e.g. from TOM
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -142,7 +143,110 @@ class Params:
     sfm: SFMParams = field(default_factory=SFMParams)
 
 
+# Limits of every parameter: (low, high, low excluded). docs/limits.md lists them. A
+# field not listed is only checked for its type and for being finite.
+_M, _S = 100.0, 1000.0  # generous bounds of a distance (m) and a weight
+PARAM_LIMITS: dict[str, tuple[float, float, bool]] = {
+    "env.room_width_m": (1.0, 50.0, False),
+    "env.room_height_m": (1.0, 50.0, False),
+    "env.r_wc_m": (0.1, 1.0, False),
+    "env.r_ped_m": (0.05, 1.0, False),
+    "env.v_max_mps": (0.0, 3.0, True),
+    "env.omega_max_radps": (0.0, 10.0, True),
+    "env.dt_s": (0.0, 1.0, True),
+    "env.max_steps": (1, 100_000, False),
+    "env.goal_tolerance_m": (0.0, 5.0, True),
+    "trigger.t_period_steps": (1, 100_000, False),
+    "trigger.d_risk_m": (0.0, _M, False),
+    "trigger.dt_min_steps": (0, 100_000, False),
+    "trigger.k": (1, 64, False),
+    "trigger.temperature": (0.0, 5.0, False),
+    "rollout.horizon_steps": (1, 1000, False),
+    "rollout.alpha_yield": (0.0, 10.0, False),
+    "rollout.alpha_rush": (0.0, 10.0, False),
+    "rollout.d_safe_m": (0.0, _M, True),
+    "rollout.w_p": (0.0, 1e6, False),
+    "rollout.w_s": (0.0, 1e6, False),
+    "rollout.lambda_c": (0.0, 1e6, False),
+    "rollout.lambda_b": (0.0, 1e6, False),
+    "planner.v_nom_mps": (0.0, 3.0, True),
+    "planner.d_slow_m": (0.0, _M, False),
+    "planner.d_stop_m": (0.0, _M, False),
+    "planner.m_bubble_m": (0.0, 10.0, False),
+    "planner.m_personal_m": (0.0, 10.0, False),
+    "planner.m_group_m": (0.0, 10.0, False),
+    "planner.ahead_half_angle_deg": (0.0, 180.0, False),
+    "planner.rush_lateral_offset_m": (0.0, 10.0, False),
+    "planner.rush_active_distance_m": (0.0, _M, False),
+    "planner.rush_prediction_s": (0.0, 60.0, False),
+    "planner.detour_clearance_m": (0.0, 10.0, False),
+    "planner.group_distance_m": (0.0, _M, False),
+    "planner.still_speed_mps": (0.0, 3.0, False),
+    "planner.waypoint_lookahead_m": (0.0, _M, True),
+    "planner.detour_lookahead_m": (0.0, _M, True),
+    "pursuit.k_theta": (0.0, _S, False),
+    "pursuit.k_v": (0.0, _S, False),
+    "pursuit.omega_min_radps": (-10.0, 0.0, False),
+    "pursuit.omega_max_radps": (0.0, 10.0, False),
+    "pursuit.a_min_mps2": (-20.0, 0.0, False),
+    "pursuit.a_max_mps2": (0.0, 20.0, True),
+    "astar.resolution_m": (0.01, 1.0, True),
+    "astar.ped_inflation_m": (0.0, 10.0, False),
+    "astar.wall_inflation_m": (0.0, 10.0, False),
+    "astar.lookahead_m": (0.0, _M, True),
+    "sfm.goal_strength": (0.0, _S, False),
+    "sfm.ped_strength": (0.0, _S, False),
+    "sfm.ped_range_m": (0.0, _M, True),
+    "sfm.wall_strength": (0.0, _S, False),
+    "sfm.wall_range_m": (0.0, _M, True),
+    "sfm.subgoal_distance_m": (0.0, _M, True),
+    "sfm.interaction_radius_m": (0.0, _M, False),
+}
+for _intent in ("yield", "rush"):
+    PARAM_LIMITS[f"planner.{_intent}_thresholds.d_stop_m"] = (0.0, _M, False)
+    PARAM_LIMITS[f"planner.{_intent}_thresholds.d_slow_m"] = (0.0, _M, False)
+    PARAM_LIMITS[f"planner.{_intent}_thresholds.v_slow_mps"] = (0.0, 3.0, False)
+
+
+def _interval(lo: float, hi: float, lo_open: bool) -> str:
+    return f"{'(' if lo_open else '['}{lo:g}, {hi:g}]"
+
+
+def _checked(name: str, current: Any, value: Any) -> Any:
+    """``value`` for the parameter ``name`` (default ``current``), type and range checked."""
+    shown = repr(value) if len(repr(value)) <= 60 else repr(value)[:57] + "..."
+    if isinstance(current, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"parameter {name} must be true or false, got {shown}")
+        return value
+    if isinstance(current, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"parameter {name} must be an integer, got {shown}")
+    elif isinstance(current, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"parameter {name} must be a number, got {shown}")
+        try:
+            finite = math.isfinite(float(value))
+        except OverflowError:
+            finite = False
+        if not finite:
+            raise ConfigError(f"parameter {name} must be finite, got {shown}")
+    elif isinstance(current, str):
+        if not isinstance(value, str):
+            raise ConfigError(f"parameter {name} must be a string, got {shown}")
+        return value
+    else:
+        return value
+    if name in PARAM_LIMITS:
+        lo, hi, lo_open = PARAM_LIMITS[name]
+        if (value <= lo if lo_open else value < lo) or value > hi:
+            raise ConfigError(f"parameter {name} = {shown} is outside {_interval(lo, hi, lo_open)}")
+    return type(current)(value)
+
+
 def _replace_from_dict(obj: Any, values: dict[str, Any], where: str) -> Any:
+    if not isinstance(values, dict):
+        raise ConfigError(f"parameters{' ' + where.rstrip('.') if where else ''} must be a table")
     names = {f.name: f for f in dataclasses.fields(obj)}
     changes: dict[str, Any] = {}
     for key, value in values.items():
@@ -153,12 +257,8 @@ def _replace_from_dict(obj: Any, values: dict[str, Any], where: str) -> Any:
             if not isinstance(value, dict):
                 raise ConfigError(f"parameter {where}{key} must be a table")
             changes[key] = _replace_from_dict(current, value, f"{where}{key}.")
-        elif isinstance(current, bool) or not isinstance(current, (int, float)):
-            changes[key] = value
         else:
-            if not isinstance(value, (int, float)) or isinstance(value, bool):
-                raise ConfigError(f"parameter {where}{key} must be a number, got {value!r}")
-            changes[key] = type(current)(value)
+            changes[key] = _checked(f"{where}{key}", current, value)
     return dataclasses.replace(obj, **changes)
 
 

@@ -141,7 +141,7 @@ def test_pedestrian_outside_room(tmp_path):
     msg = _error(
         tmp_path, _ped('kind = "path"\nwaypoints = [[1.0, 1.0], [12.0, 1.0]]\nspeed_mps = 1.0\n')
     )
-    assert "pedestrians" in msg and "waypoint 1" in msg and "outside" in msg
+    assert "pedestrians[0].waypoints[1].x" in msg and "outside" in msg
 
 
 def test_start_body_against_wall(tmp_path):

@@ -25,14 +25,15 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
+import math
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from saatt_mj import registry
 from saatt_mj.errors import ConfigError, SaattError
+from saatt_mj.limits import ASTAR_MAX_CELLS, MAX_SEEDS, SEED_MAX, read_toml
 from saatt_mj.names import check_suite_name
 from saatt_mj.params import Params, params_from_dict, params_to_dict
 from saatt_mj.paths import suites_dir
@@ -71,6 +72,7 @@ def parse_seeds(value: Any, where: str = "seeds") -> tuple[int, ...]:
     Returns the sorted distinct seeds; raises :class:`ConfigError` naming ``where``.
     """
     items: list[int] = []
+    limit = f"seeds lie in [0, {SEED_MAX}], at most {MAX_SEEDS} of them"
     if isinstance(value, bool):
         raise ConfigError(f"{where}: expected seeds like '0-29' or '0,3,5', got {value!r}")
     if isinstance(value, int):
@@ -85,15 +87,19 @@ def parse_seeds(value: Any, where: str = "seeds") -> tuple[int, ...]:
         if not text:
             raise ConfigError(f"{where}: empty seed list")
         for part in text.split(","):
-            m = re.fullmatch(r"(\d+)(?:-(\d+))?", part)
+            m = re.fullmatch(r"([0-9]+)(?:-([0-9]+))?", part)
             if not m:
                 raise ConfigError(
                     f"{where}: cannot read {part!r} in {value!r}; use e.g. '0-29', '0,3,5' or '0-4,10'"
                 )
+            if max(len(g or "") for g in m.groups()) > 20:
+                raise ConfigError(f"{where}: {part[:40]!r} is out of bounds: {limit}")
             lo = int(m.group(1))
             hi = int(m.group(2)) if m.group(2) is not None else lo
             if hi < lo:
                 raise ConfigError(f"{where}: range {part!r} runs backwards")
+            if hi > SEED_MAX or hi - lo + 1 > MAX_SEEDS or len(items) + hi - lo + 1 > MAX_SEEDS:
+                raise ConfigError(f"{where}: {part!r} is out of bounds: {limit}")
             items.extend(range(lo, hi + 1))
     else:
         raise ConfigError(f"{where}: expected seeds like '0-29' or '0,3,5', got {value!r}")
@@ -101,6 +107,8 @@ def parse_seeds(value: Any, where: str = "seeds") -> tuple[int, ...]:
         raise ConfigError(f"{where}: no seeds given")
     if any(s < 0 for s in items):
         raise ConfigError(f"{where}: seeds must be non-negative, got {min(items)}")
+    if max(items) > SEED_MAX or len(set(items)) > MAX_SEEDS:
+        raise ConfigError(f"{where}: out of bounds: {limit}")
     return tuple(sorted(set(items)))
 
 
@@ -119,8 +127,8 @@ def format_seeds(seeds: tuple[int, ...] | list[int]) -> str:
 
 
 def _name_list(value: Any, where: str, valid: tuple[str, ...] | None, kind: str = "") -> list[str]:
-    if isinstance(value, str):
-        value = [v for v in value.replace(" ", "").split(",") if v]
+    if isinstance(value, str):  # items are stripped, inner spaces kept ("my dir/x.toml")
+        value = [v.strip() for v in value.split(",") if v.strip()]
     if not isinstance(value, list) or not value:
         raise ConfigError(f"{where}: expected a non-empty list of names, got {value!r}")
     out: list[str] = []
@@ -201,12 +209,8 @@ def _resolve_rel(value: str, base: Path) -> str:
 
 
 def _read_toml(path: Path, what: str) -> dict[str, Any]:
-    try:
-        return tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{what} {path}: not valid TOML: {exc}") from exc
-    except OSError as exc:
-        raise ConfigError(f"{what} {path}: cannot read: {exc}") from exc
+    """The file's table (non-UTF-8, a byte-order mark, > 1 MiB, bad TOML: ConfigError)."""
+    return read_toml(path, what)
 
 
 def load_params_file(path: str | Path) -> dict[str, Any]:
@@ -226,7 +230,7 @@ def load_suite(name_or_path: str | Path) -> Suite:
     """Load and validate a suite by name (``paper``) or path; errors name the bad field."""
     path = _suite_path(name_or_path)
     raw = _read_toml(path, "suite")
-    where = f"suite {path.name}"
+    where = f"suite {path}"
     unknown = sorted(set(raw) - _SUITE_KEYS)
     if unknown:
         raise ConfigError(
@@ -371,6 +375,26 @@ class RunConfig:
         }
 
 
+def check_params_fit(spec: Any, params: Params, origin: str) -> None:
+    """Refuse parameters that make a scenario meaningless or crawl: a goal tolerance the
+    start already meets, or an A* grid above ASTAR_MAX_CELLS cells (docs/limits.md)."""
+    tol = params.env.goal_tolerance_m
+    if tol >= spec.closest_start_goal_m:
+        raise ConfigError(
+            f"{origin}: {spec.source}: parameter env.goal_tolerance_m = {tol:g} m is not below the "
+            f"start-goal distance ({spec.closest_start_goal_m:.2f} m in a sampled layout): every "
+            "episode would start at the goal"
+        )
+    res = params.astar.resolution_m
+    cells = math.ceil(spec.width_m / res) * math.ceil(spec.height_m / res)
+    if cells > ASTAR_MAX_CELLS:
+        raise ConfigError(
+            f"{origin}: {spec.source}: parameter astar.resolution_m = {res:g} m gives {cells} A* "
+            f"cells for the {spec.width_m:g} m x {spec.height_m:g} m room, more than the limit of "
+            f"{ASTAR_MAX_CELLS}"
+        )
+
+
 def hash_of(obj: Any) -> str:
     text = json.dumps(obj, sort_keys=True, default=str, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
@@ -425,6 +449,7 @@ def resolve(
             raise ConfigError(f"{origin}: two scenarios are named {spec.name!r}")
         names.append(spec.name)
         hashes[spec.name] = hash_of(spec.raw)
+        check_params_fit(spec, params, origin)
     return RunConfig(
         suite=suite.name,
         suite_source=suite.source,

@@ -25,9 +25,8 @@ one per seed.
 
 from __future__ import annotations
 
+import dataclasses
 import math
-import tomllib
-import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -35,8 +34,26 @@ from typing import Any
 import numpy as np
 
 from saatt_mj.errors import ConfigError, ScenarioError
+from saatt_mj.limits import (
+    ANGLE_MAX_DEG,
+    DEFAULT_GOAL_TOLERANCE_M,
+    DELAY_MAX_S,
+    MAX_PEDESTRIANS,
+    MAX_WAYPOINTS,
+    MEET_SPEED_MAX_MPS,
+    PED_RADIUS_MAX_M,
+    PED_RADIUS_MIN_M,
+    PED_SPEED_MAX_MPS,
+    REACH_GRID_M,
+    ROOM_MAX_M,
+    ROOM_MIN_M,
+    WHEELCHAIR_RADIUS_M,
+    number,
+    read_toml,
+)
 from saatt_mj.names import check_name, is_name
 from saatt_mj.paths import tasks_dir
+from saatt_mj.seeding import stream_rng
 from saatt_mj.types import Layout, PedestrianScript
 
 _TOP_KEYS = {"name", "description", "room", "start", "goal", "pedestrians", "min_start_goal_m"}
@@ -62,9 +79,15 @@ _PED_KEYS = {
     "path": {"kind", "waypoints", "speed_mps", "start_delay_s", "radius_m", "behaviour"},
 }
 _BEHAVIOURS = {"constant_velocity", "yield", "rush"}
+_SIDES = ("left", "right", "random")
 _WALL_MARGIN_M = 0.05
-_WHEELCHAIR_RADIUS_M = 0.4
+_WHEELCHAIR_RADIUS_M = WHEELCHAIR_RADIUS_M
 _WALKER_LEGS = 40  # back-and-forth legs: enough to keep walking for the 100 s episode
+
+
+def _shown(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _pt(p: Any) -> tuple[float, float]:
@@ -72,25 +95,33 @@ def _pt(p: Any) -> tuple[float, float]:
 
 
 class Range:
-    """A scalar or uniform ``[low, high]`` range from a spec field."""
+    """A scalar or uniform ``[low, high]`` range from a spec field.
 
-    def __init__(self, value: Any, field: str, low_bound: float | None = None) -> None:
+    Both ends must be finite numbers (not strings or booleans) in
+    ``[low_bound, high_bound]``; ``integer`` also refuses non-integers (``count = 2.5``).
+    """
+
+    def __init__(
+        self,
+        value: Any,
+        field: str,
+        low_bound: float | None = None,
+        high_bound: float | None = None,
+        integer: bool = False,
+    ) -> None:
         if isinstance(value, bool) or not isinstance(value, (int, float, list)):
-            raise ScenarioError(f"{field}: expected a number or [low, high], got {value!r}")
+            kind = "an integer" if integer else "a number"
+            raise ScenarioError(f"{field}: expected {kind} or [low, high], got {_shown(value)}")
         if isinstance(value, list):
-            if len(value) != 2 or not all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) for v in value
-            ):
-                raise ScenarioError(f"{field}: a range must be [low, high] numbers, got {value!r}")
-            lo, hi = float(value[0]), float(value[1])
+            if len(value) != 2:
+                raise ScenarioError(
+                    f"{field}: a range must be [low, high] numbers, got {_shown(value)}"
+                )
+            lo, hi = (number(v, field, low_bound, high_bound, integer=integer) for v in value)
         else:
-            lo = hi = float(value)
-        if not (math.isfinite(lo) and math.isfinite(hi)):
-            raise ScenarioError(f"{field}: values must be finite, got {value!r}")
+            lo = hi = number(value, field, low_bound, high_bound, integer=integer)
         if lo > hi:
             raise ScenarioError(f"{field}: range low {lo} is above high {hi}")
-        if low_bound is not None and lo < low_bound:
-            raise ScenarioError(f"{field}: must be at least {low_bound}, got {lo}")
         self.lo, self.hi, self.field = lo, hi, field
 
     def sample(self, rng: np.random.Generator) -> float:
@@ -116,11 +147,13 @@ class ScenarioSpec:
     height_m: float
     raw: dict[str, Any]
     source: str
+    # smallest start-goal distance of the layouts sampled at load time (m)
+    closest_start_goal_m: float = math.inf
 
     # ------------------------------------------------------------------ sampling
     def rng_for(self, seed: int) -> np.random.Generator:
         """The layout generator: a function of the scenario name and the seed only."""
-        return np.random.default_rng([int(seed), zlib.crc32(self.name.encode())])
+        return stream_rng(seed, self.name)
 
     def sample(self, seed: int) -> Layout:
         """Sample the layout of episode ``seed`` (same for every method and world)."""
@@ -132,11 +165,14 @@ class ScenarioSpec:
             sy = Range(raw["start"]["y"], "start.y").sample(rng)
             gx = Range(raw["goal"]["x"], "goal.x").sample(rng)
             gy = Range(raw["goal"]["y"], "goal.y").sample(rng)
-            if math.hypot(gx - sx, gy - sy) >= max(min_dist, 1e-6):
+            if math.hypot(gx - sx, gy - sy) >= max(min_dist, DEFAULT_GOAL_TOLERANCE_M):
                 break
         else:
             raise ScenarioError(
-                f"min_start_goal_m: {min_dist} m cannot be met by start/goal ranges"
+                f"min_start_goal_m: start and goal must lie at least "
+                f"{max(min_dist, DEFAULT_GOAL_TOLERANCE_M)} m apart (min_start_goal_m, and more "
+                f"than the {DEFAULT_GOAL_TOLERANCE_M} m goal tolerance); the start/goal ranges "
+                "cannot meet it"
             )
         theta_spec = raw["start"].get("theta", "toward_goal")
         heading = math.atan2(gy - sy, gx - sx)
@@ -335,93 +371,190 @@ class ScenarioSpec:
                 raise ScenarioError(
                     f"pedestrians: id {ped.id} stands on the goal (seed {layout.seed})"
                 )
+        if len(layout.pedestrians) > MAX_PEDESTRIANS:
+            raise ScenarioError(
+                f"pedestrians: {len(layout.pedestrians)} people, more than the limit of "
+                f"{MAX_PEDESTRIANS} per scenario (seed {layout.seed})"
+            )
+        if not goal_reachable(layout):
+            raise ScenarioError(
+                f"goal: ({layout.goal[0]:.2f}, {layout.goal[1]:.2f}) cannot be reached from the "
+                f"start by the wheelchair's footprint (radius {_WHEELCHAIR_RADIUS_M} m, within "
+                f"{DEFAULT_GOAL_TOLERANCE_M} m of the goal): walls or standing people block every "
+                f"way (seed {layout.seed})"
+            )
+
+
+def goal_reachable(layout: Layout, cell_m: float = REACH_GRID_M) -> bool:
+    """Whether the chair's centre can get from the start to within the goal tolerance.
+
+    A grid of ``cell_m`` cells over the room: a cell is free when the chair (radius
+    0.4 m) placed there keeps off the walls and off every still pedestrian (one that
+    never moves: speed 0 or a single waypoint); moving people are ignored. 8-connected.
+    """
+    from scipy import ndimage
+
+    w, h = layout.room_width_m, layout.room_height_m
+    r = _WHEELCHAIR_RADIUS_M
+    xs = (np.arange(int(math.ceil(w / cell_m))) + 0.5) * cell_m
+    ys = (np.arange(int(math.ceil(h / cell_m))) + 0.5) * cell_m
+    gx, gy = np.meshgrid(xs, ys, indexing="xy")
+    free = (gx >= r) & (gx <= w - r) & (gy >= r) & (gy <= h - r)
+    for ped in layout.pedestrians:
+        if ped.speed_mps > 0 and len(set(ped.waypoints)) > 1:
+            continue
+        px, py = ped.waypoints[0]
+        free &= np.hypot(gx - px, gy - py) >= r + ped.radius_m
+    sx, sy = layout.start[:2]
+    i0 = min(int(sy / cell_m), len(ys) - 1)
+    j0 = min(int(sx / cell_m), len(xs) - 1)
+    free[i0, j0] = True
+    labels, _ = ndimage.label(free, structure=np.ones((3, 3), dtype=bool))
+    near_goal = np.hypot(gx - layout.goal[0], gy - layout.goal[1]) <= DEFAULT_GOAL_TOLERANCE_M
+    return bool(np.any(labels[near_goal & free] == labels[i0, j0]))
+
+
+def _room_range(value: Any, field: str, limit: float, margin: float = 0.0) -> Range:
+    """A coordinate range that lies inside ``[margin, limit - margin]``."""
+    r = Range(value, field)
+    if r.lo < margin or r.hi > limit - margin:
+        raise ScenarioError(
+            f"{field}: range [{r.lo:g}, {r.hi:g}] lies outside the room [{margin:g}, "
+            f"{limit - margin:g}]"
+        )
+    return r
+
+
+def _most_pedestrians(ped: dict[str, Any]) -> int:
+    """Upper bound of the people one [[pedestrians]] entry places."""
+    if ped["kind"] in ("conversing_pair", "back_to_back_pair"):
+        return 2
+    if ped["kind"] == "walkers":
+        return int(Range(ped.get("count", 6), "count", 0, integer=True).hi)
+    return 1
 
 
 def _validate(raw: dict[str, Any], source: str) -> ScenarioSpec:
+    """Check every field's type and physical range (limits in docs/limits.md), then
+    sample 10 seeds so placement problems show up at load time."""
     _table(raw, "scenario", _TOP_KEYS)
     for key in ("name", "room", "start", "goal"):
         if key not in raw:
             raise ScenarioError(f"{key}: missing (required keys: name, room, start, goal)")
     check_name(raw["name"], "name")  # it becomes part of every episode's file names
+    if not isinstance(raw.get("description", ""), str):
+        raise ScenarioError(f"description: expected a string, got {_shown(raw['description'])}")
     room = _table(raw["room"], "room", _ROOM_KEYS)
-    width = Range(room.get("width_m", 10.0), "room.width_m", 1.0)
-    height = Range(room.get("height_m", 10.0), "room.height_m", 1.0)
+    width = Range(room.get("width_m", 10.0), "room.width_m", ROOM_MIN_M, ROOM_MAX_M)
+    height = Range(room.get("height_m", 10.0), "room.height_m", ROOM_MIN_M, ROOM_MAX_M)
     if width.lo != width.hi or height.lo != height.hi:
         raise ScenarioError("room: width_m and height_m must be single numbers")
+    w, h = width.lo, height.lo
+    diagonal = math.hypot(w, h)
     start = _table(raw["start"], "start", _START_KEYS)
     goal = _table(raw["goal"], "goal", _GOAL_KEYS)
-    for table, name, keys in ((start, "start", ("x", "y")), (goal, "goal", ("x", "y"))):
-        for key in keys:
+    for table, name in ((start, "start"), (goal, "goal")):
+        for key in ("x", "y"):
             if key not in table:
                 raise ScenarioError(f"{name}.{key}: missing")
-            r = Range(table[key], f"{name}.{key}")
-            limit = width.lo if key == "x" else height.lo
-            if r.lo < 0 or r.hi > limit:
-                raise ScenarioError(
-                    f"{name}.{key}: range [{r.lo}, {r.hi}] lies outside the room [0, {limit}]"
-                )
+            # the chair's footprint must fit at the start; the goal is a point
+            margin = _WHEELCHAIR_RADIUS_M if name == "start" else 0.0
+            _room_range(table[key], f"{name}.{key}", w if key == "x" else h, margin)
+    if "min_start_goal_m" in raw:
+        Range(raw["min_start_goal_m"], "min_start_goal_m", 0.0, diagonal)
     theta = start.get("theta", "toward_goal")
     if theta != "toward_goal":
-        Range(theta, "start.theta")
+        if isinstance(theta, str):
+            raise ScenarioError(
+                f'start.theta: expected "toward_goal" or degrees, got {_shown(theta)}'
+            )
+        Range(theta, "start.theta", -ANGLE_MAX_DEG, ANGLE_MAX_DEG)
     peds = raw.get("pedestrians", [])
     if not isinstance(peds, list):
         raise ScenarioError("pedestrians: expected an array of tables ([[pedestrians]])")
+    total = 0
     for i, ped in enumerate(peds):
         field = f"pedestrians[{i}]"
         if not isinstance(ped, dict) or "kind" not in ped:
             raise ScenarioError(f"{field}.kind: missing; valid kinds: {sorted(_PED_KEYS)}")
-        if ped["kind"] not in _PED_KEYS:
+        if not isinstance(ped["kind"], str) or ped["kind"] not in _PED_KEYS:
             raise ScenarioError(
-                f"{field}.kind: unknown kind {ped['kind']!r}; valid: {sorted(_PED_KEYS)}"
+                f"{field}.kind: unknown kind {_shown(ped['kind'])}; valid: {sorted(_PED_KEYS)}"
             )
         _table(ped, field, _PED_KEYS[ped["kind"]])
         behaviours = ped.get("behaviour", "constant_velocity")
         behaviours = behaviours if isinstance(behaviours, list) else [behaviours]
-        if not behaviours or any(b not in _BEHAVIOURS for b in behaviours):
+        if not behaviours or any(
+            not isinstance(b, str) or b not in _BEHAVIOURS for b in behaviours
+        ):
             raise ScenarioError(
-                f"{field}.behaviour: unknown {ped['behaviour']!r}; valid: {sorted(_BEHAVIOURS)}"
-                " or a list of them"
+                f"{field}.behaviour: unknown {_shown(ped['behaviour'])}; valid: "
+                f"{sorted(_BEHAVIOURS)} or a non-empty list of them"
             )
         for key in ("x", "y"):
             if key in ped:
-                r = Range(ped[key], f"{field}.{key}")
-                limit = width.lo if key == "x" else height.lo
-                if r.lo < 0 or r.hi > limit:
-                    raise ScenarioError(
-                        f"{field}.{key}: range [{r.lo}, {r.hi}] lies outside the room [0, {limit}]"
-                    )
-        for key in ("along",):
+                _room_range(ped[key], f"{field}.{key}", w if key == "x" else h)
+        limits: dict[str, tuple[float, float]] = {
+            "along": (0.0, 1.0),
+            "offset_m": (-diagonal, diagonal),
+            "speed_mps": (0.0, PED_SPEED_MAX_MPS),
+            "meet_speed_mps": (0.01, MEET_SPEED_MAX_MPS),
+            "meet_lag_s": (0.0, DELAY_MAX_S),
+            "start_delay_s": (0.0, DELAY_MAX_S),
+            "spacing_m": (0.0, diagonal),
+            "radius_m": (PED_RADIUS_MIN_M, PED_RADIUS_MAX_M),
+            "min_walk_m": (0.0, diagonal),
+            "facing_deg": (-ANGLE_MAX_DEG, ANGLE_MAX_DEG),
+        }
+        for key, (lo, hi) in limits.items():
             if key in ped:
-                r = Range(ped[key], f"{field}.{key}")
-                if r.lo < 0 or r.hi > 1:
-                    raise ScenarioError(f"{field}.{key}: must lie in [0, 1], got [{r.lo}, {r.hi}]")
-        for key in (
-            "speed_mps",
-            "spacing_m",
-            "radius_m",
-            "start_delay_s",
-            "meet_speed_mps",
-            "count",
-        ):
-            if key in ped:
-                Range(ped[key], f"{field}.{key}", 0.0)
+                Range(ped[key], f"{field}.{key}", lo, hi)
+        if "count" in ped:
+            Range(ped["count"], f"{field}.count", 0, MAX_PEDESTRIANS, integer=True)
         if ped["kind"] == "crossing" and "speed_mps" not in ped:
             raise ScenarioError(f"{field}.speed_mps: missing (crossing pedestrians need a speed)")
+        if ped["kind"] == "crossing" and Range(ped["speed_mps"], "speed_mps").lo < 0.01:
+            raise ScenarioError(f"{field}.speed_mps: a crossing pedestrian walks at >= 0.01 m/s")
+        if "side" in ped and (not isinstance(ped["side"], str) or ped["side"] not in _SIDES):
+            raise ScenarioError(
+                f"{field}.side: expected left, right or random, got {_shown(ped['side'])}"
+            )
         if ped["kind"] in ("conversing_pair", "back_to_back_pair") and "spacing_m" not in ped:
             raise ScenarioError(f"{field}.spacing_m: missing (the pair's centre distance)")
-        if ped["kind"] == "path" and "waypoints" not in ped:
-            raise ScenarioError(f"{field}.waypoints: missing")
+        if ped["kind"] == "path":
+            if "waypoints" not in ped:
+                raise ScenarioError(f"{field}.waypoints: missing")
+            wps = ped["waypoints"]
+            if not isinstance(wps, list) or not 1 <= len(wps) <= MAX_WAYPOINTS:
+                raise ScenarioError(
+                    f"{field}.waypoints: expected a list of 1-{MAX_WAYPOINTS} [x, y] pairs"
+                )
+            for k, wp in enumerate(wps):
+                if not isinstance(wp, list) or len(wp) != 2:
+                    raise ScenarioError(
+                        f"{field}.waypoints[{k}]: expected an [x, y] pair, got {_shown(wp)}"
+                    )
+                number(wp[0], f"{field}.waypoints[{k}].x", 0.0, w)
+                number(wp[1], f"{field}.waypoints[{k}].y", 0.0, h)
+        total += _most_pedestrians(ped)
+    if total > MAX_PEDESTRIANS:
+        raise ScenarioError(
+            f"pedestrians: up to {total} people, more than the limit of {MAX_PEDESTRIANS} "
+            "per scenario"
+        )
     spec = ScenarioSpec(
         name=raw["name"],
         description=str(raw.get("description", "")),
-        width_m=width.lo,
-        height_m=height.lo,
+        width_m=w,
+        height_m=h,
         raw=raw,
         source=source,
     )
+    closest = math.inf
     for seed in range(10):  # placement errors (overlaps, outside the room) show up at load time
-        spec.sample(seed)
-    return spec
+        layout = spec.sample(seed)
+        closest = min(closest, math.dist(layout.start[:2], layout.goal))
+    return dataclasses.replace(spec, closest_start_goal_m=closest)
 
 
 def available() -> list[str]:
@@ -439,9 +572,9 @@ def load(name_or_path: str | Path) -> ScenarioSpec:
     if not path.is_file():
         raise ScenarioError(f"scenario file {str(path)!r} not found")
     try:
-        raw = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML: {exc}") from exc
+        raw = read_toml(path)
+    except ConfigError as exc:
+        raise ScenarioError(str(exc)) from exc
     try:
         return _validate(raw, str(path))
     except ConfigError as exc:
