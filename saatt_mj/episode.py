@@ -18,7 +18,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from saatt_mj.errors import SaattError
+from saatt_mj.errors import SimulationError
 from saatt_mj.metrics import compute_metrics
 from saatt_mj.metrics.reading import episode_reading, reacting_now
 from saatt_mj.params import Params
@@ -146,7 +146,9 @@ def run_episode(
     """Drive ``method`` in ``world`` from the layout's start until the goal or step limit.
 
     The episode ends at the goal (within ``goal_tolerance_m``), after ``max_steps``
-    steps, or when the world reports a failure (its reason is recorded).
+    steps (``failure_reason = "timeout"``), or when the world reports a failure or raises
+    :class:`SimulationError` (its reason is recorded). Other exceptions propagate: the
+    runner records them as ``error:`` rows, kept out of the statistics.
     """
     env = params.env
     started = time.perf_counter()
@@ -166,9 +168,9 @@ def run_episode(
         try:
             command, decision = method.act(obs)
             obs = world.step(command)
-        except SaattError as exc:
+        except SimulationError as exc:  # the world failed: a navigation outcome
             failure = f"{type(exc).__name__}: {exc}"
-            break
+            break  # (any other exception, e.g. a source's ModelError, is the caller's error row)
         decisions.append(decision)
         commands.append((command.a, command.omega))
         observations.append(obs)
@@ -179,6 +181,7 @@ def run_episode(
         if reason:
             failure = reason
             break
+    failure = end_reason(observations, layout, params, failure)
     traj = trajectory_from(observations, commands, env.dt_s)
     metrics = compute_metrics(traj, layout, env, params.planner)
     if failure:

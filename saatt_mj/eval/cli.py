@@ -186,9 +186,21 @@ def report_only(run_dir: Path) -> int:
     if not (run_dir / "episodes.csv").is_file():
         return _error(f"{run_dir}: no episodes.csv (not a run directory)")
     try:
+        from saatt_mj.eval.integrity import audit_run
         from saatt_mj.eval.report import write_all
+        from saatt_mj.eval.store import RunStore
 
-        paths = write_all(run_dir)
+        store = RunStore(run_dir)
+        with store.lock():
+            problems = audit_run(store).problems
+            if problems:
+                listing = "\n  ".join(problems[:50])
+                more = f"\n  ... and {len(problems) - 50} more" if len(problems) > 50 else ""
+                return _error(
+                    f"{run_dir} is damaged ({len(problems)} problem(s)); `--resume` with the "
+                    f"run's flags runs the damaged episodes again:\n  {listing}{more}"
+                )
+            paths = write_all(run_dir)
     except SaattError as exc:
         return _error(str(exc))
     figs = [p for p in paths if p.parent.name == "figures"]

@@ -320,6 +320,8 @@ class RunConfig:
     record: bool
     param_overrides: dict[str, Any]
     params: Params
+    # the loaded scenarios by name (loaded once here; workers sample from them)
+    specs: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def uses_llm(self) -> bool:
@@ -440,6 +442,7 @@ def resolve(
     )
     names: list[str] = []
     hashes: dict[str, str] = {}
+    specs: dict[str, Any] = {}
     for item in items:
         try:
             spec = scen.load(item)
@@ -449,6 +452,7 @@ def resolve(
             raise ConfigError(f"{origin}: two scenarios are named {spec.name!r}")
         names.append(spec.name)
         hashes[spec.name] = hash_of(spec.raw)
+        specs[spec.name] = spec
         check_params_fit(spec, params, origin)
     return RunConfig(
         suite=suite.name,
@@ -466,4 +470,5 @@ def resolve(
         record=suite.record if record is None else record,
         param_overrides=overrides,
         params=params,
+        specs=specs,
     )

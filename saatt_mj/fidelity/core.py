@@ -17,7 +17,13 @@ import numpy as np
 
 from saatt_mj import registry
 from saatt_mj.errors import ConfigError
-from saatt_mj.eval.store import ERROR_PREFIX, REQUIRED_COLUMNS, STANDARD_TAIL, as_float
+from saatt_mj.eval.store import (
+    ERROR_PREFIX,
+    INTEGRITY_COLUMNS,
+    REQUIRED_COLUMNS,
+    STANDARD_TAIL,
+    as_float,
+)
 from saatt_mj.fidelity.calibration import fit_response
 from saatt_mj.fidelity.conclusions import compare_tables
 from saatt_mj.fidelity.deviation import Pair, deviations, load_trajectory, pair_rows
@@ -29,6 +35,7 @@ from saatt_mj.fidelity.tracking import episode_tracking, pooled_xcorr
 _KNOWN_COLUMNS = (
     set(REQUIRED_COLUMNS)
     | set(STANDARD_TAIL)
+    | set(INTEGRITY_COLUMNS)
     | {
         "wall_contact_steps",
         "llm_fallbacks",

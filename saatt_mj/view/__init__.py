@@ -222,6 +222,17 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _hash_problems(path: Path, files: list[Path]) -> list[str]:
+    """Recordings whose bytes differ from the hash their run's episodes.csv recorded."""
+    from saatt_mj.eval.integrity import recording_problems
+
+    base = path if path.is_dir() else path.parent
+    for run_dir in (base, base.parent):
+        if (run_dir / "episodes.csv").is_file():
+            return recording_problems(run_dir, files)
+    return []
+
+
 def verify(path: Path) -> tuple[list[Path], list[str]]:
     """Validate a recording, or every recording and the layout of a run directory.
 
@@ -241,6 +252,7 @@ def verify(path: Path) -> tuple[list[Path], list[str]]:
             validate_recording(f)
         except RecordingError as exc:
             problems.append(str(exc))
+    problems += _hash_problems(path, files)
     checked = files + extra
     if checked:
         proc = subprocess.run(
