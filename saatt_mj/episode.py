@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 import time
-import zlib
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -22,6 +21,7 @@ from saatt_mj.errors import SimulationError
 from saatt_mj.metrics import compute_metrics
 from saatt_mj.metrics.reading import episode_reading, reacting_now
 from saatt_mj.params import Params
+from saatt_mj.seeding import stream_rng
 from saatt_mj.types import Decision, Layout, Method, Observation, Trajectory, World
 
 # failure_reason of an episode whose code raised (or whose worker died): kept out of
@@ -113,11 +113,6 @@ class EpisodeResult:
         )
 
 
-def method_rng(seed: int, stream: str) -> np.random.Generator:
-    """A generator derived from the episode seed for one named stream of randomness."""
-    return np.random.default_rng([int(seed), zlib.crc32(stream.encode())])
-
-
 def end_reason(
     observations: list[Observation], layout: Layout, params: Params, world_failure: str
 ) -> str:
@@ -152,7 +147,7 @@ def run_episode(
     """
     env = params.env
     started = time.perf_counter()
-    method.reset(layout, method_rng(layout.seed, method.name))
+    method.reset(layout, stream_rng(layout.seed, method.name))
     obs = world.reset(layout)
     if observer is not None:
         observer.on_reset(layout, obs, world)

@@ -9,11 +9,10 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, field
-from typing import Any, Literal, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
-Intent = Literal["yield", "rush", "constant_velocity"]
 INTENTS: tuple[str, ...] = ("yield", "rush", "constant_velocity")
 
 
@@ -456,8 +455,3 @@ class Trajectory:
         if self.cmd_omega is not None:
             out["cmd_omega"] = self.cmd_omega
         return out
-
-
-def wrap_angle(angle: float) -> float:
-    """Normalise an angle to [-pi, pi)."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi

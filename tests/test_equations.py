@@ -12,6 +12,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from saatt_mj.geometry import wrap_angle
 from saatt_mj.hypotheses.base import GenerationResult
 from saatt_mj.metrics import bubble_of_group
 from saatt_mj.nav.planner import bubble_radius, detour_waypoint, make_bubble, rule_plan, v_ref_for
@@ -25,7 +26,6 @@ from saatt_mj.types import (
     Observation,
     PedestrianState,
     WheelchairState,
-    wrap_angle,
 )
 
 PI = math.pi

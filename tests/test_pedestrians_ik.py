@@ -8,10 +8,11 @@ import mujoco
 import numpy as np
 import pytest
 
+from saatt_mj.benches.pedestrian_ik import measure_ped_ik
 from saatt_mj.errors import ConfigError
+from saatt_mj.geometry import wrap_angle
 from saatt_mj.pedestrians import Facing, PedestrianPoser, PedSample, facing_of, facing_targets
 from saatt_mj.pedestrians import constants as C
-from saatt_mj.benches.pedestrian_ik import measure_ped_ik
 from saatt_mj.pedestrians.gait import Gait
 from saatt_mj.scenarios import load
 from saatt_mj.scenarios.motion import PedestrianMotion
@@ -21,10 +22,6 @@ DT = 0.1
 FOOT_TOL_M = 0.02
 HEAD_TOL_DEG = 10.0
 FAR = np.array([100.0, 100.0])  # a wheelchair nowhere near
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
 
 
 class _Check:
@@ -77,7 +74,7 @@ def test_walking_feet_and_head_on_target() -> None:
         foot, head = check.assert_on_target(pose)
         worst_foot, worst_head = max(worst_foot, foot), max(worst_head, head)
         assert not pose.standing
-        assert abs(_wrap(pose.body_yaw - pose.body_target_yaw)) < math.radians(HEAD_TOL_DEG)
+        assert abs(wrap_angle(pose.body_yaw - pose.body_target_yaw)) < math.radians(HEAD_TOL_DEG)
     assert worst_foot < 0.01  # the solver stops at 5 mm
 
 
@@ -146,8 +143,8 @@ def test_conversing_pair_faces_each_other(seed: int) -> None:
     to_b = math.atan2(*(b.pos[0, :2] - a.pos[0, :2])[::-1])
     to_a = math.atan2(*(a.pos[0, :2] - b.pos[0, :2])[::-1])
     for pose, toward in ((a, to_b), (b, to_a)):
-        assert abs(math.degrees(_wrap(pose.body_yaw - toward))) < 10.0
-        assert abs(math.degrees(_wrap(pose.head_yaw - toward))) < 10.0
+        assert abs(math.degrees(wrap_angle(pose.body_yaw - toward))) < 10.0
+        assert abs(math.degrees(wrap_angle(pose.head_yaw - toward))) < 10.0
         assert pose.standing
         soles = check.sites(pose.qpos)
         assert abs(soles[C.LEFT_SOLE_SITE][2]) < 0.01 and abs(soles[C.RIGHT_SOLE_SITE][2]) < 0.01
@@ -163,8 +160,8 @@ def test_back_to_back_pair_faces_away(seed: int) -> None:
     to_b = math.atan2(*(b.pos[0, :2] - a.pos[0, :2])[::-1])
     to_a = math.atan2(*(a.pos[0, :2] - b.pos[0, :2])[::-1])
     for pose, toward in ((a, to_b), (b, to_a)):
-        assert abs(math.degrees(_wrap(pose.body_yaw - toward))) > 170.0
-        assert abs(math.degrees(_wrap(pose.head_yaw - toward))) > 170.0
+        assert abs(math.degrees(wrap_angle(pose.body_yaw - toward))) > 170.0
+        assert abs(math.degrees(wrap_angle(pose.head_yaw - toward))) > 170.0
 
 
 def test_facing_targets_for_groups_walkers_and_states() -> None:
@@ -206,7 +203,7 @@ def test_head_turns_to_a_gaze_target_off_the_body_axis(speed: float) -> None:
         if k:
             _, head = check.assert_on_target(pose)
             worst = max(worst, head)
-            assert abs(math.degrees(_wrap(pose.body_yaw - body))) < 5.0  # the torso stays
+            assert abs(math.degrees(wrap_angle(pose.body_yaw - body))) < 5.0  # the torso stays
     assert worst < 3.0
 
 

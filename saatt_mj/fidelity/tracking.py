@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from saatt_mj.metrics.core import rmse
+
 MAX_LAG_STEPS = 10
 
 
@@ -46,12 +48,6 @@ def _achieved_next(x: np.ndarray) -> np.ndarray:
     out = np.full(len(x), np.nan)
     out[:-1] = x[1:]
     return out
-
-
-def _rmse(a: np.ndarray, b: np.ndarray) -> float:
-    d = np.asarray(a, float) - np.asarray(b, float)
-    d = d[np.isfinite(d)]
-    return float(np.sqrt(np.mean(d**2))) if len(d) else math.nan
 
 
 def xcorr_by_lag(u: np.ndarray, x: np.ndarray, max_lag: int = MAX_LAG_STEPS) -> np.ndarray:
@@ -99,8 +95,8 @@ def episode_tracking(
     a_ach[:-1] = np.diff(s["x_v"]) / dt_s
     oka = np.isfinite(a_cmd) & np.isfinite(a_ach)
     return {
-        "track_rmse_v_mps": _rmse(xv_next, s["u_v"]),
-        "track_rmse_omega_radps": _rmse(xw_next, s["u_w"]),
+        "track_rmse_v_mps": rmse(xv_next, s["u_v"]),
+        "track_rmse_omega_radps": rmse(xw_next, s["u_w"]),
         "track_bias_v_mps": float(np.mean(ev[okv])) if okv.any() else math.nan,
         "track_latency_v_steps": latency_steps(s["u_v"], s["x_v"]),
         "track_latency_omega_steps": latency_steps(s["u_w"], s["x_w"]),

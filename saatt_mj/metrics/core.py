@@ -21,6 +21,18 @@ from saatt_mj.types import Layout, Trajectory
 METRIC_NAMES: tuple[str, ...] = tuple(registry.names("metric", builtin_only=True))
 
 
+def rmse(err: np.ndarray, other: np.ndarray | None = None) -> float:
+    """Root mean square of ``err`` (or of ``err - other``) over its finite entries; NaN
+    when none is finite."""
+    d = (
+        np.asarray(err, float)
+        if other is None
+        else np.asarray(err, float) - np.asarray(other, float)
+    )
+    d = d[np.isfinite(d)]
+    return float(np.sqrt(np.mean(d**2))) if d.size else math.nan
+
+
 def bubble_of_group(
     positions: np.ndarray, r_ped_m: float, m_personal_m: float, m_group_m: float
 ) -> tuple[np.ndarray, float]:

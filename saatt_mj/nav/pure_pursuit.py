@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import math
 
+from saatt_mj.geometry import wrap_angle
 from saatt_mj.params import PursuitParams
-from saatt_mj.types import Command, wrap_angle
+from saatt_mj.types import Command
 
 
 def pure_pursuit(

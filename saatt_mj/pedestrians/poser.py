@@ -132,10 +132,6 @@ def _yaw_of_axis(axis: np.ndarray) -> float:
     return math.atan2(float(axis[1]), float(axis[0]))
 
 
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
-
-
 class PedestrianPoser:
     """Solves every pedestrian's pose with mink, warm-started from its last solution.
 

@@ -15,6 +15,7 @@ from dm_control import composer, mjcf
 from dm_env import specs
 
 from saatt_mj.errors import ConfigError, SimulationError
+from saatt_mj.geometry import yaw_quat
 from saatt_mj.physics import constants as C
 from saatt_mj.physics.entities import Pedestrian, Room, Wheelchair
 from saatt_mj.physics.options import PhysicsOptions
@@ -33,11 +34,6 @@ def layout_structure(layout: Layout) -> tuple:
         float(layout.room_height_m),
         tuple(round(float(p.radius_m), 6) for p in layout.pedestrians),
     )
-
-
-def yaw_quat(theta_rad: float) -> np.ndarray:
-    """Unit quaternion (w, x, y, z) of a rotation by ``theta_rad`` about world z."""
-    return np.array([math.cos(theta_rad / 2), 0.0, 0.0, math.sin(theta_rad / 2)])
 
 
 class SocialNavTask(composer.Task):
@@ -377,9 +373,6 @@ class SocialNavTask(composer.Task):
     def distance_to_goal(self, physics) -> float:
         xy = physics.data.site_xpos[self._ref_site_id]
         return float(math.hypot(xy[0] - self._layout.goal[0], xy[1] - self._layout.goal[1]))
-
-    def pedestrian_time_s(self) -> float:
-        return self._control_step * self.control_timestep
 
     @property
     def motions(self) -> tuple[PedestrianMotion, ...]:

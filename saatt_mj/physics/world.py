@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import math
-import zlib
-
 import numpy as np
 from dm_control import composer
 
 from saatt_mj.errors import SimulationError
+from saatt_mj.geometry import quat_matrix, quat_yaw
+from saatt_mj.metrics.core import rmse
 from saatt_mj.params import Params
 from saatt_mj.pedestrians.facing import observed_pedestrians
 from saatt_mj.physics import constants as C
@@ -18,37 +17,10 @@ from saatt_mj.physics.options import PhysicsOptions
 from saatt_mj.physics.scene import build_scene
 from saatt_mj.physics.task import SocialNavTask, layout_structure
 from saatt_mj.scenarios.motion import PedestrianMotion
+from saatt_mj.seeding import stream_seed32
 from saatt_mj.types import Command, Layout, Observation, WheelchairState, WorldScene
 
 _STATE_KEY = "wheelchair/state"
-
-
-def physics_seed(layout_seed: int) -> int:
-    """The seed of the environment's ``random_state`` for an episode seed (32 bit)."""
-    seq = np.random.SeedSequence([int(layout_seed), zlib.crc32(b"physics")])
-    return int(seq.generate_state(1)[0])
-
-
-def _rmse(err: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(err**2))) if err.size else float("nan")
-
-
-def quat_yaw(quat: np.ndarray) -> float:
-    """Yaw (rad) of a (w, x, y, z) quaternion."""
-    w, x, y, z = (float(q) for q in quat)
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-
-
-def quat_matrix(quat: np.ndarray) -> np.ndarray:
-    """3x3 rotation matrix of a unit (w, x, y, z) quaternion."""
-    w, x, y, z = (float(q) for q in quat)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
 
 
 def make_environment(
@@ -133,7 +105,7 @@ class MujocoWorld:
                 pass
         self._broken = []
         env = self._env_for(layout)
-        env.random_state.seed(physics_seed(layout.seed))
+        env.random_state.seed(stream_seed32(layout.seed, "physics"))
         try:
             timestep = env.reset()
         except Exception as exc:  # noqa: BLE001 - a broken physics must not crash the run
@@ -204,8 +176,8 @@ class MujocoWorld:
             "peak_contact_force_n": float(self._peak_force),
             "seat_peak_accel": float(mag.max()) if mag.size else nan,
             "seat_mean_jerk": float(jerk.mean()) if jerk.size else nan,
-            "tracking_rmse_v": _rmse(cmd[:, 0] - ach[:, 0]),
-            "tracking_rmse_omega": _rmse(cmd[:, 1] - ach[:, 1]),
+            "tracking_rmse_v": rmse(cmd[:, 0] - ach[:, 0]),
+            "tracking_rmse_omega": rmse(cmd[:, 1] - ach[:, 1]),
             "wall_contact_steps": float(self._wall_steps),
         }
 
@@ -348,4 +320,4 @@ class MujocoWorld:
         )
 
 
-__all__ = ["MujocoWorld", "make_environment", "physics_seed", "quat_yaw", "C"]
+__all__ = ["MujocoWorld", "make_environment", "C"]
