@@ -13,7 +13,10 @@ from saatt_mj.eval.stats import METRICS
 from saatt_mj.eval.suite import load_suite, resolve
 
 FIGURES = (
-    [f"radar_{s}" for s in "ABC"] + ["overlay", "rationale_C"] + [f"box_{m.key}" for m in METRICS]
+    [f"radar_{s}" for s in "ABC"]
+    + ["overlay", "rationale_C"]
+    + [f"box_{m.key}" for m in METRICS]
+    + [f"cd_{s}" for s in "ABC"]
 )
 
 
@@ -73,3 +76,32 @@ def test_rationale_uses_llm_refreshes(run_dir):
     lines = (run_dir / "decisions" / "C_saatt_0.jsonl").read_text().splitlines()
     decisions = [json.loads(x) for x in lines]
     assert any(d["llm_called"] for d in decisions)
+
+
+def test_figures_are_print_ready(run_dir):
+    """TrueType (Type 42) fonts in every PDF, never Type 3; one-column figures 3.5 in wide,
+    page-wide ones 7.16 in (PNG at 200 dpi; bbox_inches='tight' trims a little)."""
+    import shutil
+    import subprocess
+
+    from PIL import Image
+
+    pdfs = sorted((run_dir / "figures").glob("*.pdf"))
+    assert len(pdfs) == len(FIGURES)
+    for pdf in pdfs:
+        data = pdf.read_bytes()
+        assert b"/Type3" not in data, pdf.name
+        assert b"/FontFile2" in data, pdf.name  # embedded TrueType
+        if shutil.which("pdffonts"):
+            out = subprocess.run(["pdffonts", str(pdf)], capture_output=True, text=True).stdout
+            assert "Type 3" not in out and "TrueType" in out, (pdf.name, out)
+    for stem, width_in in (
+        ("radar_A", 3.5),
+        ("cd_C", 3.5),
+        ("rationale_C", 3.5),
+        ("overlay", 7.16),
+    ):
+        w = Image.open(run_dir / "figures" / f"{stem}.png").size[0] / 200
+        assert 0.8 * width_in <= w <= 1.05 * width_in, (stem, w)
+    w = Image.open(run_dir / "figures" / "box_travel_time.png").size[0] / 200
+    assert 0.85 * 7.16 <= w <= 1.05 * 7.16, w
