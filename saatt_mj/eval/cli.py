@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 from saatt_mj.errors import SaattError
+from saatt_mj.eval.selection import add_selection_flags, choices, selection
 
 EPILOG = """\
 examples:
@@ -23,24 +24,8 @@ table.tex, figures/*.png|pdf.  Exit codes: 0 done, 1 failure, 2 bad input, 130 i
 """
 
 
-def _choices() -> dict[str, str]:
-    """What --help lists, read from the registries and the shipped files (never stale)."""
-    from saatt_mj import registry
-    from saatt_mj.paths import suites_dir
-    from saatt_mj.scenarios import available
-
-    suites = sorted(f.stem for f in suites_dir().glob("*.toml"))
-    return {
-        "backends": "|".join(registry.world_names()),
-        "suites": ", ".join(suites),
-        "methods": ", ".join(registry.method_names()),
-        "sources": ", ".join(registry.source_names()),
-        "scenarios": ", ".join(available()),
-    }
-
-
 def build_parser() -> argparse.ArgumentParser:
-    c = _choices()
+    c = choices()
     p = argparse.ArgumentParser(
         prog="python -m saatt_mj.eval",
         description=(
@@ -52,38 +37,12 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument(
-        "--suite",
-        default="paper",
-        metavar="NAME|PATH",
-        help=f"suite name in eval/ ({c['suites']}) or a suite TOML file (default: paper)",
-    )
+    add_selection_flags(p, c)
     p.add_argument(
         "--backend",
         metavar="NAME",
         help=f"world: {c['backends']} (mujoco: physics; 2d: the paper's kinematic world; "
         "2d-calibrated: 2d with the drive response fitted to mujoco)",
-    )
-    p.add_argument(
-        "--scenarios",
-        metavar="LIST",
-        help=f"comma list of scenario names from tasks/ ({c['scenarios']}) and/or scenario TOML paths",
-    )
-    p.add_argument("--methods", metavar="LIST", help=f"comma list of {c['methods']}")
-    p.add_argument("--seeds", metavar="SPEC", help="seeds: 0-29, 0,3,5 or 0-4,10")
-    p.add_argument(
-        "--hypotheses",
-        metavar="SOURCE",
-        help="SAATT's hypothesis source: llm, heuristic or oracle (the layout's truth)",
-    )
-    p.add_argument(
-        "--llm", metavar="PATH", help="LLM weights for --hypotheses llm (default: the source's own)"
-    )
-    p.add_argument("--llm-cache", metavar="DIR", help="cache folder for the LLM source")
-    p.add_argument(
-        "--params",
-        metavar="FILE.toml",
-        help="parameter overrides, nested tables as in saatt_mj.params (e.g. [rollout] horizon_steps = 20)",
     )
     p.add_argument(
         "--workers",
@@ -131,13 +90,7 @@ def main(argv: list[str] | None = None) -> int:
         cfg = resolve(
             suite,
             backend=args.backend,
-            scenarios=args.scenarios,
-            methods=args.methods,
-            seeds=args.seeds,
-            hypotheses=args.hypotheses,
-            llm=args.llm,
-            llm_cache=args.llm_cache,
-            params_file=args.params,
+            **selection(args),
             record=False if args.no_record else None,
         )
         if args.workers is not None and args.workers < 0:

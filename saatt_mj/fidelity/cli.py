@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 from saatt_mj.errors import SaattError
+from saatt_mj.eval.selection import add_selection_flags, selection
 
 EPILOG = """\
 examples:
@@ -36,9 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument(
-        "--suite", default="paper", metavar="NAME|PATH", help="suite name or TOML (default: paper)"
-    )
+    add_selection_flags(p, llm_cache=False)
     p.add_argument(
         "--out",
         default="runs/fidelity",
@@ -64,18 +63,6 @@ def build_parser() -> argparse.ArgumentParser:
         help="fit the 2D drive response to the first backend's run, write it to "
         "calibration_path(), run 2d-calibrated and report what it closes",
     )
-    p.add_argument("--scenarios", metavar="LIST", help="override the suite's scenarios")
-    p.add_argument("--methods", metavar="LIST", help="override the suite's methods")
-    p.add_argument("--seeds", metavar="SPEC", help="override the suite's seeds (0-29, 0,3,5)")
-    p.add_argument(
-        "--hypotheses",
-        default=None,
-        metavar="SOURCE",
-        help="SAATT's hypothesis source on every world: llm, heuristic or oracle "
-        "(default: the suite's, so the paper suite's MuJoCo run of `make eval` is reused as it is)",
-    )
-    p.add_argument("--llm", metavar="PATH", help="LLM weights for --hypotheses llm")
-    p.add_argument("--params", metavar="FILE.toml", help="parameter overrides for every world")
     p.add_argument(
         "--reuse",
         action="append",
@@ -116,12 +103,7 @@ def main(argv: list[str] | None = None) -> int:
             backends=backends,
             calibrate=args.calibrate,
             workers=args.workers,
-            scenarios=args.scenarios,
-            methods=args.methods,
-            seeds=args.seeds,
-            hypotheses=args.hypotheses,
-            llm=args.llm,
-            params_file=args.params,
+            **selection(args),
             reuse=reuse,
             progress=args.progress,
             keep_stale=args.keep_stale,
