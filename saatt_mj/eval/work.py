@@ -20,7 +20,6 @@ import numpy as np
 
 from saatt_mj import registry
 from saatt_mj.episode import ERROR_PREFIX, EpisodeResult, run_episode
-from saatt_mj.errors import ModelError
 from saatt_mj.params import Params
 from saatt_mj.types import Decision, Layout, Observation, World
 
@@ -185,16 +184,9 @@ class EpisodeWorker:
         self.methods = {m: self._make_method(m) for m in settings.methods}
 
     def _load_model(self) -> None:
-        try:
-            self.source.warm_up()  # type: ignore[union-attr]
-        except ModelError as exc:
-            if not self.settings.source_options.get("llm_cache"):
-                raise
-            print(
-                f"warning: {exc}; replaying from the LLM cache only (a cache miss is an "
-                "error: row)",
-                file=sys.stderr,
-            )
+        """Load the model now: one that cannot load is bad input (exit 2), even with a
+        replay cache, never a row of navigation failures."""
+        self.source.warm_up()  # type: ignore[union-attr]
 
     def _make_method(self, name: str) -> Any:
         from saatt_mj import nav
