@@ -173,3 +173,34 @@ def test_report_reading_section_has_every_new_figure():
     assert "source: oracle" in md and "after reaction" in md and "faithful" in md
     assert "| C_yield | 0.50 | 0.50 | 0.50 | 0.25 |" in md  # calls, coverage, distinct, faithful
     assert "| C_yield | 3 | 0.50 | – |" in md  # undefined after-reaction accuracy shows as –
+
+
+def test_both_worlds_report_the_same_reactions_as_ground_truth():
+    """A yielder walking at the parked chair reacts; both worlds say so at the same steps,
+    and nothing of it is in the observation."""
+    from saatt_mj.params import Params
+    from saatt_mj.physics import MujocoWorld
+    from saatt_mj.types import Command, Layout, PedestrianScript
+    from saatt_mj.world2d import World2D
+
+    params = Params()
+    yielder = PedestrianScript(0, ((5.0, 7.0), (5.0, 0.5)), 1.0, behaviour="yield")
+    walker = PedestrianScript(1, ((1.0, 8.0), (9.0, 8.0)), 1.0)
+    layout = Layout("react", 0, 10.0, 10.0, (5.0, 1.0, math.pi / 2), (5.0, 9.0), (yielder, walker))
+    w2, mj = World2D(params.env), MujocoWorld(params)
+    try:
+        seen = []
+        for world in (w2, mj):
+            world.reset(layout)
+            seen.append([world.pedestrians_reacting()])
+            for _ in range(60):
+                obs = world.step(Command(0.0, 0.0))
+                seen[-1].append(world.pedestrians_reacting())
+            assert "reacting" not in repr(obs)
+    finally:
+        mj.close()
+    onsets = [reaction_onsets(s) for s in seen]
+    # the MuJoCo chair is where its physics put it, a few mm off the layout's start
+    assert set(onsets[0]) == set(onsets[1]) == {0}  # the yielder reacts, the walker never
+    assert abs(onsets[0][0] - onsets[1][0]) <= 2
+    assert seen[0][0] == seen[1][0] == frozenset()
