@@ -15,7 +15,7 @@ from collections import deque
 
 import numpy as np
 
-from saatt_mj.hypotheses.base import HypothesisSource, Scene
+from saatt_mj.hypotheses.base import HypothesisSource, Scene, check_result
 from saatt_mj.nav.planner import Bubble, make_bubble, rule_plan
 from saatt_mj.nav.pure_pursuit import pure_pursuit
 from saatt_mj.nav.scorer import rollout_hypothesis
@@ -126,7 +126,11 @@ class SAATTMethod:
             call_index=self._calls,
             dt_s=self.params.env.dt_s,
         )
-        result = self.source.generate(scene, tr.k, tr.temperature, self._rng)
+        result = check_result(  # unknown intents, absent ids, bad fallback counts refused
+            self.source.generate(scene, tr.k, tr.temperature, self._rng),
+            [p.id for p in obs.pedestrians],
+            tr.k,
+        )
         self._calls += 1
         self.llm_fallbacks += result.fallbacks
         self._hypotheses = list(result.hypotheses) or [

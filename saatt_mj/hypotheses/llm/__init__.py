@@ -25,7 +25,7 @@ from saatt_mj.hypotheses.llm import loader
 from saatt_mj.hypotheses.llm.engine import SampleSettings, generate_answers
 from saatt_mj.hypotheses.llm.loader import Backend
 from saatt_mj.hypotheses.llm.prompt import build_prompt
-from saatt_mj.hypotheses.llm.replay import ReplayCache, cache_key
+from saatt_mj.hypotheses.llm.replay import ReplayCache, ReplayRejected, cache_key, checked_record
 from saatt_mj.hypotheses.llm.schema import answer_schema, parse_answer
 from saatt_mj.types import Hypothesis
 
@@ -190,9 +190,14 @@ class LLMSource:
         )
         record["cache_key"] = key
         if self.cache is not None and use_cache:
-            entry = self.cache.get(key)
-            if entry is not None:
-                return self._replay(entry, record)
+            try:
+                entry = self.cache.load(key)
+                if entry is not None:
+                    return self._replay(entry, record, ped_ids, int(k))
+            except ReplayRejected as exc:  # a miss; without a model, a recorded fallback
+                record["cache_rejected"] = str(exc)
+                if self._path_error is not None:
+                    return self._rejected_fallback(record, ped_ids, int(k), str(exc))
 
         t0 = time.perf_counter()
         c0 = time.process_time()
@@ -256,10 +261,27 @@ class LLMSource:
             self.cache.put(key, {"record": record, "prompt_full": prompt.to_dict()})
         return GenerationResult(hyps, record, fallbacks)
 
-    def _replay(self, entry: dict[str, Any], record: dict[str, Any]) -> GenerationResult:
+    def _replay(
+        self, entry: dict[str, Any], record: dict[str, Any], ped_ids: list[int], k: int
+    ) -> GenerationResult:
+        """The stored call, checked like live output (raises ReplayRejected)."""
         t0 = time.perf_counter()
-        stored = dict(entry["record"])
-        hyps = [hypothesis_from_dict(d) for d in stored.get("hypotheses", [])]
+        stored, hyps, fallbacks = checked_record(entry, ped_ids, k)
         stored["cache"] = "hit"
         stored["replay_latency_s"] = time.perf_counter() - t0
-        return GenerationResult(hyps, stored, int(stored.get("fallbacks", 0)))
+        return GenerationResult(hyps, stored, fallbacks)
+
+    def _rejected_fallback(
+        self, record: dict[str, Any], ped_ids: list[int], k: int, reason: str
+    ) -> GenerationResult:
+        """A rejected cache entry with no model to regenerate it: the recorded fallback."""
+        hyp = fallback_hypothesis(ped_ids, f"replay cache entry rejected: {reason}"[:300])
+        record.update(
+            cache="rejected",
+            raw=[],
+            hypotheses=[{**hyp.to_dict(), "count": k}],
+            latency_s=0.0,
+            fallbacks=k,
+            errors=[f"replay cache entry rejected: {reason}"],
+        )
+        return GenerationResult([hyp], record, k)
