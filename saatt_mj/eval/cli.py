@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
 
-from saatt_mj.errors import SaattError
+from saatt_mj.errors import ConfigError, SaattError
 from saatt_mj.eval.selection import add_selection_flags, choices, selection
+from saatt_mj.limits import WORKERS_PER_CORE
 
 EPILOG = """\
 examples:
@@ -74,6 +76,53 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def check_out_dir(value: str | None, flag: str = "--out") -> None:
+    """Refuse an empty path, a file, a device (/dev/null) or an unwritable directory."""
+    if value is None:
+        return
+    if not value.strip():
+        raise ConfigError(f"{flag}: empty path; give a run directory")
+    path = Path(value).expanduser()
+    if path.exists() and not path.is_dir():
+        raise ConfigError(f"{flag}: {value!r} is not a directory (a file or device)")
+    probe = path
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if not probe.is_dir():
+        raise ConfigError(f"{flag}: {value!r} cannot be created: {str(probe)!r} is not a directory")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise ConfigError(f"{flag}: {str(probe)!r} is not writable")
+
+
+def check_flags(args: argparse.Namespace) -> None:
+    """The flags' own limits (docs/limits.md), before anything is loaded."""
+    check_out_dir(args.out)
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    cores = cores or 1
+    if args.workers is not None and args.workers < 0:
+        raise ConfigError(f"--workers must be >= 0, got {args.workers}")
+    if args.workers is not None and args.workers > WORKERS_PER_CORE * cores:
+        raise ConfigError(
+            f"--workers {args.workers}: more than {WORKERS_PER_CORE} x the {cores} core(s) "
+            f"of this machine (at most {WORKERS_PER_CORE * cores})"
+        )
+    if args.retry_errors and not args.resume:
+        raise ConfigError("--retry-errors only works with --resume (it re-runs a run's errors)")
+
+
+def flag_warnings(args: argparse.Namespace, cfg: object) -> list[str]:
+    """Flags that the resolved configuration ignores."""
+    out = []
+    uses_llm = getattr(cfg, "uses_llm", True)
+    for flag, value in (("--llm", args.llm), ("--llm-cache", getattr(args, "llm_cache", None))):
+        if value and not uses_llm:
+            out.append(
+                f"{flag} is ignored: no method asks the LLM (hypotheses "
+                f"{getattr(cfg, 'hypotheses', '?')!r}; use --hypotheses llm with saatt)"
+            )
+    return out
+
+
 def _error(msg: str) -> int:
     print(f"error: {msg}", file=sys.stderr)
     return 2
@@ -86,6 +135,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         from saatt_mj.eval.suite import load_suite, resolve
 
+        check_flags(args)
         suite = load_suite(args.suite)
         cfg = resolve(
             suite,
@@ -93,10 +143,10 @@ def main(argv: list[str] | None = None) -> int:
             **selection(args),
             record=False if args.no_record else None,
         )
-        if args.workers is not None and args.workers < 0:
-            return _error(f"--workers must be >= 0, got {args.workers}")
     except SaattError as exc:
         return _error(str(exc))
+    for warning in flag_warnings(args, cfg):
+        print(f"warning: {warning}", file=sys.stderr)
     out = Path(args.out) if args.out else Path("runs") / cfg.suite
     from saatt_mj.eval.runner import WorkerInitError, run_suite
 
