@@ -105,3 +105,41 @@ def test_figures_are_print_ready(run_dir):
         assert 0.8 * width_in <= w <= 1.05 * width_in, (stem, w)
     w = Image.open(run_dir / "figures" / "box_travel_time.png").size[0] / 200
     assert 0.85 * 7.16 <= w <= 1.05 * 7.16, w
+
+
+def test_episodes_parquet_is_typed_and_versioned(run_dir):
+    import math
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from saatt_mj.eval.parquet import SCHEMA_VERSION
+    from saatt_mj.eval.store import RunStore
+
+    table = pq.read_table(run_dir / "episodes.parquet")
+    meta = table.schema.metadata
+    assert meta[b"saatt_mj.schema_version"] == SCHEMA_VERSION.encode()
+    run_json = json.loads((run_dir / "run.json").read_text())
+    assert meta[b"saatt_mj.config_hash"].decode() == run_json["config_hash"]
+    rows = RunStore(run_dir).read_rows()
+    assert table.num_rows == len(rows) == 18
+    schema = table.schema
+    assert schema.field("seed").type == pa.int64() and schema.field("steps").type == pa.int64()
+    assert schema.field("method").type == pa.string() and schema.field("errored").type == pa.bool_()
+    for m in METRICS:
+        assert schema.field(m.key).type == pa.float64(), m.key
+    assert schema.field("travel_time").metadata[b"unit"] == b"s"
+    data = table.to_pylist()
+    by_name = {d["episode"]: d for d in data}
+    for r in rows:
+        d = by_name[f"{r['scenario']}_{r['method']}_{r['seed']}"]
+        assert d["seed"] == int(r["seed"]) and d["steps"] == int(r["steps"])
+        for m in METRICS:
+            want = float(r[m.key]) if r[m.key] not in ("", None) else math.nan
+            assert (math.isnan(want) and math.isnan(d[m.key])) or d[m.key] == want
+    # scenario A has no pedestrians: its minimum pedestrian distance is NaN (not 0, not null)
+    assert all(math.isnan(d["min_ped_distance"]) for d in data if d["scenario"] == "A")
+    import pandas as pd
+
+    df = pd.read_parquet(run_dir / "episodes.parquet")
+    assert df.groupby("method")["success"].mean().between(0, 1).all()

@@ -346,6 +346,9 @@ def write_all(run_dir: Path) -> list[Path]:
     written = []
     write_json(run_dir / "stats.json", stats)
     written.append(run_dir / "stats.json")
+    from saatt_mj.eval.parquet import write_episodes_parquet
+
+    written.append(write_episodes_parquet(run_dir, rows))
 
     backend = cfg.get("backend", "?")
     title = f"Evaluation report: suite {(run_json or {}).get('suite', '?')} on the {backend} world"
