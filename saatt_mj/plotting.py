@@ -7,6 +7,7 @@ at those sizes (so a figure is printed at 100 %, never scaled down). PDFs embed 
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 COLUMN_IN = 3.5  # one column of a two-column paper (in)
@@ -43,3 +44,20 @@ def pyplot() -> Any:
 
     matplotlib.rcParams.update(PRINT_RC)
     return plt
+
+
+def save_figure(
+    fig: Any, directory: Path, stem: str, exts: tuple[str, ...] = ("png", "pdf")
+) -> list[Path]:
+    """Write ``directory/stem.<ext>`` for each extension (each through a temporary file,
+    so a reader never sees half a figure; PNG at :data:`PNG_DPI`), close the figure and
+    return the paths."""
+    out = []
+    for ext in exts:
+        path = directory / f"{stem}.{ext}"
+        tmp = directory / f".{stem}.tmp.{ext}"
+        fig.savefig(tmp, dpi=PNG_DPI if ext == "png" else None, bbox_inches="tight")
+        tmp.replace(path)
+        out.append(path)
+    pyplot().close(fig)
+    return out

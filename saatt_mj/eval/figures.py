@@ -35,7 +35,7 @@ import numpy as np
 from saatt_mj import registry
 from saatt_mj.eval.stats import METRIC_BY_KEY, METRICS, display
 from saatt_mj.eval.store import ERROR_PREFIX, as_float, episode_name
-from saatt_mj.plotting import COLUMN_IN, PAGE_IN, PNG_DPI, pyplot
+from saatt_mj.plotting import COLUMN_IN, PAGE_IN, pyplot, save_figure
 
 # Colours and short metric names come from the registry (one entry per method / metric).
 COLORS = {m: registry.color(m) for m in registry.names("method", builtin_only=True)}
@@ -50,15 +50,7 @@ def _plt():
 
 
 def _save(fig: Any, fig_dir: Path, stem: str) -> list[Path]:
-    out = []
-    for ext in ("png", "pdf"):
-        path = fig_dir / f"{stem}.{ext}"
-        tmp = fig_dir / f".{stem}.tmp.{ext}"
-        fig.savefig(tmp, dpi=PNG_DPI if ext == "png" else None, bbox_inches="tight")
-        tmp.replace(path)
-        out.append(path)
-    _plt().close(fig)
-    return out
+    return save_figure(fig, fig_dir, stem)
 
 
 def _color(m: str) -> str:

@@ -23,6 +23,7 @@ from saatt_mj.eval.stats import display
 from saatt_mj.eval.store import as_float
 from saatt_mj.fidelity.deviation import load_trajectory
 from saatt_mj.fidelity.tracking import commanded_series
+from saatt_mj.plotting import pyplot, save_figure
 
 MODEL_STYLE = {
     "2d": ("#1f77b4", "--"),
@@ -33,20 +34,11 @@ WORLD_COLOR = "#222222"
 
 
 def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
-
-    return plt
+    return pyplot()
 
 
 def _save(fig: Any, path: Path) -> Path:
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    tmp.replace(path)
-    _plt().close(fig)
-    return path
+    return save_figure(fig, path.parent, path.stem, ("png",))[0]
 
 
 def _style(model: str, i: int) -> tuple[str, str]:
