@@ -11,18 +11,18 @@ from __future__ import annotations
 
 import math
 import time
-import zlib
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
 
-from saatt_mj.errors import SaattError
+from saatt_mj.errors import SimulationError
 from saatt_mj.metrics import compute_metrics
-from saatt_mj.metrics.reading import reading_scores
+from saatt_mj.metrics.reading import episode_reading, reacting_now
 from saatt_mj.nav.progress import stuck_flags
 from saatt_mj.params import Params
+from saatt_mj.seeding import stream_rng
 from saatt_mj.types import Decision, Layout, Method, Observation, Trajectory, World
 
 # failure_reason of an episode whose code raised (or whose worker died): kept out of
@@ -115,11 +115,6 @@ class EpisodeResult:
         )
 
 
-def method_rng(seed: int, stream: str) -> np.random.Generator:
-    """A generator derived from the episode seed for one named stream of randomness."""
-    return np.random.default_rng([int(seed), zlib.crc32(stream.encode())])
-
-
 def end_reason(
     observations: list[Observation],
     layout: Layout,
@@ -160,15 +155,18 @@ def run_episode(
     """Drive ``method`` in ``world`` from the layout's start until the goal or step limit.
 
     The episode ends at the goal (within ``goal_tolerance_m``), after ``max_steps``
-    steps, or when the world reports a failure (its reason is recorded).
+    steps (``failure_reason = "timeout"``), or when the world reports a failure or raises
+    :class:`SimulationError` (its reason is recorded). Other exceptions propagate: the
+    runner records them as ``error:`` rows, kept out of the statistics.
     """
     env = params.env
     started = time.perf_counter()
-    method.reset(layout, method_rng(layout.seed, method.name))
+    method.reset(layout, stream_rng(layout.seed, method.name))
     obs = world.reset(layout)
     if observer is not None:
         observer.on_reset(layout, obs, world)
     observations = [obs]
+    reacting = [reacting_now(world)]  # ground truth for the reading metrics, per step
     decisions: list[Decision] = []
     commands: list[tuple[float, float]] = []
     failure = ""
@@ -179,24 +177,25 @@ def run_episode(
         try:
             command, decision = method.act(obs)
             obs = world.step(command)
-        except SaattError as exc:
+        except SimulationError as exc:  # the world failed: a navigation outcome
             failure = f"{type(exc).__name__}: {exc}"
-            break
+            break  # (any other exception, e.g. a source's ModelError, is the caller's error row)
         decisions.append(decision)
         commands.append((command.a, command.omega))
         observations.append(obs)
+        reacting.append(reacting_now(world))
         if observer is not None:
             observer.on_step(obs, decision, world)
         reason = world.failure_reason()
         if reason:
             failure = reason
             break
+    note = getattr(method, "failure_note", None)  # why a method held on purpose (issue 13)
+    failure = end_reason(observations, layout, params, failure, note() if note else "")
     traj = trajectory_from(observations, commands, env.dt_s)
     metrics = compute_metrics(traj, layout, env, params.planner)
     if failure:
         metrics["success"] = 0.0
-    note = getattr(method, "failure_note", None)
-    failure = end_reason(observations, layout, params, failure, note() if note else "")
     extras = dict(world.episode_extras())
     stuck = stuck_flags(
         traj.x, traj.y, layout.goal, params.recovery, env.dt_s, env.goal_tolerance_m
@@ -207,11 +206,9 @@ def run_episode(
     method_extras = getattr(method, "episode_extras", None)
     if method_extras is not None:
         extras.update(method_extras())
-        extras.update(
-            reading_scores(
-                (d.to_dict(with_scores=False) for d in decisions),
-                {p.id: p.behaviour for p in layout.pedestrians},  # true intents
-                layout.groups,
+        extras.update(  # against the layout's true intents and groups
+            episode_reading(
+                [d.to_dict() for d in decisions], layout, observations, reacting, env.dt_s
             )
         )
     result = EpisodeResult(

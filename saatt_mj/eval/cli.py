@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
 
-from saatt_mj.errors import SaattError
+from saatt_mj.errors import ConfigError, SaattError
+from saatt_mj.eval.selection import add_selection_flags, choices, selection
+from saatt_mj.limits import WORKERS_PER_CORE
 
 EPILOG = """\
 examples:
@@ -23,24 +26,8 @@ table.tex, figures/*.png|pdf.  Exit codes: 0 done, 1 failure, 2 bad input, 130 i
 """
 
 
-def _choices() -> dict[str, str]:
-    """What --help lists, read from the registries and the shipped files (never stale)."""
-    from saatt_mj import registry
-    from saatt_mj.paths import suites_dir
-    from saatt_mj.scenarios import available
-
-    suites = sorted(f.stem for f in suites_dir().glob("*.toml"))
-    return {
-        "backends": "|".join(registry.world_names()),
-        "suites": ", ".join(suites),
-        "methods": ", ".join(registry.method_names()),
-        "sources": ", ".join(registry.source_names()),
-        "scenarios": ", ".join(available()),
-    }
-
-
 def build_parser() -> argparse.ArgumentParser:
-    c = _choices()
+    c = choices()
     p = argparse.ArgumentParser(
         prog="python -m saatt_mj.eval",
         description=(
@@ -52,38 +39,12 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument(
-        "--suite",
-        default="paper",
-        metavar="NAME|PATH",
-        help=f"suite name in eval/ ({c['suites']}) or a suite TOML file (default: paper)",
-    )
+    add_selection_flags(p, c)
     p.add_argument(
         "--backend",
         metavar="NAME",
         help=f"world: {c['backends']} (mujoco: physics; 2d: the paper's kinematic world; "
         "2d-calibrated: 2d with the drive response fitted to mujoco)",
-    )
-    p.add_argument(
-        "--scenarios",
-        metavar="LIST",
-        help=f"comma list of scenario names from tasks/ ({c['scenarios']}) and/or scenario TOML paths",
-    )
-    p.add_argument("--methods", metavar="LIST", help=f"comma list of {c['methods']}")
-    p.add_argument("--seeds", metavar="SPEC", help="seeds: 0-29, 0,3,5 or 0-4,10")
-    p.add_argument(
-        "--hypotheses",
-        metavar="SOURCE",
-        help="SAATT's hypothesis source: llm, heuristic or oracle (the layout's truth)",
-    )
-    p.add_argument(
-        "--llm", metavar="PATH", help="LLM weights for --hypotheses llm (default: the source's own)"
-    )
-    p.add_argument("--llm-cache", metavar="DIR", help="cache folder for the LLM source")
-    p.add_argument(
-        "--params",
-        metavar="FILE.toml",
-        help="parameter overrides, nested tables as in saatt_mj.params (e.g. [rollout] horizon_steps = 20)",
     )
     p.add_argument(
         "--workers",
@@ -115,6 +76,53 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def check_out_dir(value: str | None, flag: str = "--out") -> None:
+    """Refuse an empty path, a file, a device (/dev/null) or an unwritable directory."""
+    if value is None:
+        return
+    if not value.strip():
+        raise ConfigError(f"{flag}: empty path; give a run directory")
+    path = Path(value).expanduser()
+    if path.exists() and not path.is_dir():
+        raise ConfigError(f"{flag}: {value!r} is not a directory (a file or device)")
+    probe = path
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if not probe.is_dir():
+        raise ConfigError(f"{flag}: {value!r} cannot be created: {str(probe)!r} is not a directory")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise ConfigError(f"{flag}: {str(probe)!r} is not writable")
+
+
+def check_flags(args: argparse.Namespace) -> None:
+    """The flags' own limits (docs/limits.md), before anything is loaded."""
+    check_out_dir(args.out)
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    cores = cores or 1
+    if args.workers is not None and args.workers < 0:
+        raise ConfigError(f"--workers must be >= 0, got {args.workers}")
+    if args.workers is not None and args.workers > WORKERS_PER_CORE * cores:
+        raise ConfigError(
+            f"--workers {args.workers}: more than {WORKERS_PER_CORE} x the {cores} core(s) "
+            f"of this machine (at most {WORKERS_PER_CORE * cores})"
+        )
+    if args.retry_errors and not args.resume:
+        raise ConfigError("--retry-errors only works with --resume (it re-runs a run's errors)")
+
+
+def flag_warnings(args: argparse.Namespace, cfg: object) -> list[str]:
+    """Flags that the resolved configuration ignores."""
+    out = []
+    uses_llm = getattr(cfg, "uses_llm", True)
+    for flag, value in (("--llm", args.llm), ("--llm-cache", getattr(args, "llm_cache", None))):
+        if value and not uses_llm:
+            out.append(
+                f"{flag} is ignored: no method asks the LLM (hypotheses "
+                f"{getattr(cfg, 'hypotheses', '?')!r}; use --hypotheses llm with saatt)"
+            )
+    return out
+
+
 def _error(msg: str) -> int:
     print(f"error: {msg}", file=sys.stderr)
     return 2
@@ -127,23 +135,18 @@ def main(argv: list[str] | None = None) -> int:
     try:
         from saatt_mj.eval.suite import load_suite, resolve
 
+        check_flags(args)
         suite = load_suite(args.suite)
         cfg = resolve(
             suite,
             backend=args.backend,
-            scenarios=args.scenarios,
-            methods=args.methods,
-            seeds=args.seeds,
-            hypotheses=args.hypotheses,
-            llm=args.llm,
-            llm_cache=args.llm_cache,
-            params_file=args.params,
+            **selection(args),
             record=False if args.no_record else None,
         )
-        if args.workers is not None and args.workers < 0:
-            return _error(f"--workers must be >= 0, got {args.workers}")
     except SaattError as exc:
         return _error(str(exc))
+    for warning in flag_warnings(args, cfg):
+        print(f"warning: {warning}", file=sys.stderr)
     out = Path(args.out) if args.out else Path("runs") / cfg.suite
     from saatt_mj.eval.runner import WorkerInitError, run_suite
 
@@ -186,9 +189,21 @@ def report_only(run_dir: Path) -> int:
     if not (run_dir / "episodes.csv").is_file():
         return _error(f"{run_dir}: no episodes.csv (not a run directory)")
     try:
+        from saatt_mj.eval.integrity import audit_run
         from saatt_mj.eval.report import write_all
+        from saatt_mj.eval.store import RunStore
 
-        paths = write_all(run_dir)
+        store = RunStore(run_dir)
+        with store.lock():
+            problems = audit_run(store).problems
+            if problems:
+                listing = "\n  ".join(problems[:50])
+                more = f"\n  ... and {len(problems) - 50} more" if len(problems) > 50 else ""
+                return _error(
+                    f"{run_dir} is damaged ({len(problems)} problem(s)); `--resume` with the "
+                    f"run's flags runs the damaged episodes again:\n  {listing}{more}"
+                )
+            paths = write_all(run_dir)
     except SaattError as exc:
         return _error(str(exc))
     figs = [p for p in paths if p.parent.name == "figures"]

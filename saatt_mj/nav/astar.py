@@ -17,7 +17,7 @@ import numpy as np
 from saatt_mj.nav.progress import BackOff
 from saatt_mj.nav.pure_pursuit import pure_pursuit
 from saatt_mj.params import Params
-from saatt_mj.types import Command, Decision, Layout, Observation
+from saatt_mj.types import Command, Decision, Layout, Observation, PathTrace, RecoveryTrace
 
 BLOCKED_COST = 50.0
 _SQRT2 = math.sqrt(2.0)
@@ -169,7 +169,7 @@ class AStarMethod:
                 waypoint=target,
                 v_ref=v_ref,
                 rationale=f"A*: recovery: {why}",
-                plan={"recovery": list(target)},
+                plan=RecoveryTrace(target),
             )
         path = self.plan(obs)
         wc = obs.wheelchair
@@ -183,6 +183,6 @@ class AStarMethod:
             waypoint=(float(wp[0]), float(wp[1])),
             v_ref=v_ref,
             rationale="A*: shortest grid path, pedestrians as static obstacles",
-            plan={"path": path[:: max(1, len(path) // 40)].round(3).tolist()},
+            plan=PathTrace(path[:: max(1, len(path) // 40)].round(3)),
         )
         return cmd, decision

@@ -21,9 +21,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from saatt_mj.geometry import wrap_angle
 from saatt_mj.nav.pure_pursuit import pure_pursuit
 from saatt_mj.params import Params, RecoveryParams
-from saatt_mj.types import Command, Observation, wrap_angle
+from saatt_mj.types import Command, Observation
 
 BACK_OFF_HEADINGS = 16  # candidate directions, evenly spaced
 TURN_FIRST_RAD = math.radians(45.0)  # turn on the spot until the heading error is below this

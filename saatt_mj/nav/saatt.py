@@ -17,13 +17,23 @@ from collections import deque
 
 import numpy as np
 
-from saatt_mj.hypotheses.base import HypothesisSource, Scene
+from saatt_mj.hypotheses.base import HypothesisSource, Scene, check_result
 from saatt_mj.nav.planner import Bubble, make_bubble, rule_plan
 from saatt_mj.nav.progress import BackOff
 from saatt_mj.nav.pure_pursuit import pure_pursuit
 from saatt_mj.nav.scorer import rollout_hypothesis
 from saatt_mj.params import Params, TriggerParams
-from saatt_mj.types import Command, Decision, Hypothesis, Layout, Observation, ScoredHypothesis
+from saatt_mj.types import (
+    BubbleTrace,
+    Command,
+    Decision,
+    Hypothesis,
+    HypothesisPlanTrace,
+    Layout,
+    Observation,
+    RecoveryTrace,
+    ScoredHypothesis,
+)
 
 HISTORY_STEPS = 30  # observations kept for the hypothesis source (3 s at dt = 0.1 s)
 
@@ -93,7 +103,7 @@ def _recovery_decision(
         waypoint=target,
         v_ref=v_ref,
         rationale=f"recovery: {why}",
-        plan={"recovery": list(target)},
+        plan=RecoveryTrace(target),
     )
 
 
@@ -146,7 +156,11 @@ class SAATTMethod:
             call_index=self._calls,
             dt_s=self.params.env.dt_s,
         )
-        result = self.source.generate(scene, tr.k, tr.temperature, self._rng)
+        result = check_result(  # unknown intents, absent ids, bad fallback counts refused
+            self.source.generate(scene, tr.k, tr.temperature, self._rng),
+            [p.id for p in obs.pedestrians],
+            tr.k,
+        )
         self._calls += 1
         self.llm_fallbacks += result.fallbacks
         self._hypotheses = list(result.hypotheses) or [
@@ -229,25 +243,17 @@ class SAATTMethod:
             chosen=chosen,
             llm_called=called,
             llm_record=record,
-            plan={
-                "detour": list(plan.detour) if plan.detour is not None else None,
-                "bubbles": [b.to_dict() for b in own],
-                "chosen_intents": {str(k): v for k, v in best.intents},
-                "chosen_groups": [list(g) for g in best.groups],
-                "chosen_rationale": best.rationale,
-                "scores": [round(s.s_total, 3) for s in scored],
-                "intent": plan.intent,
-                "lateral": plan.lateral,
-                **(
-                    {}
-                    if dplan is None
-                    else {
-                        "detour_mode": dplan.mode,
-                        "detour_orbit": dplan.orbit,
-                        "detour_radius": round(dplan.radius_m, 3),
-                    }
-                ),
-            },
+            plan=HypothesisPlanTrace(
+                detour=plan.detour,
+                bubbles=tuple(BubbleTrace(b.centre, b.radius_m, b.members) for b in own),
+                chosen=best,
+                scores=tuple(round(s.s_total, 3) for s in scored),
+                intent=plan.intent,
+                lateral=plan.lateral,
+                detour_mode="" if dplan is None else dplan.mode,
+                detour_orbit=0 if dplan is None else dplan.orbit,
+                detour_radius_m=None if dplan is None else round(dplan.radius_m, 3),
+            ),
         )
 
     def episode_extras(self) -> dict[str, float]:

@@ -17,7 +17,7 @@ import numpy as np
 from saatt_mj.nav.progress import BackOff
 from saatt_mj.nav.pure_pursuit import pure_pursuit
 from saatt_mj.params import Params
-from saatt_mj.types import Command, Decision, Layout, Observation
+from saatt_mj.types import Command, Decision, ForceTrace, Layout, Observation, RecoveryTrace
 
 
 def social_force(obs: Observation, params: Params) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -74,7 +74,7 @@ class SFMMethod:
                 waypoint=target,
                 v_ref=v_ref,
                 rationale=f"SFM: recovery: {why}",
-                plan={"recovery": list(target)},
+                plan=RecoveryTrace(target),
             )
         force, parts = social_force(obs, self.params)
         wc = obs.wheelchair
@@ -96,9 +96,6 @@ class SFMMethod:
             waypoint=(float(subgoal[0]), float(subgoal[1])),
             v_ref=v_ref,
             rationale="SFM: follow the net social force",
-            plan={
-                "force": force.round(4).tolist(),
-                **{f"force_{k}": v.round(4).tolist() for k, v in parts.items()},
-            },
+            plan=ForceTrace(force.round(4), tuple((k, v.round(4)) for k, v in parts.items())),
         )
         return cmd, decision
