@@ -226,9 +226,9 @@ def test_no_pedestrians_needs_no_model(tiny_backend):
 
 def test_padded_batched_forward_matches_a_plain_forward(tiny_backend):
     """Rows of different lengths in one batch (padding masked) give each row's own logits."""
-    from saatt_mj.hypotheses.llm.engine import _Runner
+    from saatt_mj.hypotheses.llm.runner import HFRunner
 
-    runner = _Runner(tiny_backend)
+    runner = HFRunner(tiny_backend.model, tiny_backend.tokenizer)
     a = [11, 12, 13, 14, 15, 16, 17]
     b = [21, 22, 23, 24, 25, 26, 27]
     with torch.inference_mode():
