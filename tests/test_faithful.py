@@ -74,6 +74,11 @@ TRUE = [
     (WALKING_PAIR, "P0 and P1 walk together side by side."),
     (WALKING_PAIR, "P0 and P1 walk together, so W keeps out of their way."),
     (CIRCLE, "P0, P1 and P2 stand face to face in a group."),
+    (CIRCLE, "P0, P1 and P2 stand face to face, a group."),  # the training targets' form
+    (BACK_TO_BACK, "P0 and P1 stand back to back, not a group."),
+    (WALKING_PAIR, "P0 and P1 walk together, a group."),
+    (CROSSER, "P0 heads for W's path and may yield."),
+    (CROSSER, "No one is near W."),  # not "nobody visible": not checked
     (NOBODY, "Nobody is around."),
     (NOBODY, "No pedestrians are visible; heading to the goal."),
     (CROSSER, "oracle"),
@@ -105,6 +110,8 @@ FALSE = [
     (BACK_TO_BACK, "P0 and P1 are a group.", "group"),
     (FACE_TO_FACE, "P0 and P1 are not a group.", "group"),
     (FACE_TO_FACE, "P0 is alone.", "group"),
+    (FACE_TO_FACE, "P0 and P1 stand face to face, not a group.", "group"),
+    (BACK_TO_BACK, "P0 and P1 stand back to back, a group.", "group"),
     (CROSSER, "P0 talks with P0.", "group"),
     (NOBODY, "P0 walks on.", "P0"),
     (CROSSER, "Nobody is around.", "visible"),
@@ -140,3 +147,19 @@ def test_clauses_take_subjects_from_names_and_pronouns():
     assert clauses[0].subject == ((0, 1),)
     clauses = split_clauses("pedestrians 0+1 and 2+3 are conversing")
     assert clauses[0].subject == ((0, 1), (2, 3))
+
+
+def test_not_a_group_is_refuted_only_by_links_between_the_people_named():
+    # P1 stands 3 m from P0 and from P2 and faces between them; each faces P1: one
+    # cluster P0-P1-P2, yet P0 and P2 (4.6 m apart) show no group relation themselves
+    chain = _scene(
+        {
+            0: (1.702, 3.072, 0, 0, 0, 40),
+            1: (4.0, 5.0, 0, 0, 0, 270),
+            2: (6.298, 3.072, 0, 0, 0, 140),
+        }
+    )
+    assert check_rationale("P0, P1 and P2 stand face to face, a group.", chain).faithful
+    assert check_rationale("P0 and P2 are not a group.", chain).faithful
+    assert not check_rationale("P0 and P1 are not a group.", chain).faithful
+    assert not check_rationale("P0 and P2 are a group.", CROSSER).faithful  # P2 unseen

@@ -74,6 +74,8 @@ CONNECTORS = frozenset(
     "so thus hence therefore because since while whereas but then although though yet".split()
 )
 PRONOUNS = frozenset("they them both he she it each neither either these those".split())
+# a clause led by these (", a group", ", not a group") is said of the previous subject
+APPOSITIVES = frozenset("a an not no".split())
 # "the ..." leads a clause about the previous subject only with one of these next
 THE_PLURALS = frozenset("two three four pair group people pedestrians couple".split())
 LEADING_FILLER = frozenset("and also both only here now just".split())
@@ -152,7 +154,10 @@ NOT_GROUP_WORDS = re.compile(
     r"\balone\b|\bstrangers\b|\bseparately\b|\bindependently\b|\bunrelated\b"
     r"|\bon (?:its|his|her|their) own\b|\bby (?:himself|herself|itself|themselves)\b"
 )
-NOBODY = re.compile(r"\b(?:no one|nobody|no-one|no pedestrians?|no people)\b")
+# "nobody is around / visible": nobody visible ("no one is near W" is not checked)
+NOBODY = re.compile(
+    r"\b(?:no one|nobody|no-one|no pedestrians?|no people)\b(?!.*\b(?:near|close|nearby)\b)"
+)
 WITH_NAMES = re.compile(r"\bwith((?: (?:and )?P\d+)+)")
 NAME = re.compile(r"P(\d+)|W")
 
@@ -282,6 +287,13 @@ def split_clauses(text: str) -> list[Clause]:
         ):
             skip = 2 if first.text == "the" else 1
             subject, rest, inherited = last_subject, toks_c[j + skip :], True
+        elif (
+            last_subject
+            and first.kind == "word"
+            and first.text in APPOSITIVES
+            and GROUP_WORDS.search(" ".join(_render(t) for t in toks_c[j:]))
+        ):  # "P0 and P1 stand face to face, a group" / ", not a group"
+            subject, rest, inherited = last_subject, toks_c[j:], True
         else:
             subject, rest = (), toks_c[j:]
         predicate = " ".join(_render(t) for t in rest)
@@ -341,6 +353,21 @@ def _side_by_side(scene: Scene, cues: C.SceneCues, a: int, b: int) -> bool:
 
 def _pairs(ids: tuple[int, ...]) -> list[tuple[int, int]]:
     return [(a, b) for n, a in enumerate(ids) for b in ids[n + 1 :]]
+
+
+def _linked(scene: Scene, cues: C.SceneCues, ids: tuple[int, ...]) -> bool:
+    """Every pair of ``ids`` shows a group relation itself (one person: is in a cluster)."""
+    if len(ids) == 1:
+        return any(ids[0] in c for c in cues.clusters)
+    by_id = {p.id: p for p in scene.obs.pedestrians}
+    for a, b in _pairs(ids):
+        pa, pb = by_id[a], by_id[b]
+        if float(np.hypot(*(pa.xy - pb.xy))) > C.GROUP_DISTANCE_M:
+            return False
+        rel = C.pair_relation(pa, pb, cues.peds[a].motion, cues.peds[b].motion)
+        if rel not in C.GROUP_RELATIONS:
+            return False
+    return True
 
 
 def _in_one_cluster(cues: C.SceneCues, ids: tuple[int, ...]) -> bool:
@@ -456,20 +483,24 @@ def check_rationale(rationale: str, scene: Scene) -> Verdict:
             members = tuple(sorted(set(unit) | set(with_ids)))
             m = GROUP_WORDS.search(pred)
             if m is not None:
-                grouped = _in_one_cluster(cues, members)
+                neg = _negated(pred, m.start())
+                # "a group": linked in one cluster; "not a group": refuted only by links
+                # between these very people (not by a chain through others)
+                grouped = _linked(scene, cues, members) if neg else _in_one_cluster(cues, members)
                 claim(
                     grouped,
-                    _negated(pred, m.start()),
+                    neg,
                     _pstr(members),
                     m.group(0),
                     f"the observation shows {'a' if grouped else 'no'} group",
                 )
             m = NOT_GROUP_WORDS.search(pred)
             if m is not None:
-                grouped = _in_one_cluster(cues, members)
+                neg = _negated(pred, m.start())
+                grouped = _in_one_cluster(cues, members) if neg else _linked(scene, cues, members)
                 claim(
                     not grouped,
-                    _negated(pred, m.start()),
+                    neg,
                     _pstr(members),
                     m.group(0),
                     f"the observation shows {'a' if grouped else 'no'} group",
