@@ -204,3 +204,29 @@ def test_both_worlds_report_the_same_reactions_as_ground_truth():
     assert set(onsets[0]) == set(onsets[1]) == {0}  # the yielder reacts, the walker never
     assert abs(onsets[0][0] - onsets[1][0]) <= 2
     assert seen[0][0] == seen[1][0] == frozenset()
+
+
+def test_runs_side_by_side_per_scenario(tmp_path):
+    import json
+
+    import pytest
+
+    from saatt_mj.errors import SaattError
+    from saatt_mj.eval.reading import compare_md, main
+
+    for name, faithful in (("h", 0.25), ("o", 1.0)):
+        d = tmp_path / name
+        d.mkdir()
+        source = {"h": "heuristic", "o": "oracle"}[name]
+        (d / "run.json").write_text(json.dumps({"config": {"hypotheses": source}}))
+        (d / "hypotheses.json").write_text(
+            json.dumps({"B_back": {"episodes": 2, "rationale_faithful": faithful, "x": None}})
+        )
+    lines = compare_md([tmp_path / "h", tmp_path / "o"])
+    assert lines[0].startswith("| scenario | source |") and "faithful" in lines[0]
+    assert lines[2].startswith("| B_back | heuristic | 2 |") and "0.25" in lines[2]
+    assert lines[3].startswith("| B_back | oracle | 2 |") and "1.00" in lines[3]
+    assert "–" in lines[2]  # a figure missing from the summary
+    with pytest.raises(SaattError, match="hypotheses.json"):
+        compare_md([tmp_path / "missing"])
+    assert main([str(tmp_path / "missing")]) == 2

@@ -136,3 +136,85 @@ def reading_md(summary: dict[str, Any], source: str) -> list[str]:
             f"| {_fmt(q.get('chosen_group_rate'))} |"
         )
     return lines + [""]
+
+
+# ------------------------------------------------------------ runs side by side
+COMPARE_COLUMNS: tuple[tuple[str, str], ...] = (
+    ("intent_accuracy", "intent acc."),
+    ("intent_accuracy_reacting", "after reaction"),
+    ("group_precision", "group prec."),
+    ("group_recall", "group rec."),
+    ("needless_detours", "needless detours"),
+    ("hypothesis_coverage", "coverage"),
+    ("distinct_hypotheses", "distinct"),
+    ("rationale_faithful", "faithful"),
+    ("llm_fallbacks", "fallbacks"),
+)
+
+
+def _run_label(run_dir: Path) -> str:
+    """A run's source for the comparison: ``hypotheses`` (and the model id for an LLM)."""
+    try:
+        rj = json.loads((run_dir / "run.json").read_text())
+    except (OSError, ValueError):
+        return run_dir.name
+    source = str((rj.get("config") or {}).get("hypotheses") or "?")
+    model = rj.get("model_id")
+    if model and model != source:
+        return f"{source} ({Path(str(model)).name})"
+    return source
+
+
+def compare_md(run_dirs: list[Path]) -> list[str]:
+    """One markdown table per scenario: the reading figures of several runs (sources) side
+    by side, from each run's ``hypotheses.json`` (written by the report).
+
+    Raises:
+        SaattError: a run has no readable hypotheses.json.
+    """
+    summaries = []
+    for d in run_dirs:
+        path = Path(d) / "hypotheses.json"
+        try:
+            summaries.append((_run_label(Path(d)), json.loads(path.read_text())))
+        except (OSError, ValueError) as exc:
+            raise SaattError(f"{path}: cannot read the reading summary ({exc})") from None
+    scenarios = list(dict.fromkeys(s for _, summary in summaries for s in summary))
+    head = "| scenario | source | episodes | " + " | ".join(t for _, t in COMPARE_COLUMNS) + " |"
+    lines = [head, "|" + "---|" * (3 + len(COMPARE_COLUMNS))]
+    for scenario in scenarios:
+        for label, summary in summaries:
+            e = summary.get(scenario)
+            if e is None:
+                continue
+            cells = [
+                _fmt(e.get(c) if e.get(c) is not None else math.nan) for c, _ in COMPARE_COLUMNS
+            ]
+            lines.append(
+                f"| {scenario} | {label} | {e.get('episodes', '–')} | " + " | ".join(cells) + " |"
+            )
+    return lines
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m saatt_mj.eval.reading RUN_DIR...``: the runs' reading figures side by side."""
+    import argparse
+    import sys
+
+    p = argparse.ArgumentParser(
+        prog="python -m saatt_mj.eval.reading",
+        description="SAATT's reading figures of several runs (e.g. one per hypothesis "
+        "source) side by side, per scenario, as a markdown table.",
+    )
+    p.add_argument("runs", nargs="+", type=Path, help="run directories with hypotheses.json")
+    args = p.parse_args(argv)
+    try:
+        print("\n".join(compare_md(args.runs)))
+    except SaattError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
