@@ -13,3 +13,18 @@ import os
 os.environ.setdefault("MUJOCO_GL", "disable")
 
 __version__ = "0.1.0"
+
+
+def _register_gymnasium_envs() -> None:
+    """``saatt_mj/SocialNav-v0`` and ``saatt_mj/SocialNavWheels-v0`` for gymnasium.make."""
+    try:
+        from saatt_mj.rl import register_envs
+    except ImportError:  # gymnasium not installed: nothing to register
+        return
+    try:
+        register_envs()
+    except ImportError:
+        return
+
+
+_register_gymnasium_envs()
