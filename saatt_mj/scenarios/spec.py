@@ -85,6 +85,23 @@ _WHEELCHAIR_RADIUS_M = WHEELCHAIR_RADIUS_M
 _WALKER_LEGS = 40  # back-and-forth legs: enough to keep walking for the 100 s episode
 
 
+def ped_field_limits(diagonal_m: float) -> dict[str, tuple[float, float]]:
+    """[low, high] of each numeric pedestrian field in a room of this diagonal (m); the
+    validator's and the JSON Schema's (scenarios/schema.py) single source."""
+    return {
+        "along": (0.0, 1.0),
+        "offset_m": (-diagonal_m, diagonal_m),
+        "speed_mps": (0.0, PED_SPEED_MAX_MPS),
+        "meet_speed_mps": (0.01, MEET_SPEED_MAX_MPS),
+        "meet_lag_s": (0.0, DELAY_MAX_S),
+        "start_delay_s": (0.0, DELAY_MAX_S),
+        "spacing_m": (0.0, diagonal_m),
+        "radius_m": (PED_RADIUS_MIN_M, PED_RADIUS_MAX_M),
+        "min_walk_m": (0.0, diagonal_m),
+        "facing_deg": (-ANGLE_MAX_DEG, ANGLE_MAX_DEG),
+    }
+
+
 def _shown(value: Any) -> str:
     text = repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
@@ -494,19 +511,7 @@ def _validate(raw: dict[str, Any], source: str) -> ScenarioSpec:
         for key in ("x", "y"):
             if key in ped:
                 _room_range(ped[key], f"{field}.{key}", w if key == "x" else h)
-        limits: dict[str, tuple[float, float]] = {
-            "along": (0.0, 1.0),
-            "offset_m": (-diagonal, diagonal),
-            "speed_mps": (0.0, PED_SPEED_MAX_MPS),
-            "meet_speed_mps": (0.01, MEET_SPEED_MAX_MPS),
-            "meet_lag_s": (0.0, DELAY_MAX_S),
-            "start_delay_s": (0.0, DELAY_MAX_S),
-            "spacing_m": (0.0, diagonal),
-            "radius_m": (PED_RADIUS_MIN_M, PED_RADIUS_MAX_M),
-            "min_walk_m": (0.0, diagonal),
-            "facing_deg": (-ANGLE_MAX_DEG, ANGLE_MAX_DEG),
-        }
-        for key, (lo, hi) in limits.items():
+        for key, (lo, hi) in ped_field_limits(diagonal).items():
             if key in ped:
                 Range(ped[key], f"{field}.{key}", lo, hi)
         if "count" in ped:
