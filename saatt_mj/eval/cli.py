@@ -18,6 +18,7 @@ examples:
   python -m saatt_mj.eval --suite quick            3 seeds, for a first look
   python -m saatt_mj.eval --backend 2d --hypotheses heuristic --seeds 0-29 --out runs/paper2d
   python -m saatt_mj.eval --out runs/paper --resume       finish an interrupted run
+  python -m saatt_mj.eval --executor ray --ray-address auto   on a Ray cluster (docs/scale.md)
   python -m saatt_mj.eval --report-only runs/paper        redo stats, report and figures
 
 output (DIR): episodes.csv (one row per episode), trajectories/<scenario>_<method>_<seed>.npz,
@@ -51,6 +52,20 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         metavar="N",
         help="parallel worker processes (default: the core count; 0: run in this process)",
+    )
+    p.add_argument(
+        "--executor",
+        choices=("local", "ray"),
+        default="local",
+        help="where episodes run: local worker processes, or Ray tasks (a private Ray on this "
+        "machine, or the cluster of --ray-address; docs/scale.md). Not part of the "
+        "configuration: local and ray runs resume each other",
+    )
+    p.add_argument(
+        "--ray-address",
+        metavar="auto|HOST:PORT",
+        help="with --executor ray: join this Ray cluster (started with `ray start`) instead of "
+        "a private local Ray (which listens on 127.0.0.1 only)",
     )
     p.add_argument("--out", metavar="DIR", help="run directory (default: runs/<suite>)")
     p.add_argument(
@@ -106,6 +121,14 @@ def check_flags(args: argparse.Namespace) -> None:
             f"--workers {args.workers}: more than {WORKERS_PER_CORE} x the {cores} core(s) "
             f"of this machine (at most {WORKERS_PER_CORE * cores})"
         )
+    if getattr(args, "ray_address", None) is not None:
+        if getattr(args, "executor", "local") != "ray":
+            raise ConfigError("--ray-address only works with --executor ray")
+        from saatt_mj.eval.executors_ray import check_ray_address
+
+        check_ray_address(args.ray_address)
+    if getattr(args, "executor", "local") == "ray" and args.workers == 0:
+        raise ConfigError("--workers 0 runs in this process: use --executor local")
     if args.retry_errors and not args.resume:
         raise ConfigError("--retry-errors only works with --resume (it re-runs a run's errors)")
 
@@ -151,7 +174,12 @@ def main(argv: list[str] | None = None) -> int:
     from saatt_mj.eval.runner import WorkerInitError, run_suite
 
     t0 = time.perf_counter()
+    executor = None
     try:
+        if args.executor != "local":
+            from saatt_mj.eval.executors import make_executor
+
+            executor = make_executor(args.workers, args.executor, args.ray_address)
         outcome = run_suite(
             cfg,
             out,
@@ -159,6 +187,7 @@ def main(argv: list[str] | None = None) -> int:
             resume=args.resume,
             progress=not args.no_progress,
             retry_errors=args.retry_errors,
+            executor=executor,
         )
     except WorkerInitError as exc:
         print(f"error: a worker could not start: {exc}", file=sys.stderr)
@@ -167,6 +196,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2 if exc.is_config else 1
     except SaattError as exc:
         return _error(str(exc))
+    finally:
+        if executor is not None and hasattr(executor, "close"):
+            executor.close()
     msg = f"{outcome.done}/{outcome.total} episodes in {out} ({outcome.ran} run now, {outcome.wall_s:.1f} s)"
     if outcome.errors:
         msg += f"; {len(outcome.errors)} episode(s) raised, see failure_reason in episodes.csv"

@@ -21,7 +21,8 @@ The contract (:class:`Executor`)::
 
 :class:`InProcessExecutor` runs episodes in the calling process (``--workers 0``);
 :class:`LocalProcessExecutor` runs them in ``spawn``ed processes of this machine, one
-episode at a time per worker over a pipe. A cluster executor (Ray) plugs in beside them.
+episode at a time per worker over a pipe. :class:`~saatt_mj.eval.executors_ray.RayExecutor`
+(``--executor ray``) runs them as Ray tasks, on this machine or a cluster.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from typing import Any, Protocol
 
-from saatt_mj.errors import SaattError
+from saatt_mj.errors import ConfigError, SaattError
 from saatt_mj.eval.work import (
     EpisodeKey,
     EpisodeOutcome,
@@ -73,6 +74,8 @@ def _init_error(exc: BaseException) -> WorkerInitError:
 
 class InProcessExecutor:
     """Every episode in the calling process, one after another (``--workers 0``)."""
+
+    name = "local"
 
     def run(
         self, settings: WorkerSettings, tasks: Sequence[EpisodeKey], stop: threading.Event
@@ -153,6 +156,7 @@ class LocalProcessExecutor:
     """
 
     MAX_EARLY_DEATHS = 3
+    name = "local"
 
     def __init__(self, n_workers: int) -> None:
         self.n_workers = max(1, int(n_workers))
@@ -299,14 +303,37 @@ class _Pool:
                 w.conn.close()
 
 
-def make_executor(n_workers: int) -> Executor:
-    """``n_workers`` 0: in this process; otherwise that many local worker processes."""
+EXECUTORS = ("local", "ray")
+
+
+def make_executor(
+    n_workers: int | None, kind: str = "local", ray_address: str | None = None
+) -> Executor:
+    """``kind`` local: ``n_workers`` 0 runs in this process, otherwise that many local
+    worker processes (None: the core count). ``kind`` ray: Ray tasks
+    (:mod:`saatt_mj.eval.executors_ray`) on ``ray_address`` (None: a private local Ray
+    with ``n_workers`` CPUs; on a cluster ``n_workers`` caps the episodes in flight)."""
+    if kind == "ray":
+        from saatt_mj.eval.executors_ray import RayExecutor
+
+        if n_workers is not None and n_workers <= 0:
+            raise ConfigError("--workers 0 runs in this process: use --executor local")
+        return RayExecutor(
+            address=ray_address,
+            num_cpus=n_workers if ray_address is None else None,
+            max_in_flight=n_workers if ray_address is not None else None,
+        )
+    if kind != "local":
+        raise ConfigError(f"--executor: unknown executor {kind!r}; valid: {list(EXECUTORS)}")
+    if n_workers is None:
+        n_workers = default_workers()
     if n_workers <= 0:
         return InProcessExecutor()
     return LocalProcessExecutor(n_workers)
 
 
 __all__ = [
+    "EXECUTORS",
     "Executor",
     "InProcessExecutor",
     "LocalProcessExecutor",

@@ -213,6 +213,7 @@ def _run_locked(
         rec_tmp.mkdir(parents=True, exist_ok=True)
         _save_layout(store.rec_dir, cfg)
     settings = WorkerSettings.from_config(cfg, rec_tmp if cfg.record else None)
+    executor = executor or make_executor(n_workers)
     meta: dict[str, Any] = {
         "suite": cfg.suite,
         "config": cfg.to_dict(),
@@ -226,6 +227,7 @@ def _run_locked(
         "episodes_total": len(valid),
         "episodes_done": len(done),
         "workers": n_workers,
+        "executor": getattr(executor, "name", type(executor).__name__),  # not in the hash
         "recordings": cfg.record,
         "wall_s_sessions": list((old or {}).get("wall_s_sessions", [])),
     }
@@ -236,9 +238,7 @@ def _run_locked(
     interrupt = _Interrupt()
     try:
         with interrupt:
-            _drive(
-                executor or make_executor(n_workers), settings, todo, interrupt, store, outcome, bar
-            )
+            _drive(executor, settings, todo, interrupt, store, outcome, bar)
     finally:
         bar.close()
         store.close()
