@@ -139,3 +139,11 @@ def test_yes_on_stdin_runs_no_code(tmp_path, mode):
         assert all("auto_map" in line for line in lines)
     assert "Do you wish to run the custom code" not in proc.stdout + proc.stderr
     assert not marker.exists()
+
+
+def test_a_model_that_cannot_load_is_a_one_line_model_error(tmp_path):
+    d = hostile_model_dir(tmp_path, tmp_path / "MARKER", "none")
+    (d / "model.safetensors").write_bytes(b"\x00" * 3)  # corrupt weights
+    with pytest.raises(ModelError) as info:
+        loader.load_backend(d)
+    assert "\n" not in str(info.value) and str(d) in str(info.value)

@@ -120,6 +120,12 @@ def refuse_remote_code(directory: str | os.PathLike[str]) -> None:
             )
 
 
+def _one_line(exc: BaseException, limit: int = 400) -> str:
+    """An exception's message on one line (transformers' errors span several)."""
+    text = " ".join(str(exc).split())
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def _short(value: object) -> str:
     text = repr(value)
     return text if len(text) <= 120 else text[:117] + "..."
@@ -175,7 +181,9 @@ def convert_gguf(gguf: Path, models_dir: Path | None = None) -> Path:
             str(gguf.parent), gguf_file=gguf.name, trust_remote_code=False
         )
     except Exception as exc:  # unreadable / unsupported GGUF
-        raise ModelError(f"cannot read GGUF model {str(gguf)!r}: {exc}; {INSTALL_HINT}") from exc
+        raise ModelError(
+            f"cannot read GGUF model {str(gguf)!r}: {_one_line(exc)}; {INSTALL_HINT}"
+        ) from exc
     # save_pretrained refuses a model that still says it is (GGUF-)quantised; the weights
     # are already dequantised to float, so the markers are dropped.
     model.hf_quantizer = None
@@ -217,7 +225,9 @@ def load_tokenizer(llm_path: str | os.PathLike[str] | None = None) -> Any:
     try:
         return AutoTokenizer.from_pretrained(str(d), trust_remote_code=False)
     except Exception as exc:
-        raise ModelError(f"cannot read the tokenizer of {str(d)!r}: {exc}; {INSTALL_HINT}") from exc
+        raise ModelError(
+            f"cannot read the tokenizer of {str(d)!r}: {_one_line(exc)}; {INSTALL_HINT}"
+        ) from exc
 
 
 def model_id_of(path: Path, model: Any) -> str:
@@ -261,7 +271,9 @@ def load_backend(
                 trust_remote_code=False,
             )
         except Exception as exc:
-            raise ModelError(f"cannot load LLM from {str(d)!r}: {exc}; {INSTALL_HINT}") from exc
+            raise ModelError(
+                f"cannot load LLM from {str(d)!r}: {_one_line(exc)}; {INSTALL_HINT}"
+            ) from exc
         model.eval()
         backend = Backend(
             model=model,
