@@ -49,18 +49,6 @@ def _cli(out: Path, *extra: str, **kw) -> subprocess.Popen:
     )
 
 
-def _rows(out: Path) -> dict[tuple[str, str, str], dict[str, str]]:
-    with open(out / "episodes.csv") as f:
-        rows = list(csv.DictReader(f))
-    keyed = {(r["scenario"], r["method"], r["seed"]): r for r in rows}
-    assert len(keyed) == len(rows), "duplicate episode rows"
-    return keyed
-
-
-def _strip(rows: dict) -> dict:
-    return {k: {c: v for c, v in r.items() if c != "wall_time_s"} for k, r in rows.items()}
-
-
 def _n_lines(path: Path) -> int:
     try:
         return max(0, path.read_text().count("\n") - 1)
@@ -77,8 +65,8 @@ def reference(tmp_path_factory) -> Path:
     return out
 
 
-def test_uninterrupted_run_is_complete(reference):
-    rows = _rows(reference)
+def test_uninterrupted_run_is_complete(reference, episode_rows):
+    rows = episode_rows(reference)
     assert len(rows) == N_EPISODES
     with open(reference / "episodes.csv") as f:
         header = next(csv.reader(f))
@@ -104,7 +92,9 @@ def test_uninterrupted_run_is_complete(reference):
         assert res.returncode == 0, res.stdout
 
 
-def test_sigkill_then_resume_matches_uninterrupted(tmp_path, reference):
+def test_sigkill_then_resume_matches_uninterrupted(
+    tmp_path, reference, episode_rows, without_wall_time
+):
     out = tmp_path / "run"
     proc = _cli(out, "--workers", "1")
     deadline = time.time() + 120
@@ -124,7 +114,7 @@ def test_sigkill_then_resume_matches_uninterrupted(tmp_path, reference):
         pytest.fail("worker outlived its killed parent by 15 s")
     except ProcessLookupError:
         pass
-    partial = _rows(out)
+    partial = episode_rows(out)
     assert 3 <= len(partial) < N_EPISODES, "the run was not killed mid-way"
     # Simulate a half-written last line and a duplicated row.
     with open(out / "episodes.csv", "a") as f:
@@ -133,15 +123,15 @@ def test_sigkill_then_resume_matches_uninterrupted(tmp_path, reference):
     proc = _cli(out, "--workers", "2", "--resume")
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err
-    resumed = _rows(out)
+    resumed = episode_rows(out)
     assert len(resumed) == N_EPISODES
-    assert _strip(resumed) == _strip(_rows(reference))
+    assert without_wall_time(resumed) == without_wall_time(episode_rows(reference))
     meta = json.loads((out / "run.json").read_text())
     assert meta["status"] == "complete" and meta["episodes_done"] == N_EPISODES
     assert not list(out.rglob(".*.tmp"))
 
 
-def test_resume_with_changed_config_is_refused(reference, tmp_path):
+def test_resume_with_changed_config_is_refused(reference, tmp_path, episode_rows):
     proc = subprocess.run(
         [
             sys.executable,
@@ -171,7 +161,7 @@ def test_resume_with_changed_config_is_refused(reference, tmp_path):
         timeout=120,
     )
     assert proc.returncode == 2 and "already holds a run" in proc.stderr
-    assert len(_rows(reference)) == N_EPISODES
+    assert len(episode_rows(reference)) == N_EPISODES
 
 
 class _Boom:
@@ -223,7 +213,7 @@ def test_crashing_episode_is_a_row_not_a_dead_run(tmp_path, monkeypatch):
         run_suite(cfg, out, workers=0, progress=False)
 
 
-def test_ctrl_c_leaves_consistent_files(tmp_path, reference):
+def test_ctrl_c_leaves_consistent_files(tmp_path, reference, episode_rows, without_wall_time):
     out = tmp_path / "run"
     proc = _cli(out, "--workers", "1")
     deadline = time.time() + 120
@@ -236,14 +226,14 @@ def test_ctrl_c_leaves_consistent_files(tmp_path, reference):
     assert "--resume" in err
     text = (out / "episodes.csv").read_text()
     assert text.endswith("\n")
-    rows = _rows(out)
+    rows = episode_rows(out)
     for sc, m, s in rows:
         assert (out / "trajectories" / f"{sc}_{m}_{s}.npz").exists()
     assert json.loads((out / "run.json").read_text())["status"] == "interrupted"
     proc = _cli(out, "--workers", "2", "--resume")
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err
-    assert _strip(_rows(out)) == _strip(_rows(reference))
+    assert without_wall_time(episode_rows(out)) == without_wall_time(episode_rows(reference))
 
 
 def _children(pid: int) -> list[int]:
@@ -253,7 +243,9 @@ def _children(pid: int) -> list[int]:
         return []
 
 
-def test_killed_worker_is_replaced_and_run_completes(tmp_path, reference):
+def test_killed_worker_is_replaced_and_run_completes(
+    tmp_path, reference, episode_rows, without_wall_time
+):
     out = tmp_path / "run"
     proc = _cli(out, "--workers", "2")
     deadline = time.time() + 120
@@ -266,7 +258,7 @@ def test_killed_worker_is_replaced_and_run_completes(tmp_path, reference):
         os.kill(workers[-1], signal.SIGKILL)
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err
-    rows = _rows(out)
+    rows = episode_rows(out)
     assert len(rows) == N_EPISODES
     errors = [k for k, r in rows.items() if r["failure_reason"].startswith("error:")]
     assert len(errors) <= 1
@@ -276,4 +268,4 @@ def test_killed_worker_is_replaced_and_run_completes(tmp_path, reference):
     proc = _cli(out, "--workers", "1", "--resume", "--retry-errors")
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err
-    assert _strip(_rows(out)) == _strip(_rows(reference))
+    assert without_wall_time(episode_rows(out)) == without_wall_time(episode_rows(reference))

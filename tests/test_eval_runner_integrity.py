@@ -35,15 +35,6 @@ def _cfg(**kw):
     return resolve(load_suite("paper"), **args)
 
 
-def _rows(out: Path) -> dict[tuple[str, str, str], dict[str, str]]:
-    with open(out / "episodes.csv") as f:
-        return {(r["scenario"], r["method"], r["seed"]): r for r in csv.DictReader(f)}
-
-
-def _strip(rows: dict) -> dict:
-    return {k: {c: v for c, v in r.items() if c != "wall_time_s"} for k, r in rows.items()}
-
-
 @pytest.fixture(scope="module")
 def good_run(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("good") / "run"
@@ -98,7 +89,7 @@ DAMAGES = {
 
 @pytest.mark.parametrize("damage", sorted(DAMAGES))
 def test_damaged_episode_is_refused_by_report_only_and_rerun_by_resume(
-    damage, run_copy, good_run, capsys
+    damage, run_copy, good_run, capsys, episode_rows, without_wall_time
 ):
     DAMAGES[damage](run_copy)
     rc, err = _report_only(run_copy, capsys)
@@ -107,11 +98,13 @@ def test_damaged_episode_is_refused_by_report_only_and_rerun_by_resume(
     assert not (run_copy / "stats.json").exists()
     outcome = _resume(run_copy)
     assert outcome.ran == 1 and outcome.done == 4
-    assert _strip(_rows(run_copy)) == _strip(_rows(good_run))
+    assert without_wall_time(episode_rows(run_copy)) == without_wall_time(episode_rows(good_run))
     assert (run_copy / "episodes.rejected.csv").exists() or damage.startswith(("npz", "jsonl"))
 
 
-def test_conflicting_duplicate_never_replaces_the_finished_row(run_copy, good_run, capsys):
+def test_conflicting_duplicate_never_replaces_the_finished_row(
+    run_copy, good_run, capsys, episode_rows, without_wall_time
+):
     lines = (run_copy / "episodes.csv").read_text().splitlines()
     header = next(csv.reader([lines[0]]))
     first = dict(zip(header, next(csv.reader([lines[1]])), strict=True))
@@ -123,11 +116,13 @@ def test_conflicting_duplicate_never_replaces_the_finished_row(run_copy, good_ru
     assert rc == 2 and "conflicting duplicate" in err
     outcome = _resume(run_copy)
     assert outcome.ran == 0
-    assert _strip(_rows(run_copy)) == _strip(_rows(good_run))
+    assert without_wall_time(episode_rows(run_copy)) == without_wall_time(episode_rows(good_run))
     assert "0.0" in (run_copy / "episodes.rejected.csv").read_text()
 
 
-def test_row_outside_the_configuration_is_reported(run_copy, good_run, capsys):
+def test_row_outside_the_configuration_is_reported(
+    run_copy, good_run, capsys, episode_rows, without_wall_time
+):
     lines = (run_copy / "episodes.csv").read_text().splitlines()
     foreign = lines[1].replace(",B,astar,0,", ",B,astar,7,", 1)
     assert foreign != lines[1]
@@ -135,7 +130,7 @@ def test_row_outside_the_configuration_is_reported(run_copy, good_run, capsys):
     rc, err = _report_only(run_copy, capsys)
     assert rc == 2 and "not an episode of this run" in err
     _resume(run_copy)
-    assert _strip(_rows(run_copy)) == _strip(_rows(good_run))
+    assert without_wall_time(episode_rows(run_copy)) == without_wall_time(episode_rows(good_run))
 
 
 @pytest.mark.parametrize("content", [b"\x00\xff\xfe binary", b'{"suite": "paper", "conf'])
@@ -278,13 +273,13 @@ def test_episode_at_the_step_limit_is_a_timeout():
 
 
 # ------------------------------------------------------------------ recordings
-def test_verify_catches_bytes_changed_inside_a_recording(tmp_path):
+def test_verify_catches_bytes_changed_inside_a_recording(tmp_path, episode_rows):
     from saatt_mj.view import verify
 
     out = tmp_path / "run"
     run_suite(_cfg(methods="astar", seeds="0", record=True), out, workers=0, progress=False)
     rrd = out / "recordings" / "B_astar_0.rrd"
-    assert rrd.exists() and _rows(out)[("B", "astar", "0")]["rrd_sha256"]
+    assert rrd.exists() and episode_rows(out)[("B", "astar", "0")]["rrd_sha256"]
     _, problems = verify(out)
     assert problems == []
     data = bytearray(rrd.read_bytes())

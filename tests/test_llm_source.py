@@ -20,14 +20,6 @@ from saatt_mj.types import INTENTS, Observation, PedestrianState, WheelchairStat
 
 
 @pytest.fixture(scope="module")
-def tokenizer():
-    try:
-        return loader.load_tokenizer(None)
-    except ModelError as exc:  # pragma: no cover - the wheel is a dependency
-        pytest.skip(str(exc))
-
-
-@pytest.fixture(scope="module")
 def tiny_backend(tokenizer):
     from transformers import LlamaConfig, LlamaForCausalLM
 

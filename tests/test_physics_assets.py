@@ -110,8 +110,9 @@ def test_masses_and_sizes_match_the_readme() -> None:
     assert float(ped.body_subtreemass[1]) == pytest.approx(70.0)
 
 
-def test_sensor_history_layout_matches_mj_read_sensor() -> None:
-    """The task reads contact and IMU samples straight from data.history."""
+def test_seat_reading_is_the_mean_of_the_control_steps_imu_samples() -> None:
+    """The seat accelerometer reading of a control step is the mean of the samples MuJoCo
+    recorded at each physics step of it (read back with ``mujoco.mj_readSensor``)."""
     from saatt_mj.physics.world import make_environment
     from saatt_mj.scenarios import load
 
@@ -123,14 +124,14 @@ def test_sensor_history_layout_matches_mj_read_sensor() -> None:
     model, data = physics.model.ptr, physics.data.ptr
     sensor = task.wheelchair.sensor(C.WC_SENSOR_SEAT_ACCEL)
     sid = int(physics.bind(sensor).element_id)
-    start, n = task._accel_hist
-    samples = task._history(physics, task._accel_hist, 3)
-    times = data.history[start - n : start]
-    assert n == task.mujoco_steps_per_control_step
-    assert np.allclose(np.sort(times), data.time - task.options.timestep_s * np.arange(n, 0, -1))
-    out = np.zeros(3)
-    for t, row in zip(times, samples, strict=True):
-        got = mujoco.mj_readSensor(model, data, sid, float(t), out, 0)
-        value = out if got is None else np.asarray(got)
-        assert np.allclose(value, row)
+    n = task.mujoco_steps_per_control_step
+    dt = task.options.timestep_s
+    readings = []
+    for k in range(n, 0, -1):  # the sample times of the last control step's physics steps
+        out = np.zeros(3)
+        got = mujoco.mj_readSensor(model, data, sid, float(data.time - k * dt + 1e-9), out, 0)
+        readings.append(np.array(out if got is None else got, float))  # a copy
+    mean = task.seat_specific_force_mean(physics)
+    assert np.allclose(mean, np.mean(readings, axis=0))
+    assert np.ptp(np.array(readings), axis=0).max() > 0  # distinct samples, not one repeated
     env.close()

@@ -177,7 +177,14 @@ def test_a_failed_episode_does_not_poison_the_next() -> None:
     layout = load("A").sample(0)
     world = MujocoWorld(PARAMS)
     reference = _episode(world, layout)
-    world._fail("injected failure")  # as after a diverged step
+    world.reset(layout)  # now break this episode's physics: the chair on its side
+    physics = world.physics
+    freejoint = physics.model.ptr.jnt_qposadr[0]
+    physics.data.qpos[freejoint + 2] = 0.6
+    physics.data.qpos[freejoint + 3 : freejoint + 7] = [math.cos(0.8), math.sin(0.8), 0.0, 0.0]
+    physics.forward()
+    world.step(Command(0.0, 0.0))
+    assert "tipped over" in (world.failure_reason() or "")
     again = _episode(world, layout)
     assert again.failure_reason == ""
     np.testing.assert_array_equal(reference.trajectory.x, again.trajectory.x)

@@ -188,16 +188,3 @@ def deviations(world_dir: Path, model_dir: Path, pairs: list[Pair]) -> list[dict
             continue
         rows.append(episode_deviation(p, ta, tb))
     return rows
-
-
-def median_table(rows: list[dict[str, Any]], key: str) -> dict[tuple[str, str], float]:
-    """Median of ``key`` per (scenario, method)."""
-    groups: dict[tuple[str, str], list[float]] = {}
-    for r in rows:
-        groups.setdefault((r["scenario"], r["method"]), []).append(as_float(r.get(key)))
-    out = {}
-    for k, vals in groups.items():
-        v = np.asarray(vals, float)
-        v = v[np.isfinite(v)]
-        out[k] = float(np.median(v)) if len(v) else math.nan
-    return out
