@@ -1,6 +1,6 @@
 """saatt_mj: evaluation suite for socially aware wheelchair navigation (SAATT Nav).
 
-Boxes of the data flow (see DESIGN.md): ``scenarios`` -> ``world2d`` / ``physics`` ->
+Boxes of the data flow (see docs/architecture.md): ``scenarios`` -> ``world2d`` / ``physics`` ->
 ``nav`` (+ ``hypotheses``) -> ``metrics`` -> ``recording`` -> ``eval`` -> ``fidelity``.
 
 The suite never renders through MuJoCo, so unless ``MUJOCO_GL`` is set, dm_control is

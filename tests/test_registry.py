@@ -108,27 +108,36 @@ def test_entry_points_add_a_planner_and_a_metric(tmp_path):
         "[saatt_mj.methods]\nstraight = straight_planner:StraightToGoal\n\n"
         "[saatt_mj.metrics]\nfinal_goal_distance = straight_planner:FINAL_GOAL_DISTANCE\n"
     )
-    script = """
-import json
-from saatt_mj import registry, scenarios
-from saatt_mj.episode import run_episode
-from saatt_mj.nav import make_method
-from saatt_mj.params import Params
-from saatt_mj.worlds import make_world
-params = Params()
-layout = scenarios.load("A").sample(0)
-res = run_episode(make_world("2d", params), make_method("straight", params), layout, params)
-print(json.dumps({"methods": registry.method_names(), "metrics": res.metrics}))
-"""
-    proc = subprocess.run(
-        [sys.executable, "-c", script],
-        env=_env_with_plugins(tmp_path),
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    out = tmp_path / "run"
+    cmd = [
+        sys.executable,
+        "-m",
+        "saatt_mj.eval",
+        "--backend",
+        "2d",
+        "--scenarios",
+        "A",
+        "--methods",
+        "straight,astar",
+        "--seeds",
+        "0-1",
+        "--workers",
+        "0",
+        "--no-record",
+        "--out",
+        str(out),
+    ]
+    env = _env_with_plugins(tmp_path)
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    got = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert "straight" in got["methods"]
-    assert list(got["metrics"])[-1] == "final_goal_distance"
-    assert 0.0 <= got["metrics"]["final_goal_distance"] < Params().env.goal_tolerance_m
+    rows = list(csv.DictReader((out / "episodes.csv").open()))
+    assert {r["method"] for r in rows} == {"straight", "astar"}
+    for r in rows:  # the plug-in metric is a column, computed for every episode
+        assert 0.0 <= float(r["final_goal_distance"]) < Params().env.goal_tolerance_m
+    report = (out / "report.md").read_text()
+    assert "Final Goal Distance (m)" in report and "Straight" in report
+    assert (out / "figures" / "box_final_goal_distance.png").is_file()
+    listed = subprocess.run(
+        [sys.executable, "-m", "saatt_mj.eval", "--help"], env=env, capture_output=True, text=True
+    )
+    assert "straight" in listed.stdout

@@ -68,7 +68,7 @@ def compare(stats: dict[str, Any]) -> dict[str, Any]:
     """
     cells = []
     for metric in METRICS:
-        for sc, (pcls, prank) in PAPER_TABLE_I[metric.key].items():
+        for sc, (pcls, prank) in PAPER_TABLE_I.get(metric.key, {}).items():  # paper rows only
             ours = stats.get("cells", {}).get(sc, {}).get(metric.key)
             if ours is None:
                 continue
