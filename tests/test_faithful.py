@@ -83,6 +83,9 @@ TRUE = [
     (NOBODY, "No pedestrians are visible; heading to the goal."),
     (CROSSER, "oracle"),
     (CROSSER, "fallback: the answer was cut off"),
+    (FACE_TO_FACE, "P0 and P1 talk to each other face each other; they are not"),
+    (BACK_TO_BACK, "P0 and P1 are going back-to-back, so the other is not"),
+    (FACE_TO_FACE, "P0-P1 stand face-to-face."),
 ]
 
 FALSE = [
@@ -115,6 +118,11 @@ FALSE = [
     (CROSSER, "P0 talks with P0.", "group"),
     (NOBODY, "P0 walks on.", "P0"),
     (CROSSER, "Nobody is around.", "visible"),
+    # what the base model wrote in B_back and B (2D, seed 0)
+    (BACK_TO_BACK, "P0-M and-P1 talk face-to-face, so", "face to face"),
+    (BACK_TO_BACK, "P0 and P1 walk to the other person, so we are no longer", "motion"),
+    (FACE_TO_FACE, "P0 and P1 stand back to each other, so they are not a", "back to"),
+    (BACK_TO_BACK, "P0 and P1 are standing in front of each other.", "facing each other"),
 ]
 
 

@@ -68,7 +68,7 @@ _TOKEN = re.compile(
     r"|(?P<ped>\b[Pp]\d+(?:\s*\+\s*[Pp]?\d+)*\b)"
     r"|(?P<chair>\bW\b|\bthe wheelchair\b|\bwheelchair\b|\bthe chair\b|\bI\b|\bi\b|\bwe\b)"
     r"|(?P<punct>[.;:!?,()])"
-    r"|(?P<word>[A-Za-z][A-Za-z_'-]*)"
+    r"|(?P<word>[A-Za-z][A-Za-z_']*)"
 )
 CONNECTORS = frozenset(
     "so thus hence therefore because since while whereas but then although though yet".split()
@@ -131,9 +131,10 @@ MOTION_CLAIMS: tuple[tuple[str, re.Pattern[str], frozenset[str]], ...] = tuple(
 MUTUAL_FACING = re.compile(
     r"\bface to face\b|\bfac(?:e|es|ing) (?:each other|one another|the other)\b"
     r"|\blook(?:s|ing)? at (?:each other|one another)\b|\btowards? each other\b"
+    r"|\bin front of each other\b"
 )
 BACK_TO_BACK = re.compile(
-    r"\bback to back\b|\bbacks to each other\b"
+    r"\bback to back\b|\bbacks? to each other\b"
     r"|\b(?:fac(?:e|es|ing)|turn(?:s|ed)?|look(?:s|ing)?) away from each other\b"
     r"|\bfac(?:e|es|ing) (?:apart|opposite (?:ways|directions))\b"
 )
@@ -186,8 +187,10 @@ def _ped_units(text: str, word_form: bool) -> tuple[tuple[tuple[int, ...], ...],
 
 
 def tokenize(text: str) -> list[_Token]:
+    """Names, the chair, punctuation and lower-case words; hyphens read as spaces
+    ("face-to-face", "P0-P1", "and-P1")."""
     out = []
-    for m in _TOKEN.finditer(text):
+    for m in _TOKEN.finditer(text.replace("-", " ")):
         kind = m.lastgroup or "word"
         s = m.group(0)
         if kind == "peds":
