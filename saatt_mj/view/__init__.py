@@ -215,6 +215,22 @@ def _parser() -> argparse.ArgumentParser:
         help="save a screenshot of the viewer with the layout, then exit",
     )
     p.add_argument(
+        "--video",
+        type=Path,
+        metavar="MP4",
+        help="render the episode offscreen with MuJoCo (top-down + chase camera, decisions as "
+        "burned-in captions and MP4.srt) and exit; needs an offscreen OpenGL (make viewer-deps)",
+    )
+    p.add_argument(
+        "--fps",
+        type=float,
+        default=10.0,
+        help="--video frames per second; one frame per 0.1 s control step, 10 = real time",
+    )
+    p.add_argument(
+        "--video-height", type=int, default=480, help="--video: height of the camera views (px)"
+    )
+    p.add_argument(
         "--verify",
         action="store_true",
         help="check every recording of the run (or the one file) with rerun's reader and `rerun rrd verify`, then exit",
@@ -265,8 +281,71 @@ def verify(path: Path) -> tuple[list[Path], list[str]]:
     return checked, problems
 
 
+VIDEO_GL_HINT = (
+    "sudo apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri (EGL) or libosmesa6 (OSMesa)"
+)
+
+
+def video_command(
+    run_dir: Path, episode: str, out: Path, fps: float = 10.0, height: int = 480
+) -> tuple[list[str], dict[str, str]]:
+    """The subprocess (and its environment) that renders ``episode`` of ``run_dir`` to
+    ``out``: MuJoCo picks its OpenGL backend at import, so the renderer runs in a fresh
+    interpreter with ``MUJOCO_GL`` set (egl, else osmesa)."""
+    from saatt_mj.view.video import gl_backend
+
+    if not run_dir.is_dir():
+        raise RecordingError(f"--video needs a run directory, but {run_dir} is not one")
+    if out.suffix.lower() != ".mp4":
+        raise RecordingError(f"--video {out}: expected an .mp4 file")
+    if not (1.0 <= fps <= 120.0):
+        raise RecordingError(f"--fps must lie in [1, 120], got {fps}")
+    if not (64 <= height <= 2160):
+        raise RecordingError(f"--video-height must lie in [64, 2160], got {height}")
+    gl = gl_backend()
+    if gl is None:
+        raise RecordingError(
+            f"--video renders offscreen with MuJoCo and found no EGL or OSMesa library; "
+            f"install one with `{VIDEO_GL_HINT}` (or `make viewer-deps`)"
+        )
+    env = {**os.environ, "MUJOCO_GL": gl}
+    if gl == "osmesa":
+        env.setdefault("PYOPENGL_PLATFORM", "osmesa")
+    argv = [
+        sys.executable,
+        "-m",
+        "saatt_mj.view.video",
+        str(run_dir),
+        "--episode",
+        str(episode),
+        "--video",
+        str(out),
+        "--fps",
+        str(fps),
+        "--height",
+        str(height),
+        "--progress",
+    ]
+    return argv, env
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    if args.video is not None:
+        if args.episode is None:
+            print("error: --video needs --episode NAME", file=sys.stderr)
+            return 2
+        try:
+            cmd, env = video_command(
+                args.path, args.episode, args.video, args.fps, args.video_height
+            )
+        except RecordingError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        if args.print_command:
+            print(f"MUJOCO_GL={env['MUJOCO_GL']} {shlex.join(cmd)}")
+            return 0
+        return subprocess.run(cmd, env=env).returncode
     if args.verify:
         try:
             checked, problems = verify(args.path)
