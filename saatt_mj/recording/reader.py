@@ -138,7 +138,8 @@ def resolve_episode(path: str | Path, episode: str | int | None = None) -> Path:
             if -len(entries) <= i < len(entries):
                 return validate_recording(entries[i].path)
             raise RecordingError(
-                f"episode index {i} is out of range: {p} holds {len(entries)} episodes (0-{len(entries) - 1})"
+                f"episode index {i} is out of range: {p} holds {len(entries)} episodes "
+                f"(0-{len(entries) - 1})"
             )
         raise RecordingError(
             f"no episode {key!r} in {p}; valid names: {', '.join(e.name for e in entries)}"
@@ -166,7 +167,8 @@ class EntityData:
     steps: dict[str, list[int]] = field(default_factory=dict)
 
     def rows(self, component: str) -> int:
-        """How many temporal rows the entity holds for ``component`` (e.g. ``Transform3D:translation``)."""
+        """How many temporal rows the entity holds for ``component``
+        (e.g. ``Transform3D:translation``)."""
         return len(self.steps.get(component, []))
 
 

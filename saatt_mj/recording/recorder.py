@@ -99,7 +99,8 @@ class EpisodeRecorder:
             save_layout(self.path.parent, self._layout.room_width_m, self._layout.room_height_m)
         tmp = self.path.with_name(self.path.name + ".tmp")
         layout = self._layout
-        name = f"{episode_name(layout.scenario, self._method_name(result), layout.seed)} ({self.backend})"
+        stem = episode_name(layout.scenario, self._method_name(result), layout.seed)
+        name = f"{stem} ({self.backend})"
         # Building the chunks allocates many small objects; a cyclic-GC pass over the
         # episode's (and the run's) live objects in the middle of it would cost more than
         # the recording itself, so collection waits until we are done.

@@ -124,8 +124,10 @@ def hypothesis_table(d: Decision) -> str:
         groups = " ".join(str(list(g)) for g in h.groups)
         mark = f"**{j}**" if j == d.chosen else str(j)
         rationale = h.rationale.replace("|", "\\|").replace("\n", " ")
+        bubble = "yes" if sh.bubble_violation else "no"
+        fallback = " (fallback)" if h.fallback else ""
         lines.append(
-            f"| {mark} | {intents} | {groups} | {sh.s_safety:.2f} | {sh.s_progress:.2f} | {sh.n_coll} | "
-            f"{'yes' if sh.bubble_violation else 'no'} | {sh.s_total:.2f} | {rationale}{' (fallback)' if h.fallback else ''} |"
+            f"| {mark} | {intents} | {groups} | {sh.s_safety:.2f} | {sh.s_progress:.2f} | "
+            f"{sh.n_coll} | {bubble} | {sh.s_total:.2f} | {rationale}{fallback} |"
         )
     return "\n".join(lines)
