@@ -23,13 +23,11 @@ from saatt_mj.recording import EpisodeRecorder, recording_path
 
 
 def _make_method(name: str, params: Params) -> Any:
-    from saatt_mj.nav import make_method
+    from saatt_mj import registry
+    from saatt_mj.hypotheses import make_source
 
-    if name == "saatt":
-        from saatt_mj.hypotheses import make_source
-
-        return make_method(name, params, make_source("heuristic"))
-    return make_method(name, params)
+    entry = registry.method(name)
+    return entry.make(params, make_source("heuristic") if entry.uses_hypotheses else None)
 
 
 def measure(

@@ -156,7 +156,7 @@ def build_markdown(res: Any, summaries: dict[str, Any], figs: list[Path]) -> str
     L += [
         f"- suite **{cfg.suite}**, scenarios {', '.join(cfg.scenario_names)}, methods "
         f"{', '.join(display(m) for m in cfg.methods)}, seeds {len(cfg.seeds)} ({cfg.seeds[0]}–{cfg.seeds[-1]}), "
-        f"SAATT hypotheses: {cfg.hypotheses if 'saatt' in cfg.methods else '–'}",
+        f"SAATT hypotheses: {cfg.hypotheses if cfg.uses_hypotheses else '–'}",
         f"- world under test: **{w}** (`{res.world.path}`, {'reused' if res.world.reused else 'run now'}, "
         f"config `{cfg.config_hash()}`)",
     ]
