@@ -1,6 +1,6 @@
 """saatt_mj: evaluation suite for socially aware wheelchair navigation (SAATT Nav).
 
-Boxes of the data flow (see DESIGN.md): ``scenarios`` -> ``world2d`` / ``physics`` ->
+Boxes of the data flow (see docs/architecture.md): ``scenarios`` -> ``world2d`` / ``physics`` ->
 ``nav`` (+ ``hypotheses``) -> ``metrics`` -> ``recording`` -> ``eval`` -> ``fidelity``.
 
 The suite never renders through MuJoCo, so unless ``MUJOCO_GL`` is set, dm_control is
@@ -13,3 +13,18 @@ import os
 os.environ.setdefault("MUJOCO_GL", "disable")
 
 __version__ = "0.1.0"
+
+
+def _register_gymnasium_envs() -> None:
+    """``saatt_mj/SocialNav-v0`` and ``saatt_mj/SocialNavWheels-v0`` for gymnasium.make."""
+    try:
+        from saatt_mj.rl import register_envs
+    except ImportError:  # gymnasium not installed: nothing to register
+        return
+    try:
+        register_envs()
+    except ImportError:
+        return
+
+
+_register_gymnasium_envs()

@@ -74,10 +74,18 @@ TRUE = [
     (WALKING_PAIR, "P0 and P1 walk together side by side."),
     (WALKING_PAIR, "P0 and P1 walk together, so W keeps out of their way."),
     (CIRCLE, "P0, P1 and P2 stand face to face in a group."),
+    (CIRCLE, "P0, P1 and P2 stand face to face, a group."),  # the training targets' form
+    (BACK_TO_BACK, "P0 and P1 stand back to back, not a group."),
+    (WALKING_PAIR, "P0 and P1 walk together, a group."),
+    (CROSSER, "P0 heads for W's path and may yield."),
+    (CROSSER, "No one is near W."),  # not "nobody visible": not checked
     (NOBODY, "Nobody is around."),
     (NOBODY, "No pedestrians are visible; heading to the goal."),
     (CROSSER, "oracle"),
     (CROSSER, "fallback: the answer was cut off"),
+    (FACE_TO_FACE, "P0 and P1 talk to each other face each other; they are not"),
+    (BACK_TO_BACK, "P0 and P1 are going back-to-back, so the other is not"),
+    (FACE_TO_FACE, "P0-P1 stand face-to-face."),
 ]
 
 FALSE = [
@@ -105,9 +113,16 @@ FALSE = [
     (BACK_TO_BACK, "P0 and P1 are a group.", "group"),
     (FACE_TO_FACE, "P0 and P1 are not a group.", "group"),
     (FACE_TO_FACE, "P0 is alone.", "group"),
+    (FACE_TO_FACE, "P0 and P1 stand face to face, not a group.", "group"),
+    (BACK_TO_BACK, "P0 and P1 stand back to back, a group.", "group"),
     (CROSSER, "P0 talks with P0.", "group"),
     (NOBODY, "P0 walks on.", "P0"),
     (CROSSER, "Nobody is around.", "visible"),
+    # what the base model wrote in B_back and B (2D, seed 0)
+    (BACK_TO_BACK, "P0-M and-P1 talk face-to-face, so", "face to face"),
+    (BACK_TO_BACK, "P0 and P1 walk to the other person, so we are no longer", "motion"),
+    (FACE_TO_FACE, "P0 and P1 stand back to each other, so they are not a", "back to"),
+    (BACK_TO_BACK, "P0 and P1 are standing in front of each other.", "facing each other"),
 ]
 
 
@@ -140,3 +155,19 @@ def test_clauses_take_subjects_from_names_and_pronouns():
     assert clauses[0].subject == ((0, 1),)
     clauses = split_clauses("pedestrians 0+1 and 2+3 are conversing")
     assert clauses[0].subject == ((0, 1), (2, 3))
+
+
+def test_not_a_group_is_refuted_only_by_links_between_the_people_named():
+    # P1 stands 3 m from P0 and from P2 and faces between them; each faces P1: one
+    # cluster P0-P1-P2, yet P0 and P2 (4.6 m apart) show no group relation themselves
+    chain = _scene(
+        {
+            0: (1.702, 3.072, 0, 0, 0, 40),
+            1: (4.0, 5.0, 0, 0, 0, 270),
+            2: (6.298, 3.072, 0, 0, 0, 140),
+        }
+    )
+    assert check_rationale("P0, P1 and P2 stand face to face, a group.", chain).faithful
+    assert check_rationale("P0 and P2 are not a group.", chain).faithful
+    assert not check_rationale("P0 and P1 are not a group.", chain).faithful
+    assert not check_rationale("P0 and P2 are a group.", CROSSER).faithful  # P2 unseen

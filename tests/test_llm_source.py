@@ -20,14 +20,6 @@ from saatt_mj.types import INTENTS, Observation, PedestrianState, WheelchairStat
 
 
 @pytest.fixture(scope="module")
-def tokenizer():
-    try:
-        return loader.load_tokenizer(None)
-    except ModelError as exc:  # pragma: no cover - the wheel is a dependency
-        pytest.skip(str(exc))
-
-
-@pytest.fixture(scope="module")
 def tiny_backend(tokenizer):
     from transformers import LlamaConfig, LlamaForCausalLM
 
@@ -226,9 +218,9 @@ def test_no_pedestrians_needs_no_model(tiny_backend):
 
 def test_padded_batched_forward_matches_a_plain_forward(tiny_backend):
     """Rows of different lengths in one batch (padding masked) give each row's own logits."""
-    from saatt_mj.hypotheses.llm.engine import _Runner
+    from saatt_mj.hypotheses.llm.runner import HFRunner
 
-    runner = _Runner(tiny_backend)
+    runner = HFRunner(tiny_backend.model, tiny_backend.tokenizer)
     a = [11, 12, 13, 14, 15, 16, 17]
     b = [21, 22, 23, 24, 25, 26, 27]
     with torch.inference_mode():
