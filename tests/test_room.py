@@ -474,3 +474,54 @@ def test_short_arc_near_the_exit_keeps_the_full_circle():
     assert plan is not None and plan.radius_m == pytest.approx(avoid_radius(b, P))
     no_room = plan_detour((2.9678, 7.2266), (5.64, 8.525), [b], P)
     assert no_room is not None and no_room.waypoint == pytest.approx(plan.waypoint)
+
+
+def _variant(tmp_path: Path, k: int, rng: np.random.Generator) -> Path:
+    """A generated room: the way runs north, south, east or west; a conversing group of
+    2-5 stands near one of the side walls (either side), turned at random."""
+    w, h = float(rng.uniform(8, 12)), float(rng.uniform(8, 12))
+    size = int(rng.integers(2, 6))
+    circle = float(rng.uniform(1.3, 1.7) if size == 2 else rng.uniform(0.9, 1.3))
+    gap = float(rng.uniform(0.2, 1.0))
+    direction = ["north", "south", "east", "west"][k % 4]
+    flip = bool(rng.integers(2))
+    along = lambda lo, hi: float(rng.uniform(lo, hi))  # noqa: E731
+    if direction in ("north", "south"):
+        cx = circle + 0.3 + gap if not flip else w - circle - 0.3 - gap
+        lane = (cx - circle - 0.6, cx + circle + 0.6)
+        sx = float(np.clip(rng.uniform(*lane), 0.8, w - 0.8))
+        ys = (1.0, h - 1.0) if direction == "north" else (h - 1.0, 1.0)
+        start, goal, centre = (sx, ys[0]), (sx, ys[1]), (cx, along(0.4, 0.6) * h)
+    else:
+        cy = circle + 0.3 + gap if not flip else h - circle - 0.3 - gap
+        lane = (cy - circle - 0.6, cy + circle + 0.6)
+        sy = float(np.clip(rng.uniform(*lane), 0.8, h - 0.8))
+        xs = (1.0, w - 1.0) if direction == "east" else (w - 1.0, 1.0)
+        start, goal, centre = (xs[0], sy), (xs[1], sy), (along(0.4, 0.6) * w, cy)
+    path = tmp_path / f"v{k}.toml"
+    path.write_text(
+        f'name = "v{k}"\n[room]\nwidth_m = {w}\nheight_m = {h}\n'
+        f"[start]\nx = {start[0]}\ny = {start[1]}\n[goal]\nx = {goal[0]}\ny = {goal[1]}\n"
+        f'[[pedestrians]]\nkind = "conversing_group"\nsize = {size}\n'
+        f"x = {centre[0]}\ny = {centre[1]}\ncircle_radius_m = {circle}\n"
+        f"rotation_deg = [0, 360]\n"
+    )
+    return path
+
+
+def test_saatt_episodes_on_generated_rooms(tmp_path):
+    """Whole SAATT episodes (heuristic source, 2D world) in generated rooms: groups of 2-5
+    by either wall, the way in each of four directions. Success, no step in the true
+    bubble, no wall contact."""
+    from saatt_mj.nav.saatt import SAATTMethod
+
+    rng = np.random.default_rng(2026)
+    for k in range(8):
+        spec = load(_variant(tmp_path, k, rng))
+        for seed in range(2):
+            layout = spec.sample(seed)
+            res = run_episode(World2D(ENV), SAATTMethod(P, HeuristicSource(PL)), layout, P)
+            where = (k, seed, layout.room_width_m, layout.room_height_m)
+            assert res.metrics["success"] == 1.0, where
+            assert res.metrics["bubble_intrusion_steps"] == 0.0, where
+            assert res.extras["wall_contact_steps"] == 0.0, where
