@@ -92,8 +92,11 @@ class PlannerParams:
     still_speed_mps: float = 0.1
     waypoint_lookahead_m: float = 2.0
     detour_lookahead_m: float = 1.0
-    # Room-aware detour (issue 13): the chair's footprint keeps this much from the walls.
+    # Room-aware detour (issue 13): the chair's footprint keeps this much from the walls;
+    # where the walls come within tight_lane_m of the circle's outside, the detour runs at
+    # the yield set's v_slow (pure pursuit drifts ~0.5 m outwards at 1.5 m/s in MuJoCo).
     wall_margin_m: float = 0.1
+    tight_lane_m: float = 0.6
     # Heuristic source's grouping (issue 13): still people facing each other (each within
     # group_facing_deg of the other, or of the group centre) whose distance to the group
     # centre is at most half group_pair_distance_m plus group_size_growth_m per extra member.

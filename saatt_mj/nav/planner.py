@@ -423,6 +423,11 @@ def _route(
             feasible.sort(key=lambda o: (o[2], -o[1]))
         chosen = feasible[0]
     orbit, radius, _ = chosen
+    v_cap = math.inf
+    if room is not None and _tight_lane(
+        c, radius + pl.tight_lane_m, p, target, orbit, room, params
+    ):
+        v_cap = pl.yield_thresholds.v_slow_mps
     dx, dy = _toward_orbit(p, c, radius, orbit)
     reach = pl.detour_lookahead_m
     wp = _clamp_into_room((p[0] + dx * reach, p[1] + dy * reach), room, params)
@@ -438,7 +443,36 @@ def _route(
         )
     if radius < r_full - 1e-9 or orbit != default:
         note += f" with the group on the {keep}, where there is room (circle {radius:.2f} m)"
-    return DetourPlan(wp, b, mode, orbit, radius, False, note)
+    if v_cap < math.inf:
+        note += ", slowly: the wall is close"
+    return DetourPlan(wp, b, mode, orbit, radius, False, note, v_cap)
+
+
+def _tight_lane(
+    c: Vec,
+    radius: float,
+    p: Vec,
+    target: Vec,
+    orbit: int,
+    room: tuple[float, float],
+    params: Params,
+) -> bool:
+    """Whether a circle of ``radius`` around ``c`` leaves the room's margin anywhere on the
+    arc the chair follows (its tangent point to the target's, every 15 degrees)."""
+    env, pl = params.env, params.planner
+    lo = env.r_wc_m + pl.wall_margin_m
+    phi_p = math.atan2(p[1] - c[1], p[0] - c[0])
+    phi_t = math.atan2(target[1] - c[1], target[0] - c[0])
+    phi_from = phi_p + orbit * _tangent_angle(math.dist(p, c), radius)
+    phi_to = phi_t - orbit * _tangent_angle(math.dist(target, c), radius)
+    span = ((phi_to - phi_from) * orbit) % (2.0 * math.pi)
+    n = int(span / math.radians(15.0)) + 1
+    for k in range(n + 1):
+        phi = phi_from + orbit * span * k / n
+        qx, qy = c[0] + radius * math.cos(phi), c[1] + radius * math.sin(phi)
+        if not (lo <= qx <= room[0] - lo and lo <= qy <= room[1] - lo):
+            return True
+    return False
 
 
 def detour_waypoint(
