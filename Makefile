@@ -30,8 +30,11 @@ test: setup
 bench: setup
 	$(PY) -m saatt_mj.bench
 
+# ruff check (pyflakes, pycodestyle incl. line length 100, isort, bugbear, pyupgrade) and
+# ruff format --check (the formatting the tree is kept in; `ruff format saatt_mj tests` fixes it).
 lint: setup
 	$(VENV)/bin/ruff check saatt_mj tests
+	$(VENV)/bin/ruff format --check saatt_mj tests
 
 # System packages for the headless viewer screenshot (`view --screenshot`: xvfb and Mesa's
 # software Vulkan) and for offscreen MuJoCo rendering (`view --video`: EGL / OSMesa).

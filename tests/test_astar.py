@@ -17,7 +17,8 @@ MOVES = [(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if (dr, dc) != (0, 0
 
 
 def step_cost(blocked, a, b):
-    """Cost of moving between 8-neighbours a -> b: length (1 or sqrt 2), x BLOCKED_COST into a blocked cell."""
+    """Cost of moving between 8-neighbours a -> b: length (1 or sqrt 2), x BLOCKED_COST
+    into a blocked cell."""
     dr, dc = abs(a[0] - b[0]), abs(a[1] - b[1])
     assert max(dr, dc) == 1, f"{a} -> {b} are not neighbours"
     length = SQ2 if dr and dc else 1.0

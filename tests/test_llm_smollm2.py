@@ -10,9 +10,9 @@ import pytest
 pytest.importorskip("torch")
 pytest.importorskip("transformers")
 
+from saatt_mj.benches.llm import bench_scenes  # noqa: E402
 from saatt_mj.errors import ModelError  # noqa: E402
 from saatt_mj.hypotheses.llm import LLMSource, loader  # noqa: E402
-from saatt_mj.benches.llm import bench_scenes  # noqa: E402
 from saatt_mj.types import INTENTS  # noqa: E402
 
 

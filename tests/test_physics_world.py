@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from saatt_mj.errors import ConfigError, SimulationError
 from saatt_mj.episode import run_episode
+from saatt_mj.errors import ConfigError, SimulationError
 from saatt_mj.params import Params
 from saatt_mj.physics import MujocoWorld, PhysicsOptions
 from saatt_mj.scenarios import load

@@ -10,8 +10,8 @@ import pytest
 import rerun as rr
 
 from saatt_mj import scenarios
-from saatt_mj.errors import RecordingError
 from saatt_mj.episode import EpisodeResult, run_episode
+from saatt_mj.errors import RecordingError
 from saatt_mj.params import Params
 from saatt_mj.recording import (
     APP_ID,

@@ -1,4 +1,4 @@
-"""``python -m saatt_mj.eval``: run a suite, then write stats.json, report.md, table.tex, figures."""
+"""``python -m saatt_mj.eval``: run a suite; write stats.json, report.md, table.tex, figures."""
 
 from __future__ import annotations
 
@@ -76,7 +76,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--retry-errors",
         action="store_true",
-        help="with --resume: run again the episodes whose code raised (failure_reason 'error: ...')",
+        help="with --resume: run again the episodes whose code raised "
+        "(failure_reason 'error: ...')",
     )
     p.add_argument("--no-record", action="store_true", help="do not write rerun recordings")
     p.add_argument(
@@ -199,7 +200,10 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if executor is not None and hasattr(executor, "close"):
             executor.close()
-    msg = f"{outcome.done}/{outcome.total} episodes in {out} ({outcome.ran} run now, {outcome.wall_s:.1f} s)"
+    msg = (
+        f"{outcome.done}/{outcome.total} episodes in {out} "
+        f"({outcome.ran} run now, {outcome.wall_s:.1f} s)"
+    )
     if outcome.errors:
         msg += f"; {len(outcome.errors)} episode(s) raised, see failure_reason in episodes.csv"
     print(msg, file=sys.stderr)

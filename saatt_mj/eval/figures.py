@@ -557,7 +557,8 @@ def _box_panel(ax: Any, data: list[np.ndarray], methods: list[str], metric: Any)
                         zorder=4,
                     )
                     ax.annotate(
-                        f"{int(mask.sum())} off scale\n({'max' if side == 'above' else 'min'} {_fmt(extreme)})",
+                        f"{int(mask.sum())} off scale\n"
+                        f"({'max' if side == 'above' else 'min'} {_fmt(extreme)})",
                         (pos, y),
                         textcoords="offset points",
                         xytext=(0, -4 if va == "top" else 4),

@@ -105,7 +105,8 @@ def check_resume(store: RunStore, cfg: Any, resume: bool) -> dict[str, Any] | No
     old = store.read_run_json()
     if old is None:
         raise ConfigError(
-            f"--resume: {store.root} has episodes.csv but no run.json; cannot check its configuration"
+            f"--resume: {store.root} has episodes.csv but no run.json; "
+            "cannot check its configuration"
         )
     if old.get("config_hash") != cfg.config_hash():
         diff = _config_diff(old.get("identity", {}), cfg.identity())

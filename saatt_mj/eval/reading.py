@@ -100,7 +100,8 @@ def reading_md(summary: dict[str, Any], source: str) -> list[str]:
         "a group.",
         "",
         "| scenario | episodes | intent accuracy | after reaction | group precision "
-        "| group recall | needless detours | detour steps | chosen intents (yield / rush / const.) |",
+        "| group recall | needless detours | detour steps "
+        "| chosen intents (yield / rush / const.) |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for scenario, e in summary.items():

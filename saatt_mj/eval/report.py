@@ -65,12 +65,14 @@ def _config_lines(run_json: dict[str, Any] | None, rows: list[dict[str, Any]]) -
     vtext = ", ".join(f"{k} {v}" for k, v in versions.items() if v)
     scen = ", ".join(s["name"] if isinstance(s, dict) else str(s) for s in cfg.get("scenarios", []))
     lines = [
-        f"- suite **{rj.get('suite', '?')}**, backend **{cfg.get('backend', '?')}**, scenarios {scen}, "
-        f"methods {', '.join(display(m) for m in cfg.get('methods', []))}, seeds {cfg.get('seeds_text', '?')}",
+        f"- suite **{rj.get('suite', '?')}**, backend **{cfg.get('backend', '?')}**, "
+        f"scenarios {scen}, methods {', '.join(display(m) for m in cfg.get('methods', []))}, "
+        f"seeds {cfg.get('seeds_text', '?')}",
         f"- SAATT hypotheses: {cfg.get('hypotheses') or '–'}; model: {rj.get('model_id') or '–'}",
         f"- episodes: {len(rows)} of {rj.get('episodes_total', '?')} ({rj.get('status', '?')}); "
         f"config hash `{rj.get('config_hash', '?')}`",
-        f"- wall time of run sessions (s): {', '.join(str(x) for x in rj.get('wall_s_sessions', [])) or '–'}",
+        "- wall time of run sessions (s): "
+        + (", ".join(str(x) for x in rj.get("wall_s_sessions", [])) or "–"),
         f"- versions: {vtext or '–'}",
     ]
     return lines

@@ -90,7 +90,8 @@ def parse_seeds(value: Any, where: str = "seeds") -> tuple[int, ...]:
             m = re.fullmatch(r"([0-9]+)(?:-([0-9]+))?", part)
             if not m:
                 raise ConfigError(
-                    f"{where}: cannot read {part!r} in {value!r}; use e.g. '0-29', '0,3,5' or '0-4,10'"
+                    f"{where}: cannot read {part!r} in {value!r}; "
+                    "use e.g. '0-29', '0,3,5' or '0-4,10'"
                 )
             if max(len(g or "") for g in m.groups()) > 20:
                 raise ConfigError(f"{where}: {part[:40]!r} is out of bounds: {limit}")

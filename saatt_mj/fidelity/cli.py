@@ -16,7 +16,7 @@ examples:
   python -m saatt_mj.fidelity --out runs/fidelity --calibrate           + fit and run 2d-calibrated
   python -m saatt_mj.fidelity --seeds 0-4 --scenarios A,C --workers 2   a short look
   python -m saatt_mj.fidelity --reuse mujoco=runs/paper --out runs/fid  pair with `make eval`'s run
-  python -m saatt_mj.fidelity --hypotheses heuristic --out runs/fid_h   no LLM: fast, no decoder noise
+  python -m saatt_mj.fidelity --hypotheses heuristic --out runs/fid_h   no LLM, no decoder noise
 
 The first backend is the world under test, the others are models of it; differences are
 world minus model. Runs live in DIR/<backend>/ (ordinary run directories, reused when

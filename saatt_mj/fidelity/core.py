@@ -222,7 +222,8 @@ def run_fidelity(
             env.v_max_mps,
             env.omega_max_radps,
             source=f"saatt_mj.fidelity fit to the {world.backend} run {world.path} "
-            f"({len(trajs)} contact-free episodes, config {world.run_json.get('config_hash') if world.run_json else '?'})",
+            f"({len(trajs)} contact-free episodes, config "
+            f"{world.run_json.get('config_hash') if world.run_json else '?'})",
         )
         fit["n_excluded_contact"] = n_excluded
         per_method = {}

@@ -194,6 +194,7 @@ def check_existing(path: Path, cfg: RunConfig) -> BackendRun:
     if rj.get("config_hash") != cfg.config_hash():
         raise ConfigError(
             f"--reuse {path}: made with another configuration (hash {rj.get('config_hash')} vs "
-            f"{cfg.config_hash()}); pass the same --suite/--scenarios/--methods/--seeds/--hypotheses"
+            f"{cfg.config_hash()}); pass the same "
+            "--suite/--scenarios/--methods/--seeds/--hypotheses"
         )
     return BackendRun(cfg.backend, Path(path), cfg, True, store.read_rows(), rj)

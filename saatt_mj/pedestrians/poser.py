@@ -159,7 +159,8 @@ class PedestrianPoser:
     ) -> None:
         if solver not in qpsolvers.available_solvers:
             raise ConfigError(
-                f"QP solver {solver!r} is not installed; valid: {sorted(qpsolvers.available_solvers)}"
+                f"QP solver {solver!r} is not installed; "
+                f"valid: {sorted(qpsolvers.available_solvers)}"
             )
         if max_iters < 1 or first_iters < 1:
             raise ConfigError(

@@ -1,4 +1,4 @@
-"""Navigation command (a, omega) -> wheel-speed targets, by differential-drive inverse kinematics."""
+"""Navigation command (a, omega) -> wheel-speed targets (differential-drive inverse kinematics)."""
 
 from __future__ import annotations
 

@@ -225,7 +225,8 @@ def _markdown(
         md += [sweep.description, ""]
     given = {k: v for k, v in flags.items() if v is not None}
     md += [
-        f"- sweep file: `{sweep.source}` ({sweep.mode}); base suite `{Path(sweep.suite.source).name}`",
+        f"- sweep file: `{sweep.source}` ({sweep.mode}); "
+        f"base suite `{Path(sweep.suite.source).name}`",
         f"- base overrides: {sweep.base_flags or '{}'}; command-line overrides: {given or '{}'}",
         f"- points: {len(result['points_found'])} with episodes of {len(sweep.points)}"
         + (f"; missing: {', '.join(result['points_missing'])}" if result["points_missing"] else "")
@@ -234,7 +235,8 @@ def _markdown(
             if result["points_incomplete"]
             else ""
         ),
-        f"- methods: {', '.join(registry.display(m) for m in methods)}; scenarios: {', '.join(scenarios)}",
+        f"- methods: {', '.join(registry.display(m) for m in methods)}; "
+        f"scenarios: {', '.join(scenarios)}",
         "- intervals: 95 % percentile bootstrap of the mean over the seeds "
         f"({N_RESAMPLES} resamples); Table I classes from the suite's own statistics "
         "(docs/eval.md)",

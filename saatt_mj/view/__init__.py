@@ -233,7 +233,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--verify",
         action="store_true",
-        help="check every recording of the run (or the one file) with rerun's reader and `rerun rrd verify`, then exit",
+        help="check every recording of the run (or the one file) with rerun's reader and "
+        "`rerun rrd verify`, then exit",
     )
     return p
 

@@ -45,7 +45,8 @@ class FirstOrderResponse:
         path = Path(path)
         if not path.is_file():
             raise ConfigError(
-                f"calibration file {path} not found; create it with `python -m saatt_mj.fidelity --calibrate`"
+                f"calibration file {path} not found; "
+                "create it with `python -m saatt_mj.fidelity --calibrate`"
             )
         try:
             data = tomllib.loads(path.read_text())

@@ -57,7 +57,8 @@ def checked_record(
     """(record, hypotheses, fallbacks) of a replayed entry, held to the limits of live
     output: the answer schema's intents and ids (exactly the visible pedestrians), groups
     of visible ids, rationales of at most RATIONALE_MAX_CHARS (a fallback's reason at most
-    FALLBACK_REASON_MAX_CHARS), 1..k+1 hypotheses whose counts add up to at most k, a fallback count in [0, k], finite numbers. Raises ReplayRejected."""
+    FALLBACK_REASON_MAX_CHARS), 1..k+1 hypotheses whose counts add up to at most k, a
+    fallback count in [0, k], finite numbers. Raises ReplayRejected."""
     if not isinstance(entry, dict) or not isinstance(entry.get("record"), dict):
         raise ReplayRejected("no 'record' table")
     record = _clean(entry["record"])
