@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shlex
 import subprocess
 import sys
 import time
@@ -11,8 +12,8 @@ from pathlib import Path
 import pytest
 
 from saatt_mj import scenarios
-from saatt_mj.errors import RecordingError
 from saatt_mj.episode import run_episode
+from saatt_mj.errors import RecordingError
 from saatt_mj.params import Params
 from saatt_mj.recording import EpisodeRecorder, list_episodes, recording_path, resolve_episode
 from saatt_mj.view import HOST, build_command, free_port, main, web_url
@@ -92,7 +93,8 @@ def test_command_binds_loopback_only(run_dir):
     layout = run_dir / "recordings" / "layout.rbl"
     native = build_command(rrd, layout)
     assert native.argv[native.argv.index("--bind") + 1] == "127.0.0.1"
-    assert native.argv[-2:] == [str(rrd), str(layout)]
+    # the blueprint first: rerun applies an .rbl given after the .rrd only to an open recording
+    assert native.argv[-2:] == [str(layout), str(rrd)]
     web = build_command(rrd, layout, web=True, grpc_port=1234, web_port=5678)
     assert web.argv[web.argv.index("--bind") + 1] == "127.0.0.1"
     assert web.url == "http://127.0.0.1:5678/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A1234%2Fproxy"
@@ -102,8 +104,9 @@ def test_copied_recording_gets_a_layout(run_dir, tmp_path, capsys):
     copy = tmp_path / "lonely.rrd"
     copy.write_bytes((run_dir / "recordings" / "A_astar_0.rrd").read_bytes())
     assert main([str(copy), "--print-command"]) == 0
-    line = capsys.readouterr().out.splitlines()[0]
-    assert line.split()[-1].endswith("layout.rbl") and Path(line.split()[-1]).is_file()
+    argv = shlex.split(capsys.readouterr().out.splitlines()[0])
+    assert argv[-1] == str(copy)
+    assert argv[-2].endswith("layout.rbl") and Path(argv[-2]).is_file()
 
 
 def test_missing_and_corrupt_give_clear_errors(tmp_path, capsys):
@@ -202,12 +205,58 @@ def test_screenshot_command(run_dir, tmp_path, monkeypatch):
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     import shutil
 
-    if shutil.which("xvfb-run"):
+    from saatt_mj.view import vulkan_icds
+
+    if shutil.which("xvfb-run") and vulkan_icds():
         headless = build_command(rrd, layout, screenshot=tmp_path / "shot.png")
         assert headless.argv[0].endswith("xvfb-run") and headless.argv[-2:] == [
             "--renderer",
             "vulkan",
         ]
     else:
-        with pytest.raises(RecordingError, match="xvfb-run"):
+        with pytest.raises(RecordingError, match="mesa-vulkan-drivers"):
             build_command(rrd, layout, screenshot=tmp_path / "shot.png")
+
+
+def test_layout_precedes_the_recording_in_every_command(run_dir, tmp_path, monkeypatch):
+    rrd = run_dir / "recordings" / "C_astar_2.rrd"
+    layout = run_dir / "recordings" / "layout.rbl"
+    monkeypatch.setenv("DISPLAY", ":99")
+    for kw in (
+        {},
+        {"web": True, "grpc_port": 1, "web_port": 2},
+        {"screenshot": tmp_path / "s.png"},
+    ):
+        argv = build_command(rrd, layout, **kw).argv
+        assert argv.index(str(layout)) < argv.index(str(rrd)), kw
+
+
+def test_print_command_is_shell_quoted(run_dir, tmp_path, capsys):
+    spaced = tmp_path / "a run dir" / "recordings"
+    spaced.mkdir(parents=True)
+    (spaced / "C_astar_2.rrd").write_bytes((run_dir / "recordings" / "C_astar_2.rrd").read_bytes())
+    (spaced / "layout.rbl").write_bytes((run_dir / "recordings" / "layout.rbl").read_bytes())
+    assert main([str(spaced.parent), "-e", "C_astar_2", "--print-command"]) == 0
+    argv = shlex.split(capsys.readouterr().out.splitlines()[0])
+    assert argv[-2:] == [str(spaced / "layout.rbl"), str(spaced / "C_astar_2.rrd")]
+
+
+def test_headless_screenshot_names_the_missing_packages(run_dir, tmp_path, monkeypatch):
+    import saatt_mj.view as view
+
+    rrd = run_dir / "recordings" / "A_astar_0.rrd"
+    layout = run_dir / "recordings" / "layout.rbl"
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr(view.shutil, "which", lambda name: None)
+    monkeypatch.setattr(view, "vulkan_icds", lambda: [])
+    with pytest.raises(RecordingError) as err:
+        build_command(rrd, layout, screenshot=tmp_path / "shot.png")
+    msg = str(err.value)
+    assert "xvfb" in msg and "mesa-vulkan-drivers" in msg and "make viewer-deps" in msg
+    monkeypatch.setattr(view.shutil, "which", lambda name: "/usr/bin/xvfb-run")
+    with pytest.raises(RecordingError, match="missing: mesa-vulkan-drivers"):
+        build_command(rrd, layout, screenshot=tmp_path / "shot.png")
+    monkeypatch.setattr(view, "vulkan_icds", lambda: [Path("/x/lvp_icd.json")])
+    argv = build_command(rrd, layout, screenshot=tmp_path / "shot.png").argv
+    assert argv[0] == "/usr/bin/xvfb-run" and argv[-2:] == ["--renderer", "vulkan"]
