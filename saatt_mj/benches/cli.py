@@ -10,6 +10,8 @@ Sections (``--only`` picks some; all run by default) and their fields:
   recording      recording_overhead_ratio(_cpu), recording_ms_per_episode,
                  recording_first_write_s, and the same on MuJoCo
   pedestrian_ik  ped_ik_ms: posing one articulated pedestrian for one control step
+  ray            ray_throughput_ratio: episodes/s through Ray (2 CPUs) / local runner (2
+                 workers), same 60 2D episodes; ray_episodes_per_s, local_episodes_per_s
   --suite-timing paper_suite_wall_s: the whole paper suite as `make eval` runs it (minutes)
 
 A section that fails is reported as ``<section>_error`` and the others still run. Each
@@ -52,6 +54,12 @@ def _pedestrian_ik() -> dict[str, Any]:
     return measure_ped_ik()
 
 
+def _ray() -> dict[str, Any]:
+    from saatt_mj.benches.ray_throughput import measure
+
+    return measure()
+
+
 def _suite_timing() -> dict[str, Any]:
     from saatt_mj.benches.suite_timing import paper_suite_wall_s
 
@@ -65,6 +73,7 @@ SECTIONS: dict[str, Callable[[], dict[str, Any]]] = {
     "llm": _llm,
     "recording": _recording,
     "pedestrian_ik": _pedestrian_ik,
+    "ray": _ray,
 }
 
 

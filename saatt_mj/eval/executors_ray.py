@@ -85,13 +85,25 @@ def check_ray_address(value: str | None) -> str | None:
     return text
 
 
-def start_local_ray(num_cpus: int, temp_dir: str | None = None) -> None:
-    """A private Ray on this machine: ``num_cpus`` CPUs, dashboard off, 127.0.0.1 only."""
+def is_loopback(address: str) -> bool:
+    """Whether ``HOST:PORT`` names this machine's loopback interface."""
+    host = address.removeprefix("ray://").rpartition(":")[0].strip("[]")
+    return host == "localhost" or host == "::1" or host.startswith("127.")
+
+
+def _use_loopback() -> None:
+    """Make this process's Ray node address 127.0.0.1 (and its servers bind there)."""
     os.environ.update(LOCAL_RAY_ENV)
-    ray = _ray()
+    _ray()
     from ray._private import ray_constants  # read at call time by Ray's node-address lookup
 
     ray_constants.ENABLE_RAY_CLUSTER = False
+
+
+def start_local_ray(num_cpus: int, temp_dir: str | None = None) -> None:
+    """A private Ray on this machine: ``num_cpus`` CPUs, dashboard off, 127.0.0.1 only."""
+    _use_loopback()
+    ray = _ray()
     kwargs: dict[str, Any] = {}
     if temp_dir is not None:
         kwargs["_temp_dir"] = temp_dir
@@ -181,6 +193,8 @@ class RayExecutor:
                 start_local_ray(self.num_cpus or default_workers())
             else:
                 os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+                if is_loopback(self.address):  # a cluster of this machine only: join it there
+                    _use_loopback()
                 try:
                     ray.init(address=self.address, log_to_driver=False, configure_logging=False)
                 except ConnectionError as exc:
@@ -285,4 +299,10 @@ def _absolute_paths(settings: WorkerSettings) -> WorkerSettings:
     return dataclasses.replace(settings, source_options=opts)
 
 
-__all__ = ["LOCAL_RAY_ENV", "RayExecutor", "check_ray_address", "start_local_ray"]
+__all__ = [
+    "LOCAL_RAY_ENV",
+    "RayExecutor",
+    "check_ray_address",
+    "is_loopback",
+    "start_local_ray",
+]
