@@ -389,11 +389,11 @@ def rationale(
             lines.extend(textwrap.wrap(head, wrap, subsequent_indent="     "))
             if why:
                 lines.extend(
-                    textwrap.wrap(why, wrap, initial_indent="   ", subsequent_indent="   ")[:3]
+                    textwrap.wrap(why, wrap, initial_indent="   ", subsequent_indent="   ")[:2]
                 )
         if not refresh:
             lines.append("no hypothesis refresh (llm_called) recorded in this episode")
-    max_lines = 32
+    max_lines = 26  # the text stays under ~2.7 in: the figure fits a column's height
     if len(lines) > max_lines:
         lines = lines[: max_lines - 1] + [f"... ({len(lines) - max_lines + 1} more lines)"]
     src = (run_json or {}).get("model_id") or "?"
