@@ -73,6 +73,7 @@ class MujocoWorld:
         self._last_obs: Observation | None = None
         self._scenes: dict[tuple, tuple[WorldScene, np.ndarray]] = {}
         self._scene_ids = np.zeros(0, int)
+        self._scene_data = None
         self._reset_accumulators()
 
     # ------------------------------------------------------------------ access
@@ -192,11 +193,12 @@ class MujocoWorld:
         if cached is None:
             cached = self._scenes[key] = build_scene(self._env.physics, self.task)
         self._scene_ids = cached[1]
+        self._scene_data = self._env.physics.data.ptr  # raw MjData: no wrapper per step
         return cached[0]
 
     def body_poses(self) -> tuple[np.ndarray, np.ndarray]:
         """Positions (n, 3) and (w, x, y, z) quaternions (n, 4) of the scene's bodies now."""
-        data = self._env.physics.data
+        data = self._scene_data
         return data.xpos[self._scene_ids], data.xquat[self._scene_ids]  # fancy indexing copies
 
     def contact_force_n(self) -> float | None:
