@@ -362,3 +362,24 @@ def test_ray_flags_are_checked_up_front(tmp_path):
         )
         assert res.returncode == 2 and text in res.stderr, res.stderr
         assert not (tmp_path / "x").exists()
+
+
+def test_sweep_through_ray_equals_local(ray_session, tmp_path):
+    from saatt_mj.eval.executors import InProcessExecutor
+    from saatt_mj.sweep.run import point_dir, run_sweep
+    from saatt_mj.sweep.spec import load_sweep
+
+    path = tmp_path / "s.toml"
+    path.write_text(
+        'name = "tiny"\nsuite = "quick"\n[base]\nbackend = "2d"\nhypotheses = "heuristic"\n'
+        'scenarios = ["C"]\nmethods = ["saatt", "sfm"]\nseeds = "0-2"\nrecord = false\n'
+        '[vary]\n"planner.d_stop_m" = [0.3]\n'
+    )
+    sweep = load_sweep(path)
+    ex = RayExecutor()
+    res = run_sweep(sweep, tmp_path / "ray", ex, progress=False)
+    assert res.complete == 2 and not res.errors
+    run_sweep(sweep, tmp_path / "local", InProcessExecutor(), progress=False)
+    for pt in sweep.points:
+        got = _stable(_rows(point_dir(tmp_path / "ray", pt)))
+        assert len(got) == 6 and got == _stable(_rows(point_dir(tmp_path / "local", pt)))
