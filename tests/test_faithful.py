@@ -50,6 +50,7 @@ CIRCLE = _scene(
     }
 )
 NOBODY = _scene({})
+AWAY = _scene({0: (8.0, 5.0, 0, 1.0, 1.0, None)})  # walks off toward +x, away from W's path
 
 TRUE = [
     (CROSSER, "P0 walks on at a steady pace."),
@@ -78,6 +79,8 @@ TRUE = [
     (BACK_TO_BACK, "P0 and P1 stand back to back, not a group."),
     (WALKING_PAIR, "P0 and P1 walk together, a group."),
     (CROSSER, "P0 heads for W's path and may yield."),
+    (CROSSER, "P0 crosses W's path."),
+    (STOPPED, "P0 does not head for W's path."),
     (CROSSER, "No one is near W."),  # not "nobody visible": not checked
     (NOBODY, "Nobody is around."),
     (NOBODY, "No pedestrians are visible; heading to the goal."),
@@ -118,6 +121,7 @@ FALSE = [
     (CROSSER, "P0 talks with P0.", "group"),
     (NOBODY, "P0 walks on.", "P0"),
     (CROSSER, "Nobody is around.", "visible"),
+    (AWAY, "P0 heads for W's path.", "closest approach"),
     # what the base model wrote in B_back and B (2D, seed 0)
     (BACK_TO_BACK, "P0-M and-P1 talk face-to-face, so", "face to face"),
     (BACK_TO_BACK, "P0 and P1 walk to the other person, so we are no longer", "motion"),

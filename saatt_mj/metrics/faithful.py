@@ -156,6 +156,10 @@ NOT_GROUP_WORDS = re.compile(
     r"|\bon (?:its|his|her|their) own\b|\bby (?:himself|herself|itself|themselves)\b"
 )
 # "nobody is around / visible": nobody visible ("no one is near W" is not checked)
+# "heads for W's path": cues' heads_for_path (closest approach < 1.5 m within 6 s)
+HEADS_FOR_PATH = re.compile(
+    r"\b(?:head(?:s|ing)? (?:for|toward|towards|into|to)|cross(?:es|ing)?) W(?: s)? path\b"
+)
 NOBODY = re.compile(
     r"\b(?:no one|nobody|no-one|no pedestrians?|no people)\b(?!.*\b(?:near|close|nearby)\b)"
 )
@@ -426,6 +430,18 @@ def check_rationale(rationale: str, scene: Scene) -> Verdict:
                             f"its motion is {motion}",
                         )
                     break  # one statement per kind and clause
+            m = HEADS_FOR_PATH.search(pred)
+            if m is not None:
+                for i in unit:
+                    c = cues.peds[i]
+                    claim(
+                        c.heads_for_path,
+                        _negated(pred, m.start()),
+                        f"P{i}",
+                        m.group(0).replace("W s", "W's"),
+                        f"its closest approach to W's path is {c.approach_m:.1f} m in "
+                        f"{c.approach_s:.1f} s",
+                    )
             objects = tuple(
                 int(x[1:])
                 for x in _names_in(pred)
