@@ -4,7 +4,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup eval quick test bench lint clean viewer-deps
+.PHONY: setup eval quick test bench lint clean viewer-deps train
 
 setup: $(STAMP)
 
@@ -26,6 +26,12 @@ quick: setup
 
 test: setup
 	$(PY) -m pytest
+
+# Train the LLM's LoRA adapter in the simulator (about 30 min on 2 cores; docs/training.md),
+# then measure it and the base model on the generator's held-out seeds.
+train: setup
+	$(PY) -m saatt_mj.train
+	$(PY) -m saatt_mj.training.heldout --write-manifest
 
 bench: setup
 	$(PY) -m saatt_mj.bench

@@ -60,7 +60,10 @@ def add_selection_flags(
         "layout's truth) (default: the suite's)",
     )
     p.add_argument(
-        "--llm", metavar="PATH", help="LLM weights for --hypotheses llm (default: the source's own)"
+        "--llm",
+        metavar="MODEL",
+        help="LLM for --hypotheses llm: base (SmolLM2-135M, few-shot prompt; the default), "
+        "trained (the committed LoRA adapter), or a path (model directory, .gguf, adapter)",
     )
     if llm_cache:
         p.add_argument("--llm-cache", metavar="DIR", help="cache folder for the LLM source")

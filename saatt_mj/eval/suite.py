@@ -202,6 +202,24 @@ def _suite_path(name_or_path: str | Path) -> Path:
     return candidate
 
 
+MODEL_NAMES = ("base", "trained")  # --llm names that are not paths (H-train, issue 12)
+
+
+def _llm_arg(llm: str) -> str:
+    """--llm: a model name kept as is, or a path made absolute."""
+    return llm if llm in MODEL_NAMES else str(Path(llm).expanduser().resolve())
+
+
+def _llm_identity(llm: str | None) -> str:
+    """The model in the run's identity: "default" for the base model (as before), a LoRA
+    adapter by its weights' hash (so a retrained adapter is not resumed over)."""
+    if llm in (None, "", "default", "base"):
+        return "default"
+    from saatt_mj.hypotheses.llm import loader, model_key
+
+    return model_key(llm) if loader.adapter_dir(llm) is not None else llm
+
+
 def _resolve_rel(value: str, base: Path) -> str:
     p = Path(value).expanduser()
     if not p.is_absolute() and (base / p).exists():
@@ -283,7 +301,13 @@ def load_suite(name_or_path: str | Path) -> Suite:
         methods=methods,
         seeds=seeds,
         hypotheses=hyp,
-        llm=_resolve_rel(vals["llm"], base) if vals["llm"] else None,
+        llm=(
+            vals["llm"]
+            if vals["llm"] in MODEL_NAMES
+            else _resolve_rel(vals["llm"], base)
+            if vals["llm"]
+            else None
+        ),
         llm_cache=vals["llm_cache"],
         record=vals["record"],
         params=params,
@@ -358,7 +382,7 @@ class RunConfig:
             "methods": list(self.methods),
             "seeds": list(self.seeds),
             "hypotheses": self.hypotheses if self.uses_hypotheses else None,
-            "llm": (self.llm or "default") if self.uses_llm else None,
+            "llm": _llm_identity(self.llm) if self.uses_llm else None,
             "params": params_to_dict(self.params),
             "drive_response": registry.world(self.backend).identity_dict(),
         }
@@ -466,7 +490,7 @@ def resolve(
         methods=meth,
         seeds=sd,
         hypotheses=hyp,
-        llm=str(Path(llm).expanduser().resolve()) if llm else suite.llm,
+        llm=_llm_arg(llm) if llm else suite.llm,
         llm_cache=llm_cache if llm_cache else suite.llm_cache,
         record=suite.record if record is None else record,
         param_overrides=overrides,

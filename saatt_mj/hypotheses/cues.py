@@ -88,7 +88,7 @@ class PedCue:
     speed_then_mps: float  # TREND_WINDOW_S ago (or the oldest seen)
     motion: str  # one of MOTIONS
     direction: str  # walking direction word (+x, -x+y, ...) or "" when still
-    faces: tuple[str, ...]  # "P<i>" of pedestrians it faces, then "W"
+    faces: tuple[str, ...]  # "P<i>" of pedestrians it faces (nearest first), then "W"
     facing_deg: int  # body yaw, degrees in [0, 360)
     dist_w_m: float
     lateral_m: float  # left of W's path > 0
@@ -275,7 +275,9 @@ def scene_cues(scene: Scene) -> SceneCues:
     out: dict[int, PedCue] = {}
     for p in peds:
         motion, s_then = motion_cue(scene, p)
-        whom = [f"P{q.id}" for q in peds if q.id != p.id and faces(p.yaw, p.xy, q.xy)]
+        faced = [q for q in peds if q.id != p.id and faces(p.yaw, p.xy, q.xy)]
+        faced.sort(key=lambda q: (float(np.hypot(*(q.xy - p.xy))), q.id))
+        whom = [f"P{q.id}" for q in faced]
         if faces(p.yaw, p.xy, wc.xy):
             whom.append("W")
         d_star, t_star, lateral, along = closest_approach(obs, p.xy, p.velocity)

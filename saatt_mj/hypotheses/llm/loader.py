@@ -131,10 +131,75 @@ def _short(value: object) -> str:
     return text if len(text) <= 120 else text[:117] + "..."
 
 
+# ------------------------------------------------------------ the trained adapter
+BASE_NAMES = ("", "default", "base")  # --llm names of the base model (few-shot prompt)
+TRAINED_NAME = "trained"  # --llm name of the committed LoRA adapter (trained prompt)
+ADAPTER_CONFIG = "adapter_config.json"
+ADAPTER_WEIGHTS = "adapter_model.safetensors"
+TRAINED_ADAPTER = "smollm2-135m-saatt-lora"
+
+
+def trained_adapter_dir() -> Path:
+    """The committed adapter: ``saatt_mj/models/smollm2-135m-saatt-lora`` (in the wheel too)."""
+    return Path(__file__).resolve().parents[2] / "models" / TRAINED_ADAPTER
+
+
+def is_base(llm_path: str | os.PathLike[str] | None) -> bool:
+    """Whether ``llm_path`` names the base model (None, "", "default" or "base")."""
+    return llm_path is None or str(llm_path) in BASE_NAMES
+
+
+def adapter_dir(llm_path: str | os.PathLike[str] | None) -> Path | None:
+    """The LoRA adapter directory ``llm_path`` names ("trained", or a directory with an
+    ``adapter_config.json``), else None. Not checked: see :func:`check_adapter`."""
+    if llm_path is None:
+        return None
+    if str(llm_path) == TRAINED_NAME:
+        return trained_adapter_dir()
+    p = Path(llm_path).expanduser()
+    return p if p.is_dir() and (p / ADAPTER_CONFIG).is_file() else None
+
+
+def check_adapter(d: Path) -> Path:
+    """``d`` if it holds a LoRA adapter as safetensors; else a one-line ModelError."""
+    if not (d / ADAPTER_CONFIG).is_file():
+        raise ModelError(
+            f"LoRA adapter {str(d)!r} has no {ADAPTER_CONFIG}; train one with "
+            "`python -m saatt_mj.train` or pass --llm base"
+        )
+    if not (d / ADAPTER_WEIGHTS).is_file():
+        raise ModelError(
+            f"LoRA adapter {str(d)!r} has no {ADAPTER_WEIGHTS} (pickled adapter weights are "
+            "never loaded); train one with `python -m saatt_mj.train` or pass --llm base"
+        )
+    return d
+
+
+def adapter_sha256(d: Path) -> str:
+    """sha256 (hex) of the adapter's weights file: its identity in cache keys and run.json."""
+    h = hashlib.sha256()
+    with open(d / ADAPTER_WEIGHTS, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
 def resolve_path(llm_path: str | os.PathLike[str] | None) -> Path:
-    """The model path to load: ``llm_path`` checked, or the default GGUF."""
-    if llm_path is None or str(llm_path) in ("", "default"):
+    """The model path to load: ``llm_path`` checked, or the default GGUF.
+
+    A LoRA adapter (``"trained"`` or an adapter directory) resolves to its directory,
+    checked; its base model is the default GGUF (checked too).
+    """
+    if is_base(llm_path):
         return default_gguf_path()
+    ad = adapter_dir(llm_path)
+    if ad is not None:
+        if not ad.is_dir():
+            raise ModelError(
+                f"the trained adapter {str(ad)!r} is missing; run `make train` or pass --llm base"
+            )
+        default_gguf_path()
+        return check_adapter(ad)
     path = Path(llm_path).expanduser()
     if not path.exists():
         raise ModelError(f"LLM path {str(path)!r} does not exist; {INSTALL_HINT}")
@@ -211,8 +276,11 @@ def convert_gguf(gguf: Path, models_dir: Path | None = None) -> Path:
 
 
 def model_dir_for(llm_path: str | os.PathLike[str] | None, models_dir: Path | None = None) -> Path:
-    """The safetensors directory for ``llm_path`` (converting a GGUF file on first use)."""
+    """The safetensors directory for ``llm_path`` (converting a GGUF file on first use);
+    for a LoRA adapter, its base model's directory."""
     path = resolve_path(llm_path)
+    if adapter_dir(llm_path) is not None:
+        return model_dir_for(None, models_dir)
     return convert_gguf(path, models_dir) if path.is_file() else path
 
 
@@ -262,11 +330,13 @@ def load_backend(
 
         hf_logging.disable_progress_bar()  # one bar per worker process would drown the run's own
         refuse_remote_code(d)
+        # an adapter is merged into float32 weights, then cast
+        load_dtype = "float32" if adapter_dir(llm_path) is not None else dtype
         try:
             tokenizer = AutoTokenizer.from_pretrained(str(d), trust_remote_code=False)
             model = AutoModelForCausalLM.from_pretrained(
                 str(d),
-                dtype=getattr(torch, dtype),
+                dtype=getattr(torch, load_dtype),
                 use_safetensors=True,
                 trust_remote_code=False,
             )
@@ -274,13 +344,34 @@ def load_backend(
             raise ModelError(
                 f"cannot load LLM from {str(d)!r}: {_one_line(exc)}; {INSTALL_HINT}"
             ) from exc
+        model_id = model_id_of(d, model)
+        ad = adapter_dir(llm_path)
+        if ad is not None:
+            model = _merge_adapter(model, check_adapter(ad), dtype)
+            model_id = f"lora:{ad.name}:{adapter_sha256(ad)[:16]}|{model_id}"
         model.eval()
         backend = Backend(
             model=model,
             tokenizer=tokenizer,
-            model_id=model_id_of(d, model),
+            model_id=model_id,
             source=str(d),
             load_s=time.perf_counter() - t0,
         )
         _BACKENDS[key] = backend
         return backend
+
+
+def _merge_adapter(model: Any, ad: Path, dtype: str) -> Any:
+    """The base ``model`` with the LoRA adapter in ``ad`` merged in (peft), cast to ``dtype``.
+
+    Merged, the model is a plain causal LM again, so the batched engine runs unchanged.
+    """
+    import torch
+    from peft import PeftModel
+
+    try:
+        peft_model = PeftModel.from_pretrained(model, str(ad), is_trainable=False)
+        merged = peft_model.merge_and_unload()
+    except Exception as exc:
+        raise ModelError(f"cannot load the LoRA adapter {str(ad)!r}: {_one_line(exc)}") from exc
+    return merged.to(getattr(torch, dtype))

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from saatt_mj.hypotheses import cues as cues_mod
 from saatt_mj.hypotheses.base import Scene
 from saatt_mj.types import Observation
 
@@ -87,11 +88,13 @@ class Prompt:
     few_shot: tuple[tuple[str, str], ...]
     user: str
     cues: tuple[tuple[int, tuple[str, str]], ...] = ()
+    version: str = PROMPT_VERSION
+    listed: tuple[int, ...] | None = None  # ids the answer covers (None: every visible one)
 
     @property
     def prefix_id(self) -> str:
         h = hashlib.sha256()
-        h.update(PROMPT_VERSION.encode())
+        h.update(self.version.encode())
         h.update(self.system.encode())
         for q, a in self.few_shot:
             h.update(q.encode())
@@ -110,12 +113,12 @@ class Prompt:
 
     def to_dict(self) -> dict[str, object]:
         return {
-            "version": PROMPT_VERSION,
+            "version": self.version,
             "system": self.system,
             "few_shot": [list(x) for x in self.few_shot],
             "user": self.user,
             "cues": [[i, list(c)] for i, c in self.cues],
-        }
+        } | ({} if self.listed is None else {"listed": list(self.listed)})
 
 
 def build_prompt(scene: Scene) -> Prompt:
@@ -288,3 +291,121 @@ def scene_text_and_cues(scene: Scene) -> tuple[str, dict[int, tuple[str, str]]]:
                 pairs.append(f"P{a.id}-P{b.id} {_fmt(d)} m{note}")
         lines.append("Between pedestrians: " + "; ".join(pairs) + ".")
     return "\n".join(lines), cues
+
+
+# ------------------------------------------------------------ the trained model's prompt
+TRAINED_PROMPT_VERSION = "saatt-llm-trained-prompt-v1"
+MAX_LISTED = 4  # the nearest pedestrians described (plus their close neighbours)
+MAX_LISTED_WITH_NEIGHBOURS = 6
+MAX_FACED = 2  # faced pedestrians named per pedestrian
+
+TRAINED_SYSTEM = (
+    "Read the pedestrians near wheelchair W: intent and group of each, then one sentence."
+)
+
+
+def listed_pedestrians(scene: Scene, cues: cues_mod.SceneCues | None = None) -> list[int]:
+    """Ids the trained prompt describes: the MAX_LISTED nearest to W, then pedestrians
+    related to one of them (pairs of :mod:`saatt_mj.hypotheses.cues`), up to
+    MAX_LISTED_WITH_NEIGHBOURS; ascending."""
+    c = cues or cues_mod.scene_cues(scene)
+    by_dist = sorted(c.peds.values(), key=lambda p: (p.dist_w_m, p.id))
+    chosen = [p.id for p in by_dist[:MAX_LISTED]]
+    for pc in sorted(c.pairs, key=lambda q: q.distance_m):
+        if len(chosen) >= MAX_LISTED_WITH_NEIGHBOURS:
+            break
+        if not pc.relation:
+            continue
+        if pc.a in chosen and pc.b not in chosen:
+            chosen.append(pc.b)
+        elif pc.b in chosen and pc.a not in chosen:
+            chosen.append(pc.a)
+    return sorted(chosen)
+
+
+def _trained_faces(p: cues_mod.PedCue, listed: set[int]) -> list[str]:
+    """Whom ``p`` faces, for the trained prompt: up to MAX_FACED listed pedestrians,
+    nearest first, then W."""
+    return [f for f in p.faces if f != "W" and int(f[1:]) in listed][:MAX_FACED] + (
+        ["W"] if p.faces_w else []
+    )
+
+
+def _trained_ped_line(p: cues_mod.PedCue, listed: set[int]) -> str:
+    """One pedestrian, compactly: motion, facing, W-relative place, closest approach."""
+    if p.motion == "still":
+        parts = [f"P{p.id}: still"]
+    elif p.motion == "stopping":
+        parts = [f"P{p.id}: stopping (was {_fmt(p.speed_then_mps)} m/s)"]
+        parts.append("W ahead" if p.w_ahead else "W behind")
+    else:
+        motion = f"P{p.id}: walking {_fmt(p.speed_mps)} m/s"
+        if p.motion == "walking steady":
+            motion += ", steady"
+        else:
+            motion += f", {p.motion} ({_fmt(p.speed_then_mps)} to {_fmt(p.speed_mps)})"
+        parts = [motion, "W ahead" if p.w_ahead else "W behind"]
+    whom = _trained_faces(p, listed)
+    if whom and not p.walking:
+        parts.append("facing " + " and ".join(whom))
+    side = "left" if p.lateral_m > 0 else "right"
+    where = f"{_fmt(abs(p.lateral_m))} m {side}" if p.ahead_of_w else "behind W"
+    line = ", ".join(parts) + f"; {_fmt(p.dist_w_m)} m away, {where}"
+    if p.walking:
+        line += f"; closest {_fmt(p.approach_m)} m in {_fmt(p.approach_s)} s"
+        if p.heads_for_path:
+            line += ", heads for W's path"
+    return line + "."
+
+
+def trained_scene_text(
+    scene: Scene,
+) -> tuple[str, dict[int, tuple[str, str | None]], list[int]]:
+    """(scene text, cues of the listed pedestrians, listed ids) for the trained prompt.
+
+    The text grows with the pedestrians that matter (the nearest and their neighbours)
+    and the pairs among them closer than ``cues.GROUP_DISTANCE_M``, not with all pairs.
+    """
+    c = cues_mod.scene_cues(scene)
+    obs = scene.obs
+    wc = obs.wheelchair
+    goal = obs.goal_xy
+    lines = [f"W: {_fmt(wc.v)} m/s, goal {_fmt(float(np.hypot(*(goal - wc.xy))))} m ahead."]
+    listed = listed_pedestrians(scene, c)
+    lset = set(listed)
+    if not listed:
+        lines.append("No pedestrians are visible.")
+    out_cues: dict[int, tuple[str, str | None]] = {}
+    for i in listed:
+        p = c.peds[i]
+        lines.append(_trained_ped_line(p, lset))
+        out_cues[i] = (p.motion, None)  # the motion is forced before the intent
+    pairs = [pc for pc in c.pairs if pc.a in lset and pc.b in lset and pc.relation]
+    if pairs:
+        lines.append(
+            "Pairs: "
+            + "; ".join(
+                f"P{pc.a}-P{pc.b} {_fmt(pc.distance_m)} m"
+                + (f" {pc.relation}" if pc.relation else "")
+                for pc in pairs
+            )
+            + "."
+        )
+    rest = [p for i, p in c.peds.items() if i not in lset]
+    if rest:
+        nearest = min(p.dist_w_m for p in rest)
+        lines.append(f"{len(rest)} more, {_fmt(nearest)} m or farther.")
+    return "\n".join(lines), out_cues, listed
+
+
+def build_trained_prompt(scene: Scene) -> Prompt:
+    """The trained model's prompt: its system prompt, no few-shot turns, the scene."""
+    text, cues, listed = trained_scene_text(scene)
+    return Prompt(
+        TRAINED_SYSTEM,
+        (),
+        text,
+        tuple(sorted(cues.items())),
+        version=TRAINED_PROMPT_VERSION,
+        listed=tuple(listed),
+    )

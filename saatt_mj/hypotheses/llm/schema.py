@@ -30,7 +30,7 @@ def ped_key(ped_id: int) -> str:
 
 
 def answer_schema(
-    ped_ids: list[int], cues: dict[int, tuple[str, str]] | None = None
+    ped_ids: list[int], cues: dict[int, tuple[str, str | None]] | None = None
 ) -> dict[str, Any]:
     """JSON schema of an answer for ``ped_ids`` (fixed key order: ids ascending, rationale).
 
@@ -47,7 +47,7 @@ def answer_schema(
         if cue is not None:
             fields["motion"] = {"type": "string", "enum": [cue[0]]}
         fields["intent"] = {"type": "string", "enum": list(INTENTS)}
-        if cue is not None:
+        if cue is not None and cue[1] is not None:  # the trained prompt forces no facing
             fields["facing"] = {"type": "string", "enum": [cue[1]]}
         fields["with"] = {"type": "string", "enum": [NONE, *others]}
         props[ped_key(i)] = {

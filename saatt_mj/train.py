@@ -1,0 +1,210 @@
+"""``python -m saatt_mj.train``: generate training scenes, fine-tune, write the adapter.
+
+Steps (see docs/training.md): episodes of the training seeds are generated and
+labelled (:mod:`saatt_mj.training.dataset`), a balanced subset is drawn
+(:func:`select_balanced`), SmolLM2-135M-Instruct gets a LoRA adapter trained on it
+(:mod:`saatt_mj.training.lora`), and the adapter (safetensors), the loss curve and a
+manifest are written to ``--out`` (default: the committed adapter's directory). Exit
+status 2 with one line on bad arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import hashlib
+import json
+import random
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from saatt_mj.training import GENERATOR_VERSION, HELDOUT_SEED_BASE, TRAIN_SEED_BASE
+
+DEFAULT_TRAIN_EPISODES = 1200
+DEFAULT_HELDOUT_EPISODES = 30
+DEFAULT_SAMPLES = 3600
+HELDOUT_LOSS_SAMPLES = 32
+MAX_SCENE_TOKENS = 240  # training scenes longer than this are left out (CPU time)
+
+
+def sample_kind(s: Any) -> str:
+    """What a sample teaches most (for balancing): the rarest label it carries."""
+    intents = set(s.intents.values())
+    if "yield" in intents:
+        return "yield"
+    if "rush" in intents:
+        return "rush"
+    if s.groups:
+        return "group"
+    if "not a group" in s.answer:
+        return "non_group_pair"
+    if any(v != "constant_velocity" for v in s.behaviours.values()):
+        return "reactive_not_reacting"
+    return "plain"
+
+
+def select_balanced(samples: list[Any], n: int, seed: int) -> list[Any]:
+    """``n`` samples, drawn round-robin over :func:`sample_kind` (shuffled, seeded)."""
+    rng = random.Random(seed)
+    by_kind: dict[str, list[Any]] = collections.defaultdict(list)
+    for s in samples:
+        by_kind[sample_kind(s)].append(s)
+    for v in by_kind.values():
+        rng.shuffle(v)
+    kinds = sorted(by_kind)
+    out: list[Any] = []
+    while len(out) < n and any(by_kind.values()):
+        for k in kinds:
+            if by_kind[k] and len(out) < n:
+                out.append(by_kind[k].pop())
+    rng.shuffle(out)
+    return out
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def main(argv: list[str] | None = None) -> int:
+    from saatt_mj.hypotheses.llm import loader
+    from saatt_mj.training import lora
+
+    p = argparse.ArgumentParser(prog="python -m saatt_mj.train", description=__doc__)
+    p.add_argument("--out", default=str(loader.trained_adapter_dir()), help="adapter directory")
+    p.add_argument("--train-episodes", type=int, default=DEFAULT_TRAIN_EPISODES)
+    p.add_argument("--heldout-episodes", type=int, default=DEFAULT_HELDOUT_EPISODES)
+    p.add_argument("--samples", type=int, default=DEFAULT_SAMPLES, help="training samples drawn")
+    cfg0 = lora.TrainConfig()
+    p.add_argument("--steps", type=int, default=cfg0.steps)
+    p.add_argument("--batch-size", type=int, default=cfg0.batch_size)
+    p.add_argument("--lr", type=float, default=cfg0.lr)
+    p.add_argument("--rank", type=int, default=cfg0.rank)
+    p.add_argument("--top-layers", type=int, default=cfg0.top_layers)
+    p.add_argument("--seed", type=int, default=cfg0.seed)
+    p.add_argument("--threads", type=int, default=cfg0.threads)
+    p.add_argument("--checkpoint-every", type=int, default=cfg0.checkpoint_every)
+    a = p.parse_args(argv)
+    for name in ("train_episodes", "heldout_episodes", "samples", "steps", "batch_size", "rank"):
+        if getattr(a, name) < 1:
+            print(f"error: --{name.replace('_', '-')} must be >= 1", file=sys.stderr)
+            return 2
+    if not 1 <= a.top_layers <= lora.N_LAYERS:
+        print(f"error: --top-layers must be in 1..{lora.N_LAYERS}", file=sys.stderr)
+        return 2
+    if not a.lr > 0:
+        print("error: --lr must be > 0", file=sys.stderr)
+        return 2
+    cfg = lora.TrainConfig(
+        rank=a.rank,
+        alpha=2 * a.rank,
+        lr=a.lr,
+        batch_size=a.batch_size,
+        steps=a.steps,
+        warmup_steps=max(1, min(cfg0.warmup_steps, a.steps // 5)),
+        seed=a.seed,
+        threads=a.threads,
+        checkpoint_every=a.checkpoint_every,
+        top_layers=a.top_layers,
+    )
+    out = Path(a.out)
+    from saatt_mj.training.dataset import generate, write_jsonl
+
+    t0 = time.perf_counter()
+    train_seeds = range(TRAIN_SEED_BASE, TRAIN_SEED_BASE + a.train_episodes)
+    held_seeds = range(HELDOUT_SEED_BASE, HELDOUT_SEED_BASE + a.heldout_episodes)
+    pool = list(generate(train_seeds))
+    from saatt_mj.hypotheses.llm.loader import load_tokenizer
+
+    tok0 = load_tokenizer(None)
+    short = [s for s in pool if len(tok0.encode(s.user)) <= MAX_SCENE_TOKENS]
+    chosen = select_balanced(short, a.samples, a.seed)
+    heldout = list(generate(held_seeds))
+    print(
+        f"generated {len(pool)} samples from {a.train_episodes} episodes, drew {len(chosen)}; "
+        f"{len(heldout)} held-out samples ({time.perf_counter() - t0:.1f} s)",
+        flush=True,
+    )
+    data_dir = out / "data"
+    write_jsonl(chosen, data_dir / "train.jsonl")
+    write_jsonl(heldout, data_dir / "heldout.jsonl")
+
+    model, tok, base_dir = lora.load_base()
+    pad = tok.pad_token_id if tok.pad_token_id is not None else 0
+    enc_train = [lora.encode_sample(tok, s.messages(), s.answer, s.listed) for s in chosen]
+    # the held-out loss (before, at checkpoints, after) on a fixed, seeded subset
+    held_loss_set = random.Random(a.seed).sample(heldout, min(HELDOUT_LOSS_SAMPLES, len(heldout)))
+    enc_held = [lora.encode_sample(tok, s.messages(), s.answer, s.listed) for s in held_loss_set]
+    model = lora.lora_model(model, cfg)
+    base_loss = lora.evaluate_loss(model, enc_held, pad)
+    print(f"held-out free-token loss before training: {base_loss:.4f}", flush=True)
+    figures = lora.train(model, enc_train, enc_held, cfg, out, pad)
+    model.save_pretrained(str(out), safe_serialization=True)
+    # the adapter names the public base model, not this machine's cache path
+    conf_path = out / loader.ADAPTER_CONFIG
+    conf = json.loads(conf_path.read_text())
+    conf["base_model_name_or_path"] = lora.BASE_MODEL_ID
+    conf_path.write_text(json.dumps(conf, indent=2, sort_keys=True) + "\n")
+    lora.plot_curve(out / "loss.csv", out / "loss.png")
+    kinds = collections.Counter(sample_kind(s) for s in chosen)
+    gguf = loader.default_gguf_path()
+    manifest = {
+        "adapter": loader.ADAPTER_WEIGHTS,
+        "adapter_sha256": _sha256(out / loader.ADAPTER_WEIGHTS),
+        "base_model": lora.BASE_MODEL_ID,
+        "base_weights": f"{gguf.name} from {loader.DEFAULT_WHEEL}=={loader.DEFAULT_WHEEL_VERSION}",
+        "base_weights_sha256": _sha256(gguf),
+        "prompt_version": _prompt_version(),
+        "generator_version": GENERATOR_VERSION,
+        "train_seeds": [train_seeds.start, train_seeds.stop - 1],
+        "heldout_seeds": [held_seeds.start, held_seeds.stop - 1],
+        "evaluation_seeds_note": "tasks/*.toml evaluation uses seeds 0-29 and up (< 1e6)",
+        "samples_generated": len(pool),
+        "samples_short_enough": len(short),
+        "max_scene_tokens": MAX_SCENE_TOKENS,
+        "samples_trained": len(chosen),
+        "sample_kinds": dict(sorted(kinds.items())),
+        "heldout_samples": len(heldout),
+        "heldout_loss_samples": len(held_loss_set),
+        "train_config": cfg.to_dict(),
+        "heldout_loss_before": round(base_loss, 4),
+        "final_train_loss_ema": round(figures["final_train_loss_ema"], 4),
+        "final_heldout_loss": figures["final_heldout_loss"],
+        "train_tokens": figures["train_tokens"],
+        "train_s": round(figures["train_s"], 1),
+        "tokens_per_s": round(figures["tokens_per_s"], 1),
+        "command": "python -m saatt_mj.train "
+        + " ".join(argv if argv is not None else sys.argv[1:]),
+    }
+    (out / lora.MANIFEST_FILE).write_text(json.dumps(manifest, indent=2) + "\n")
+    write_model_card(out)
+    print(json.dumps(manifest, indent=2), flush=True)
+    return 0
+
+
+def write_model_card(out: Path) -> None:
+    """README.md of the adapter directory (replaces peft's empty model-card template)."""
+    (out / "README.md").write_text(
+        "# smollm2-135m-saatt-lora\n\n"
+        "A LoRA adapter of HuggingFaceTB/SmolLM2-135M-Instruct that reads pedestrians for "
+        "SAATT Nav (`--llm trained`), trained in the simulator on generated scenes by "
+        "`python -m saatt_mj.train` (`make train`). `manifest.json` says how (base model "
+        "and hash, generator version and seeds, samples, steps, losses, held-out figures); "
+        "`loss.csv`/`loss.png` are its loss curve; `data/` holds the samples it was trained "
+        "and measured on. See docs/training.md.\n"
+    )
+
+
+def _prompt_version() -> str:
+    from saatt_mj.hypotheses.llm.prompt import TRAINED_PROMPT_VERSION
+
+    return TRAINED_PROMPT_VERSION
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,15 @@
+"""Training the LLM hypothesis source in the simulator (issue 12).
+
+* :mod:`.scenes`: procedural training layouts (never read from ``tasks/``);
+* :mod:`.labels`: what a reader can know at one LLM call (intents, groups), the target
+  answer in the schema of :mod:`saatt_mj.hypotheses.llm.schema`, and its rationale
+  composed from the observable cues of :mod:`saatt_mj.hypotheses.cues`;
+* :mod:`.dataset`: episodes stepped in the 2D world, sampled when SAATT's trigger fires;
+* :mod:`.lora`: LoRA fine-tuning of SmolLM2-135M-Instruct on the CPU (``peft``);
+* ``python -m saatt_mj.train`` (``make train``): all of it, writing the adapter.
+"""
+
+GENERATOR_VERSION = "saatt-train-scenes-v1"
+# Training and held-out seeds: far from the evaluation seeds (tasks/ use 0-29 and up).
+TRAIN_SEED_BASE = 1_000_000
+HELDOUT_SEED_BASE = 2_000_000

@@ -1,0 +1,163 @@
+"""Training samples: episodes of generated layouts, sampled when SAATT's trigger fires.
+
+Each episode steps a :func:`~saatt_mj.training.scenes.sample_layout` layout in the 2D
+world (the same :class:`~saatt_mj.scenarios.motion.PedestrianMotion` and observation
+builder the evaluation worlds use), with SAATT driving on the layout's true reading (the
+oracle source), so the chair moves as SAATT would. Whenever SAATT's trigger (Eqs. 1-3)
+calls its source, the scene (observation and history) is kept. After the episode every
+kept scene is labelled (:mod:`.labels`: the reactions that follow are known then) and
+becomes one sample: the trained prompt's messages and the target answer.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from saatt_mj.hypotheses.base import GenerationResult, Scene
+from saatt_mj.hypotheses.cues import scene_cues
+from saatt_mj.hypotheses.llm.prompt import TRAINED_SYSTEM, trained_scene_text
+from saatt_mj.hypotheses.oracle import OracleSource
+from saatt_mj.nav.saatt import SAATTMethod
+from saatt_mj.params import Params
+from saatt_mj.training.labels import answer_text, compose_rationale, group_links, intent_label
+from saatt_mj.training.scenes import sample_layout
+from saatt_mj.world2d.world import World2D
+
+MAX_EPISODE_S = 30.0
+
+
+class _RecordingOracle(OracleSource):
+    """The oracle source, keeping every scene it is asked about."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.scenes: list[Scene] = []
+
+    def generate(
+        self, scene: Scene, k: int, temperature: float, rng: np.random.Generator
+    ) -> GenerationResult:
+        self.scenes.append(scene)
+        return super().generate(scene, k, temperature, rng)
+
+
+@dataclass
+class Sample:
+    """One training sample: where it came from, the prompt, the target and its labels."""
+
+    seed: int
+    step: int
+    system: str
+    user: str
+    answer: str
+    listed: list[int]
+    intents: dict[int, str]
+    groups: list[list[int]]
+    n_visible: int
+    behaviours: dict[int, str]
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dict(self.__dict__)
+        d["intents"] = {str(k): v for k, v in self.intents.items()}
+        d["behaviours"] = {str(k): v for k, v in self.behaviours.items()}
+        return d
+
+    @staticmethod
+    def from_dict(d: dict[str, Any]) -> Sample:
+        return Sample(
+            **{
+                **d,
+                "intents": {int(k): v for k, v in d["intents"].items()},
+                "behaviours": {int(k): v for k, v in d["behaviours"].items()},
+            }
+        )
+
+    def messages(self) -> list[dict[str, str]]:
+        return [{"role": "system", "content": self.system}, {"role": "user", "content": self.user}]
+
+
+def label_scene(
+    scene: Scene, layout: Any, reacting: dict[int, list[bool]], dt_s: float
+) -> Sample | None:
+    """The sample of one kept scene (None when no pedestrian is visible)."""
+    obs = scene.obs
+    if not obs.pedestrians:
+        return None
+    cues = scene_cues(scene)
+    text, cue_values, listed = trained_scene_text(scene)
+    behaviours = {int(s.id): s.behaviour for s in layout.pedestrians}
+    intents = {
+        i: intent_label(behaviours[i], reacting[i], obs.step, dt_s, cues.peds[i].motion)
+        for i in listed
+    }
+    links, groups = group_links(layout, listed)
+    rationale = compose_rationale(cues, listed, intents, groups)
+    return Sample(
+        seed=int(layout.seed),
+        step=int(obs.step),
+        system=TRAINED_SYSTEM,
+        user=text,
+        answer=answer_text(listed, cue_values, intents, links, rationale),
+        listed=list(listed),
+        intents=intents,
+        groups=groups,
+        n_visible=len(obs.pedestrians),
+        behaviours={i: behaviours[i] for i in listed},
+    )
+
+
+def episode_samples(seed: int, params: Params | None = None) -> list[Sample]:
+    """Run the training episode of ``seed`` and return its labelled samples."""
+    return [s for _, s in episode_scenes(seed, params)]
+
+
+def episode_scenes(seed: int, params: Params | None = None) -> list[tuple[Scene, Sample]]:
+    """Run the training episode of ``seed``: (scene, labelled sample) of every call."""
+    params = params or Params()
+    layout = sample_layout(seed)
+    world = World2D(params.env)
+    source = _RecordingOracle()
+    method = SAATTMethod(params, source)
+    method.reset(layout, np.random.default_rng([0x7A11, seed]))
+    source.reset(layout)
+    obs = world.reset(layout)
+    reacting: dict[int, list[bool]] = {int(s.id): [False] for s in layout.pedestrians}
+    dt = params.env.dt_s
+    goal = np.asarray(layout.goal, float)
+    for _ in range(int(MAX_EPISODE_S / dt)):
+        cmd, _ = method.act(obs)
+        obs = world.step(cmd)
+        for m in world.pedestrians:
+            reacting[int(m.script.id)].append(bool(m.reacting))
+        if np.hypot(*(obs.wheelchair.xy - goal)) < params.env.goal_tolerance_m:
+            break
+    world.close()
+    out = []
+    for scene in source.scenes:
+        s = label_scene(scene, layout, reacting, dt)
+        if s is not None:
+            out.append((scene, s))
+    return out
+
+
+def generate(seeds: range | list[int]) -> Iterator[Sample]:
+    """Samples of the episodes of ``seeds``, in order."""
+    for seed in seeds:
+        yield from episode_samples(int(seed))
+
+
+def write_jsonl(samples: list[Sample], path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w") as f:
+        for s in samples:
+            f.write(json.dumps(s.to_dict()) + "\n")
+
+
+def read_jsonl(path: Path) -> list[Sample]:
+    with open(path) as f:
+        return [Sample.from_dict(json.loads(line)) for line in f if line.strip()]

@@ -1,0 +1,174 @@
+"""Labels of one LLM call: what a reader can know, the target answer and its rationale.
+
+Intent labels (per listed pedestrian, from the script's true behaviour and the
+pedestrian's reaction over the episode, ``reacting[t]`` of
+:class:`~saatt_mj.scenarios.motion.PedestrianMotion`):
+
+* a ``constant_velocity`` person, or a still one: ``constant_velocity``;
+* a yielder or rusher that reacts to the chair within ``[t - PAST_S, t + AHEAD_S]``:
+  its true intent. While it reacts, the speed trend and W's place ahead of it reveal
+  which one it is; in the ``AHEAD_S`` before, it looks like any walker heading for W's
+  path, and these samples (true intents, drawn equally from the three) teach the model
+  that such a walker *may* yield or rush: the spread of its k samples;
+* a yielder or rusher that does not react in that window: ``constant_velocity`` (until
+  the encounter it walks at a constant velocity, and nobody can know more).
+
+Group labels: the layout's true groups, restricted to listed pedestrians (at least two).
+``with`` names the group's lowest other listed id (so the links connect the group).
+
+The rationale (one sentence, at most ``MAX_RATIONALE_WORDS`` words) is composed from the
+cues of :mod:`saatt_mj.hypotheses.cues` of the listed pedestrians and uses only its
+phrases (``MOTION_PHRASES``, ``RELATION_PHRASES``).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+
+from saatt_mj.hypotheses.cues import (
+    MOTION_PHRASES,
+    RELATION_PHRASES,
+    SceneCues,
+)
+from saatt_mj.types import Layout
+
+PAST_S = 1.0
+AHEAD_S = 2.0
+MAX_RATIONALE_WORDS = 16
+
+
+def intent_label(
+    behaviour: str, reacting: Sequence[bool], step: int, dt_s: float, motion: str
+) -> str:
+    """The label of one pedestrian at control ``step`` (see the module docstring)."""
+    if behaviour == "constant_velocity":
+        return "constant_velocity"
+    lo = max(0, step - int(round(PAST_S / dt_s)))
+    hi = min(len(reacting), step + int(round(AHEAD_S / dt_s)) + 1)
+    if any(reacting[lo:hi]):
+        return behaviour
+    del motion
+    return "constant_velocity"
+
+
+def group_links(layout: Layout, listed: Sequence[int]) -> tuple[dict[int, str], list[list[int]]]:
+    """(``with`` per listed id, groups of listed ids) from the layout's true groups."""
+    lset = set(listed)
+    links = {i: "none" for i in listed}
+    groups = []
+    for g in layout.groups:
+        members = sorted(i for i in g if i in lset)
+        if len(members) < 2:
+            continue
+        groups.append(members)
+        for i in members:
+            other = members[1] if i == members[0] else members[0]
+            links[i] = f"P{other}"
+    return links, groups
+
+
+def _names(ids: Sequence[int]) -> str:
+    names = [f"P{i}" for i in ids]
+    if len(names) <= 2:
+        return " and ".join(names)
+    return ", ".join(names[:-1]) + " and " + names[-1]
+
+
+def compose_rationale(
+    cues: SceneCues,
+    listed: Sequence[int],
+    intents: dict[int, str],
+    groups: Sequence[Sequence[int]],
+) -> str:
+    """One sentence from the cues that are present, naming only listed pedestrians.
+
+    Priority: a reacting yielder/rusher, a group on or near W's path, a close pair that is
+    not a group, a walker heading for W's path, the nearest pedestrian. At most two
+    clauses.
+    """
+    lset = set(listed)
+    clauses: list[str] = []
+    used: set[int] = set()
+    near = sorted(listed, key=lambda i: cues.peds[i].dist_w_m)
+    for i in near:
+        c = cues.peds[i]
+        it = intents.get(i, "constant_velocity")
+        if it == "yield" and c.motion in ("slowing down", "stopping", "still"):
+            clauses.append(f"P{i} {MOTION_PHRASES[c.motion]} with W ahead, so it yields")
+            used.add(i)
+        elif it == "rush" and c.motion == "speeding up":
+            clauses.append(f"P{i} {MOTION_PHRASES[c.motion]} to cross before W")
+            used.add(i)
+        if len(clauses) >= 2:
+            break
+    for g in sorted(groups, key=lambda g: min(cues.peds[i].dist_w_m for i in g)):
+        if len(clauses) >= 2:
+            break
+        rels = [cues.pair(a, b) for k, a in enumerate(g) for b in g[k + 1 :]]
+        rel = next((r.relation for r in rels if r is not None and r.relation), "")
+        if rel not in ("face to face", "walking together"):
+            continue
+        clauses.append(f"{_names(g)} {RELATION_PHRASES[rel]}, a group")
+        used.update(g)
+    in_group = {i for g in groups for i in g}
+    for pc in sorted(cues.pairs, key=lambda p: p.distance_m):
+        if len(clauses) >= 2:
+            break
+        if pc.a not in lset or pc.b not in lset or pc.a in used or pc.b in used:
+            continue
+        if pc.a in in_group or pc.b in in_group:
+            continue
+        if pc.relation in (
+            "back to back",
+            "side by side",
+            "walking toward each other",
+            "face to face",
+        ):
+            clauses.append(f"P{pc.a} and P{pc.b} {RELATION_PHRASES[pc.relation]}, not a group")
+            used.update((pc.a, pc.b))
+    for i in near:
+        if len(clauses) >= 2:
+            break
+        c = cues.peds[i]
+        if i in used or not c.heads_for_path:
+            continue
+        it = intents.get(i, "constant_velocity")
+        if it == "constant_velocity":
+            clauses.append(f"P{i} heads for W's path")
+        else:
+            clauses.append(
+                f"P{i} heads for W's path and may {'yield' if it == 'yield' else 'rush'}"
+            )
+        used.add(i)
+    if not clauses:
+        if not listed:
+            return "No one is near W."
+        i = near[0]
+        c = cues.peds[i]
+        clauses.append(f"P{i} {MOTION_PHRASES[c.motion]}")
+    text = ", and ".join(clauses) if len(clauses) == 2 else clauses[0]
+    words = text.split()
+    if len(words) > MAX_RATIONALE_WORDS:
+        text = clauses[0]
+    return text[0].upper() + text[1:] + "."
+
+
+def answer_text(
+    listed: Sequence[int],
+    cue_values: dict[int, tuple[str, str]],
+    intents: dict[int, str],
+    links: dict[int, str],
+    rationale: str,
+) -> str:
+    """The target answer, exactly as the constrained decoder writes it."""
+    parts = []
+    for i in sorted(listed):
+        motion, facing = cue_values[i]
+        obj = {"motion": motion, "intent": intents[i]}
+        if facing is not None:
+            obj["facing"] = facing
+        obj["with"] = links[i]
+        parts.append(f'"P{i}":' + json.dumps(obj, separators=(",", ":")))
+    parts.append('"rationale":' + json.dumps(rationale))
+    return "{" + ",".join(parts) + "}"

@@ -1,0 +1,330 @@
+"""LoRA fine-tuning of SmolLM2-135M-Instruct on the CPU (``peft``), and the adapter files.
+
+A sample is tokenised the way the constrained decoder of
+:mod:`saatt_mj.hypotheses.llm.engine` feeds it: the chat prompt, then the answer as
+forced chunks (each tokenised on its own, as the engine does) and free tokens (the first
+tokens of every ``intent`` and ``with`` value until the schema forces the rest, and the
+rationale). The loss is taken on the free tokens only: they are the model's decisions;
+the forced skeleton is never sampled.
+
+Training is seeded (torch, the data order), uses bf16 weights with float32 LoRA
+parameters, AdamW with a linear warm-up and decay, a tqdm progress bar, a loss log
+(``loss.csv``) and a checkpoint of the adapter every ``checkpoint_every`` steps.
+"""
+
+from __future__ import annotations
+
+import json
+import random
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from saatt_mj.hypotheses.llm.schema import NONE
+
+ADAPTER_FILE = "adapter_model.safetensors"
+MANIFEST_FILE = "manifest.json"
+BASE_MODEL_ID = "HuggingFaceTB/SmolLM2-135M-Instruct"
+N_LAYERS = 30  # SmolLM2-135M's decoder layers
+
+
+@dataclass
+class Encoded:
+    """Token ids of one sample and the positions whose next token is a free decision."""
+
+    ids: list[int]
+    loss_mask: list[int]  # 1 where ids[j] is a free token (predicted from ids[:j])
+
+
+def _segments(answer: str, listed: Sequence[int]) -> list[tuple[str, bool, list[str]]]:
+    """The answer as (text, free, options) pieces: free pieces are field values."""
+    obj = json.loads(answer)
+    out: list[tuple[str, bool, list[str]]] = []
+    forced = "{"
+    ids = sorted(int(i) for i in listed)
+    for n, i in enumerate(ids):
+        entry = obj[f"P{i}"]
+        forced += ("," if n else "") + f'"P{i}":{{"motion":{json.dumps(entry["motion"])},"intent":"'
+        out.append((forced, False, []))
+        out.append((entry["intent"], True, ["yield", "rush", "constant_velocity"]))
+        forced = '",' + (f'"facing":{json.dumps(entry["facing"])},' if "facing" in entry else "")
+        forced += '"with":"'
+        out.append((forced, False, []))
+        others = [NONE, *[f"P{j}" for j in ids if j != i]]
+        out.append((entry["with"], True, others))
+        forced = '"}'
+    forced += ',"rationale":"'
+    out.append((forced, False, []))
+    out.append((obj["rationale"], True, []))
+    return out
+
+
+def encode_sample(tokenizer: Any, messages: list[dict[str, str]], answer: str, listed) -> Encoded:
+    """Tokens of the prompt and the answer as the engine feeds them (see module docstring)."""
+    prompt = tokenizer.apply_chat_template(messages, tokenize=False, add_generation_prompt=True)
+    ids = tokenizer.encode(prompt, add_special_tokens=False)
+    mask = [0] * len(ids)
+    pending = ""
+
+    def flush() -> None:
+        nonlocal pending
+        if pending:
+            t = tokenizer.encode(pending, add_special_tokens=False)
+            ids.extend(t)
+            mask.extend([0] * len(t))
+            pending = ""
+
+    for text, free, options in _segments(answer, listed):
+        if not free:
+            pending += text
+            continue
+        if not options:  # the rationale: free text, every token sampled
+            flush()
+            t = tokenizer.encode(text, add_special_tokens=False)
+            ids.extend(t)
+            mask.extend([1] * len(t))
+            continue
+        consumed = ""
+        while True:
+            cands = [o for o in options if o.startswith(consumed)]
+            if consumed and (len(cands) == 1 or consumed == text):
+                pending += text[len(consumed) :]  # the schema forces the rest
+                break
+            flush()
+            t = tokenizer.encode(text[len(consumed) :], add_special_tokens=False)[0]
+            ids.append(t)
+            mask.append(1)
+            consumed += tokenizer.decode([t])
+    flush()
+    return Encoded(ids, mask)
+
+
+@dataclass
+class TrainConfig:
+    """LoRA and optimiser settings (defaults: the committed adapter's)."""
+
+    rank: int = 16
+    top_layers: int = 16  # LoRA on every linear layer of the top N decoder layers
+    alpha: int = 32
+    lr: float = 1e-3
+    batch_size: int = 8
+    steps: int = 450
+    warmup_steps: int = 20
+    seed: int = 0
+    threads: int = 2
+    checkpoint_every: int = 75
+    weight_decay: float = 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        return dict(self.__dict__)
+
+
+def load_base(dtype: str = "bfloat16") -> tuple[Any, Any, Path]:
+    """(model, tokenizer, directory) of the base model (the converted default GGUF)."""
+    import torch
+    from transformers import AutoModelForCausalLM, AutoTokenizer
+
+    from saatt_mj.hypotheses.llm import loader
+
+    d = loader.model_dir_for(None)
+    tok = AutoTokenizer.from_pretrained(str(d))
+    model = AutoModelForCausalLM.from_pretrained(
+        str(d), dtype=getattr(torch, dtype), use_safetensors=True
+    )
+    return model, tok, d
+
+
+def lora_model(model: Any, cfg: TrainConfig) -> Any:
+    from peft import LoraConfig, get_peft_model
+
+    conf = LoraConfig(
+        r=cfg.rank,
+        lora_alpha=cfg.alpha,
+        lora_dropout=0.0,
+        target_modules=[
+            "q_proj",
+            "k_proj",
+            "v_proj",
+            "o_proj",
+            "gate_proj",
+            "up_proj",
+            "down_proj",
+        ],
+        layers_to_transform=list(range(N_LAYERS - cfg.top_layers, N_LAYERS)),
+        layers_pattern="layers",
+        task_type="CAUSAL_LM",
+        bias="none",
+    )
+    return get_peft_model(model, conf)
+
+
+def _batch(encoded: list[Encoded], pad_id: int) -> tuple[Any, Any, Any]:
+    import torch
+
+    width = max(len(e.ids) for e in encoded)
+    ids = torch.full((len(encoded), width), pad_id, dtype=torch.long)
+    attn = torch.zeros((len(encoded), width), dtype=torch.long)
+    labels = torch.full((len(encoded), width), -100, dtype=torch.long)
+    for r, e in enumerate(encoded):
+        n = len(e.ids)
+        ids[r, :n] = torch.tensor(e.ids)
+        attn[r, :n] = 1
+        lab = torch.tensor(e.ids)
+        lab[torch.tensor(e.loss_mask) == 0] = -100
+        labels[r, :n] = lab
+    return ids, attn, labels
+
+
+def batch_loss(model: Any, encoded: list[Encoded], pad_id: int) -> tuple[Any, int]:
+    """Mean cross-entropy over the free tokens of a batch, and their count.
+
+    The output head runs only at the positions that predict a free token (the vocabulary
+    is 49k: logits for every position would cost more than the decoder itself).
+    """
+    import torch
+
+    ids, attn, labels = _batch(encoded, pad_id)
+    causal = model.get_base_model() if hasattr(model, "get_base_model") else model
+    hidden = causal.model(input_ids=ids, attention_mask=attn).last_hidden_state
+    target = labels[:, 1:]
+    rows, cols = torch.nonzero(target != -100, as_tuple=True)
+    logits = causal.lm_head(hidden[rows, cols]).float()
+    loss = torch.nn.functional.cross_entropy(logits, target[rows, cols])
+    return loss, int(rows.numel())
+
+
+def evaluate_loss(model: Any, encoded: list[Encoded], pad_id: int, batch_size: int = 8) -> float:
+    """Mean free-token cross-entropy of ``encoded`` (no gradient)."""
+    import torch
+
+    total, count = 0.0, 0
+    with torch.no_grad():
+        for k in range(0, len(encoded), batch_size):
+            loss, n = batch_loss(model, encoded[k : k + batch_size], pad_id)
+            total += float(loss) * n
+            count += n
+    return total / max(count, 1)
+
+
+def train(
+    model: Any,
+    train_set: list[Encoded],
+    heldout: list[Encoded],
+    cfg: TrainConfig,
+    out_dir: Path,
+    pad_id: int,
+    log: Any = print,
+) -> dict[str, Any]:
+    """Run ``cfg.steps`` steps of AdamW on the LoRA parameters; returns loss figures."""
+    import torch
+    from tqdm import tqdm
+
+    torch.manual_seed(cfg.seed)
+    torch.set_num_threads(cfg.threads)
+    rng = random.Random(cfg.seed)
+    params = [p for p in model.parameters() if p.requires_grad]
+    opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
+
+    def lr_at(step: int) -> float:
+        if step < cfg.warmup_steps:
+            return (step + 1) / cfg.warmup_steps
+        frac = (step - cfg.warmup_steps) / max(1, cfg.steps - cfg.warmup_steps)
+        return max(0.05, 1.0 - frac)
+
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lr_at)
+    order: list[int] = []
+    out_dir.mkdir(parents=True, exist_ok=True)
+    curve_path = out_dir / "loss.csv"
+    curve = open(curve_path, "w")
+    curve.write("step,train_loss,heldout_loss,lr,tokens,elapsed_s\n")
+    model.train()
+    t0 = time.perf_counter()
+    tokens = 0
+    ema = None
+    bar = tqdm(range(cfg.steps), desc="LoRA", unit="step", dynamic_ncols=True, mininterval=2.0)
+    for step in bar:
+        batch = []
+        while len(batch) < cfg.batch_size:
+            if not order:
+                # length-bucketed shuffle: batches of similar length pad less
+                idx = list(range(len(train_set)))
+                rng.shuffle(idx)
+                chunks = [
+                    idx[k : k + cfg.batch_size * 8] for k in range(0, len(idx), cfg.batch_size * 8)
+                ]
+                order = []
+                for c in chunks:
+                    c.sort(key=lambda i: len(train_set[i].ids))
+                    bl = [c[k : k + cfg.batch_size] for k in range(0, len(c), cfg.batch_size)]
+                    rng.shuffle(bl)
+                    for b in bl:
+                        order.extend(b)
+            batch.append(train_set[order.pop(0)])
+        loss, _ = batch_loss(model, batch, pad_id)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(params, 1.0)
+        opt.step()
+        sched.step()
+        tokens += sum(len(e.ids) for e in batch)
+        lv = float(loss.detach())
+        ema = lv if ema is None else 0.9 * ema + 0.1 * lv
+        elapsed = time.perf_counter() - t0
+        bar.set_postfix(loss=f"{ema:.3f}", tok_s=f"{tokens / elapsed:.0f}")
+        held = ""
+        last = step + 1 == cfg.steps
+        if (step + 1) % cfg.checkpoint_every == 0 or last:
+            model.eval()
+            held_loss = evaluate_loss(model, heldout, pad_id)
+            model.train()
+            held = f"{held_loss:.4f}"
+            model.save_pretrained(str(out_dir / "checkpoint"), safe_serialization=True)
+            log(f"step {step + 1}: train loss (ema) {ema:.4f}, held-out loss {held}")
+        curve.write(
+            f"{step + 1},{lv:.4f},{held},{sched.get_last_lr()[0]:.6f},{tokens},{elapsed:.1f}\n"
+        )
+        curve.flush()
+    curve.close()
+    model.eval()
+    return {
+        "final_train_loss_ema": ema,
+        "final_heldout_loss": float(held) if held else None,
+        "train_tokens": tokens,
+        "train_s": time.perf_counter() - t0,
+        "tokens_per_s": tokens / max(time.perf_counter() - t0, 1e-9),
+    }
+
+
+def plot_curve(csv_path: Path, png_path: Path) -> None:
+    """The loss curve (train per step, smoothed, and held-out) as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    steps, train_l, held_s, held_l = [], [], [], []
+    for line in csv_path.read_text().splitlines()[1:]:
+        f = line.split(",")
+        steps.append(int(f[0]))
+        train_l.append(float(f[1]))
+        if f[2]:
+            held_s.append(int(f[0]))
+            held_l.append(float(f[2]))
+    smooth, acc = [], None
+    for v in train_l:
+        acc = v if acc is None else 0.9 * acc + 0.1 * v
+        smooth.append(acc)
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.plot(steps, train_l, alpha=0.3, label="train (per step)")
+    ax.plot(steps, smooth, label="train (EMA 0.9)")
+    ax.plot(held_s, held_l, "o-", label="held-out seeds")
+    ax.set_xlabel("step")
+    ax.set_ylabel("free-token cross-entropy")
+    ax.set_yscale("log")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(png_path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,187 @@
+"""The training-scene generator, its labels and rationales, the trained prompt, the
+tokenisation of targets, and the adapter's loading rules (issue 12.1-12.3)."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+
+import numpy as np
+import pytest
+
+from saatt_mj.errors import ModelError
+from saatt_mj.hypotheses.base import Scene
+from saatt_mj.hypotheses.cues import MOTION_PHRASES, RELATION_PHRASES, scene_cues
+from saatt_mj.hypotheses.llm import loader, model_key
+from saatt_mj.hypotheses.llm.prompt import (
+    MAX_LISTED_WITH_NEIGHBOURS,
+    build_prompt,
+    build_trained_prompt,
+)
+from saatt_mj.hypotheses.llm.schema import parse_answer
+from saatt_mj.training import HELDOUT_SEED_BASE, TRAIN_SEED_BASE
+from saatt_mj.training.dataset import episode_samples, episode_scenes
+from saatt_mj.training.labels import intent_label
+from saatt_mj.training.scenes import MAX_PEDESTRIANS, rotate_layout, sample_layout
+from saatt_mj.types import Observation, PedestrianState, WheelchairState
+
+SEEDS = range(TRAIN_SEED_BASE, TRAIN_SEED_BASE + 40)
+
+
+def test_layouts_are_seeded_and_inside_their_room():
+    kinds_seen = set()
+    for seed in SEEDS:
+        a, b = sample_layout(seed), sample_layout(seed)
+        assert a == b
+        assert len(a.pedestrians) <= MAX_PEDESTRIANS
+        ids = [p.id for p in a.pedestrians]
+        assert ids == list(range(len(ids)))
+        for p in a.pedestrians:
+            for x, y in p.waypoints:
+                assert -1e-6 <= x <= a.room_width_m + 1e-6
+                assert -1e-6 <= y <= a.room_height_m + 1e-6
+        for g in a.groups:
+            assert len(g) >= 2 and set(g) <= set(ids)
+            kinds_seen.add("walking" if a.pedestrians[g[0]].speed_mps > 0 else "still")
+        for p in a.pedestrians:
+            kinds_seen.add(p.behaviour)
+    assert {"yield", "rush", "constant_velocity", "walking", "still"} <= kinds_seen
+    assert sample_layout(SEEDS[0]) != sample_layout(SEEDS[1])
+
+
+def test_quarter_turns_keep_the_layout_in_the_room():
+    lay = sample_layout(SEEDS[3])
+    for k in range(4):
+        r = rotate_layout(lay, k)
+        x, y, _ = r.start
+        assert 0 <= x <= r.room_width_m and 0 <= y <= r.room_height_m
+        d0 = math.dist(lay.start[:2], lay.goal)
+        assert math.isclose(math.dist(r.start[:2], r.goal), d0, rel_tol=1e-9)
+    back = rotate_layout(rotate_layout(lay, 2), 2)
+    assert back.start[:2] == pytest.approx(lay.start[:2])
+    assert back.goal == pytest.approx(lay.goal)
+
+
+def test_intent_label_reveals_only_a_reaction_nearby_in_time():
+    reacting = [False] * 100
+    reacting[50:60] = [True] * 10
+    assert intent_label("constant_velocity", reacting, 55, 0.1, "slowing down") == (
+        "constant_velocity"
+    )
+    assert intent_label("yield", reacting, 55, 0.1, "slowing down") == "yield"
+    assert intent_label("yield", reacting, 35, 0.1, "walking steady") == "yield"  # 1.5 s before
+    assert intent_label("rush", reacting, 20, 0.1, "walking steady") == "constant_velocity"
+    assert intent_label("rush", reacting, 80, 0.1, "walking steady") == "constant_velocity"
+
+
+@pytest.fixture(scope="module")
+def samples():
+    out = []
+    for seed in SEEDS:
+        out.extend(episode_samples(seed))
+    return out
+
+
+def test_targets_parse_and_agree_with_their_labels(samples):
+    assert len(samples) > 100
+    for s in samples:
+        h = parse_answer(s.answer, s.listed)
+        assert dict(h.intents) == s.intents
+        assert [list(g) for g in h.groups] == s.groups
+        assert len(s.listed) <= MAX_LISTED_WITH_NEIGHBOURS
+        assert set(s.listed) <= set(s.behaviours)
+
+
+def test_rationales_are_sentences_naming_only_listed_pedestrians(samples):
+    phrases = set(MOTION_PHRASES.values()) | set(RELATION_PHRASES.values())
+    phrases |= {"heads for W's path"}
+    for s in samples:
+        r = json.loads(s.answer)["rationale"]
+        assert r.endswith(".") and r[0].isupper()
+        assert len(r.split()) <= 16
+        named = {int(m) for m in re.findall(r"P(\d+)", r)}
+        assert named <= set(s.listed), (r, s.listed)
+        assert any(p in r for p in phrases) or r == "No one is near W.", r
+
+
+def test_rationale_motion_phrases_match_the_cues():
+    checked = 0
+    for seed in list(SEEDS)[:15]:
+        for scene, s in episode_scenes(seed):
+            cues = scene_cues(scene)
+            r = json.loads(s.answer)["rationale"]
+            for m in re.finditer(r"P(\d+) (stands still|stops|slows down|speeds up)", r):
+                motion = {v: k for k, v in MOTION_PHRASES.items()}[m.group(2)]
+                assert cues.peds[int(m.group(1))].motion == motion
+                checked += 1
+            for m in re.finditer(r"P(\d+) and P(\d+) (stand face to face|stand back to back)", r):
+                rel = {v: k for k, v in RELATION_PHRASES.items()}[m.group(3)]
+                assert cues.pair(int(m.group(1)), int(m.group(2))).relation == rel
+                checked += 1
+    assert checked > 5
+
+
+def test_training_and_heldout_seeds_are_far_from_evaluation_seeds():
+    assert TRAIN_SEED_BASE >= 10**6 and HELDOUT_SEED_BASE >= TRAIN_SEED_BASE + 10**5
+
+
+def _crowd_scene(n: int) -> Scene:
+    rng = np.random.default_rng(n)
+    pos = rng.uniform(1.0, 9.0, size=(n, 2))
+    hist = []
+    for step in range(21):
+        peds = tuple(
+            PedestrianState(i, float(pos[i, 0]), float(pos[i, 1]), 0.0, 0.0, yaw=float(i))
+            for i in range(n)
+        )
+        wc = WheelchairState(5.0, 1.0 + 0.05 * step, math.pi / 2, 1.0)
+        hist.append(Observation(step, step * 0.1, wc, peds, (5.0, 9.0), 10.0, 10.0))
+    return Scene(hist[-1], tuple(hist))
+
+
+def test_trained_prompt_grows_with_the_people_that_matter_not_with_all_pairs():
+    lengths = {}
+    for n in (2, 6, 12):
+        scene = _crowd_scene(n)
+        p = build_trained_prompt(scene)
+        assert len(p.listed) <= MAX_LISTED_WITH_NEIGHBOURS
+        assert p.few_shot == ()
+        base = build_prompt(scene)
+        assert len(p.user) < len(base.user)
+        lengths[n] = len(p.user)
+        # the nearest pedestrian is always described
+        nearest = min(scene.obs.pedestrians, key=lambda q: math.dist((q.x, q.y), (5.0, 2.0)))
+        assert nearest.id in p.listed
+    assert lengths[12] < 2.5 * lengths[6]
+    assert "more, " in build_trained_prompt(_crowd_scene(12)).user
+
+
+def test_targets_tokenise_as_the_engine_feeds_them(tokenizer, samples):
+    from saatt_mj.training.lora import encode_sample
+
+    s = next(x for x in samples if len(x.listed) >= 2)
+    enc = encode_sample(tokenizer, s.messages(), s.answer, s.listed)
+    text = tokenizer.decode(enc.ids)
+    assert text.endswith(s.answer[: -len('"}')])
+    free = [tokenizer.decode([t]) for t, m in zip(enc.ids, enc.loss_mask, strict=True) if m]
+    rationale = json.loads(s.answer)["rationale"]
+    assert "".join(free).endswith(rationale)
+    # one or two free tokens per intent and group link, the rest is forced
+    assert len(free) - len(tokenizer.encode(rationale)) <= 4 * len(s.listed)
+
+
+def test_adapter_names_and_errors(tmp_path):
+    assert loader.is_base(None) and loader.is_base("base") and not loader.is_base("trained")
+    assert loader.adapter_dir("trained") == loader.trained_adapter_dir()
+    assert loader.adapter_dir(str(tmp_path)) is None
+    (tmp_path / loader.ADAPTER_CONFIG).write_text("{}")
+    assert loader.adapter_dir(str(tmp_path)) == tmp_path
+    with pytest.raises(ModelError, match="adapter_model.safetensors"):
+        loader.resolve_path(str(tmp_path))
+    (tmp_path / loader.ADAPTER_WEIGHTS).write_bytes(b"x" * 10)
+    key = model_key(str(tmp_path))
+    assert key.startswith(f"lora:{tmp_path.name}:") and key.endswith(model_key(None))
+    (tmp_path / loader.ADAPTER_WEIGHTS).write_bytes(b"y" * 10)
+    assert model_key(str(tmp_path)) != key  # named by the weights' hash
+    assert model_key("base") == model_key(None)
