@@ -110,3 +110,25 @@ def test_renders_a_short_video(run_dir, tmp_path):
     assert frames[-1][:96].std() > 10 and (frames[-1][96:] > 150).any()
     assert out.with_suffix(".srt").read_text().startswith("1\n00:00:00,000")
     assert np.isfinite(info["render_s"])
+
+
+def test_interrupted_render_leaves_no_file(run_dir, tmp_path):
+    reason = _gl_works()
+    if reason:
+        pytest.skip(reason)
+    import signal
+
+    out = tmp_path / "c.mp4"
+    cmd, env = video_command(run_dir, "C_saatt_0", out, fps=10.0, height=96)
+    proc = subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stderr is not None
+        line = proc.stderr.readline()  # "frame 0/N": the container is open
+        assert line.startswith("frame 0/"), line
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert not out.exists() and not list(tmp_path.glob(".*tmp*"))

@@ -418,8 +418,13 @@ def render_video(
                 print(f"frame {k}/{n}", file=sys.stderr, flush=True)
         for packet in stream.encode():
             container.mux(packet)
-    finally:
+    except BaseException:  # interrupted or failed: no half video left behind
         container.close()
+        tmp.unlink(missing_ok=True)
+        raise
+    else:
+        container.close()
+    finally:
         top.close()
         chase.close()
         scene.env.close()
@@ -437,6 +442,10 @@ def render_video(
 
 
 def main(argv: list[str] | None = None) -> int:
+    import signal
+
+    # SIGTERM (view's Ctrl-C, a killed job) unwinds like Ctrl-C: the temporary file goes
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
     p = argparse.ArgumentParser(prog="python -m saatt_mj.view.video")
     p.add_argument("run_dir", type=Path)
     p.add_argument("--episode", "-e", required=True)
@@ -459,6 +468,9 @@ def main(argv: list[str] | None = None) -> int:
     except RecordingError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"interrupted: no video written to {args.video}", file=sys.stderr)
+        return 130
     print(json.dumps(info))
     return 0
 
