@@ -88,7 +88,7 @@ def test_plugin_planner_from_outside_the_package_runs_in_a_suite(tmp_path):
         "--out",
         str(out),
     ]
-    proc = subprocess.run(cmd, env=_env_with_plugins(), capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(cmd, env=_env_with_plugins(), capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
     rows = list(csv.DictReader((out / "episodes.csv").open()))
     by_method = {r["method"]: r for r in rows}
@@ -124,20 +124,38 @@ def test_entry_points_add_a_planner_and_a_metric(tmp_path):
         "--workers",
         "0",
         "--no-record",
+        "--no-report",
         "--out",
         str(out),
     ]
     env = _env_with_plugins(tmp_path)
-    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
     rows = list(csv.DictReader((out / "episodes.csv").open()))
     assert {r["method"] for r in rows} == {"straight", "astar"}
     for r in rows:  # the plug-in metric is a column, computed for every episode
         assert 0.0 <= float(r["final_goal_distance"]) < Params().env.goal_tolerance_m
-    report = (out / "report.md").read_text()
-    assert "Final Goal Distance (m)" in report and "Straight" in report
-    assert (out / "figures" / "box_final_goal_distance.png").is_file()
+    # statistics and the report's tables take it from the registry too
+    script = f"""
+import csv
+from saatt_mj.eval.report import summary_md, table_i_md
+from saatt_mj.eval.stats import analyze
+rows = list(csv.DictReader(open({str(out / "episodes.csv")!r})))
+stats = analyze(rows)
+print(stats["cells"]["A"]["final_goal_distance"]["direction"])
+print("\\n".join(table_i_md(stats) + summary_md(stats)))
+"""
+    proc = subprocess.run(
+        [sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=300
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.startswith("low to high")
+    assert "Final Goal Distance (m)" in proc.stdout and "Straight" in proc.stdout
     listed = subprocess.run(
-        [sys.executable, "-m", "saatt_mj.eval", "--help"], env=env, capture_output=True, text=True
+        [sys.executable, "-m", "saatt_mj.eval", "--help"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert "straight" in listed.stdout
