@@ -185,3 +185,21 @@ def test_adapter_names_and_errors(tmp_path):
     (tmp_path / loader.ADAPTER_WEIGHTS).write_bytes(b"y" * 10)
     assert model_key(str(tmp_path)) != key  # named by the weights' hash
     assert model_key("base") == model_key(None)
+
+
+def test_target_rationales_pass_the_rationale_checker():
+    """The composer and metrics/faithful.py share the cue vocabulary: the targets are
+    faithful, except (known, about 1 % of targets) an accidental face-to-face pair that is
+    not a true group, which the composer calls "not a group" and the checker, reading only
+    the observation, takes for a group."""
+    from saatt_mj.metrics.faithful import check_rationale
+
+    n = 0
+    for seed in list(SEEDS)[:20]:
+        for scene, s in episode_scenes(seed):
+            r = json.loads(s.answer)["rationale"]
+            v = check_rationale(r, scene)
+            n += 1
+            if not v.faithful:
+                assert "face to face, not a group" in r, (r, v.problems)
+    assert n > 50

@@ -13,7 +13,9 @@ answers with the labels of :mod:`.labels` on the pedestrians the trained prompt 
 * ``hypothesis_coverage``: the labelled assignment (intents and groups) among the k;
 * ``distinct_hypotheses``: per call, and ``distinct_hypotheses_early`` on calls with a
   not-yet-reacting walker heading for W's path (where the labels are a mixture);
-* ``rationale_sentence``: rationales ending as a sentence; ``fallbacks``; latency.
+* ``rationale_sentence``: rationales ending as a sentence; ``rationale_faithful``: the
+  most frequent hypothesis's rationale passes :func:`saatt_mj.metrics.faithful.check_rationale`;
+  ``fallbacks``; latency.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from saatt_mj.hypotheses.cues import scene_cues
+from saatt_mj.metrics.faithful import check_rationale
 from saatt_mj.training import HELDOUT_SEED_BASE
 
 REVEALED = {"yield": ("slowing down", "stopping", "still"), "rush": ("speeding up",)}
@@ -78,6 +81,7 @@ def figures(llm: str, calls: list[tuple[Any, Any]], seed: int = 0) -> dict[str, 
     distinct: list[int] = []
     early: list[int] = []
     sentences = 0
+    faithful = 0
     fallbacks = 0
     latencies: list[float] = []
     for scene, sample in calls:
@@ -115,6 +119,7 @@ def figures(llm: str, calls: list[tuple[Any, Any]], seed: int = 0) -> dict[str, 
                 covered += 1
                 break
         sentences += top.rationale.rstrip().endswith((".", "!", "?"))
+        faithful += check_rationale(top.rationale, scene).faithful
     n = len(calls)
     lat = np.asarray(latencies) if latencies else np.zeros(1)
     return {
@@ -131,6 +136,7 @@ def figures(llm: str, calls: list[tuple[Any, Any]], seed: int = 0) -> dict[str, 
         "distinct_hypotheses_early": round(float(np.mean(early)), 3) if early else None,
         "early_calls": len(early),
         "rationale_sentence": round(sentences / max(n, 1), 3),
+        "rationale_faithful": round(faithful / max(n, 1), 3),
         "fallbacks": int(fallbacks),
         "call_p50_s": round(float(np.percentile(lat, 50)), 3),
         "call_p95_s": round(float(np.percentile(lat, 95)), 3),
