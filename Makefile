@@ -18,8 +18,12 @@ $(STAMP): pyproject.toml Makefile
 	-$(VENV)/bin/rerun analytics disable >/dev/null 2>&1
 	touch $(STAMP)
 
+# LLM_CACHE: the LLM's record-and-replay cache; a rerun replays every call whose model,
+# prompt, sampling settings, seed and numerics (torch version, threads) are unchanged.
+LLM_CACHE ?= runs/llm-cache
+
 eval: setup
-	$(PY) -m saatt_mj.eval --out runs/paper --resume
+	$(PY) -m saatt_mj.eval --out runs/paper --resume --llm-cache $(LLM_CACHE)
 
 quick: setup
 	$(PY) -m saatt_mj.eval --suite quick --out runs/quick --resume

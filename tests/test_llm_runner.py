@@ -141,3 +141,32 @@ def test_decode_threads_never_exceed_the_free_cores():
     for i in range(200_000):  # some own CPU time: it must not count as another process's
         x += i * 0.5
     assert 0.0 <= fc.free() <= 2.0
+
+
+def test_cache_hits_only_with_the_same_numerics(tokenizer, tmp_path):
+    from saatt_mj.hypotheses.base import Scene
+    from saatt_mj.types import Observation, PedestrianState, WheelchairState
+
+    model = _tiny_llama(len(tokenizer), torch.float32, seed=2)
+    backend = Backend(model=model, tokenizer=tokenizer, model_id="tiny2", source="test")
+    obs = Observation(
+        step=5,
+        t_s=0.5,
+        wheelchair=WheelchairState(5.0, 1.0, 1.57, 0.5, 0.0),
+        pedestrians=(PedestrianState(0, 5.0, 5.0, 0.0, 0.0),),
+        goal=(5.0, 9.0),
+        room_width_m=10.0,
+        room_height_m=10.0,
+    )
+    scene = Scene(obs=obs, history=(obs,), seed=0, call_index=0)
+    src = LLMSource(backend=backend, llm_cache=tmp_path)
+    n = torch.get_num_threads()
+    try:
+        torch.set_num_threads(1)
+        assert src.generate(scene, 4, 0.7, np.random.default_rng(0)).record["cache"] == "miss"
+        assert src.generate(scene, 4, 0.7, np.random.default_rng(0)).record["cache"] == "hit"
+        torch.set_num_threads(2)  # another blocking of the prefill's products: recompute
+        assert src.generate(scene, 4, 0.7, np.random.default_rng(0)).record["cache"] == "miss"
+    finally:
+        torch.set_num_threads(n)
+        engine._DECODERS.pop(model, None)

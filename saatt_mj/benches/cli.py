@@ -7,6 +7,10 @@ Sections (``--only`` picks some; all run by default) and their fields:
   physics        mujoco_raw_steps_per_s, mujoco_task_steps_per_s, mujoco_overhead_ratio,
                  mujoco_episode_rtf (saatt_mj/benches/physics.py)
   llm            llm_call_p50_s, llm_call_p95_s, llm_tokens_per_s, llm_budget_ratio
+  llm_speed      llm_forward_ms (one decode step of 1 row, warm; _hf: the model's own
+                 forward, interleaved), llm_call_p95_s_12ped (D_crowd, 12 pedestrians)
+  llm_contention llm_contention_ratio: call p95 with one competing CPU-bound process
+                 over p95 without (the bench starts and stops it); _adaptive likewise
   recording      recording_overhead_ratio(_cpu), recording_ms_per_episode,
                  recording_first_write_s, and the same on MuJoCo
   pedestrian_ik  ped_ik_ms: posing one articulated pedestrian for one control step
@@ -42,6 +46,18 @@ def _llm() -> dict[str, Any]:
     return measure()
 
 
+def _llm_speed() -> dict[str, Any]:
+    from saatt_mj.benches.llm_speed import measure_speed
+
+    return measure_speed()
+
+
+def _llm_contention() -> dict[str, Any]:
+    from saatt_mj.benches.llm_speed import contention_ratio
+
+    return contention_ratio()
+
+
 def _recording() -> dict[str, Any]:
     from saatt_mj.benches.recording import measure, measure_mujoco
 
@@ -71,6 +87,8 @@ SECTIONS: dict[str, Callable[[], dict[str, Any]]] = {
     "saatt": saatt_step,
     "physics": _physics,
     "llm": _llm,
+    "llm_speed": _llm_speed,
+    "llm_contention": _llm_contention,
     "recording": _recording,
     "pedestrian_ik": _pedestrian_ik,
     "ray": _ray,

@@ -12,6 +12,7 @@ settings and seed, and replayed from there without loading the model.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import time
 from pathlib import Path
@@ -22,7 +23,7 @@ import numpy as np
 from saatt_mj.errors import ConfigError, ModelError
 from saatt_mj.hypotheses.base import GenerationResult, Scene, fallback_hypothesis
 from saatt_mj.hypotheses.llm import loader
-from saatt_mj.hypotheses.llm.engine import SampleSettings, generate_answers
+from saatt_mj.hypotheses.llm.engine import SampleSettings, generate_answers, numerics_key
 from saatt_mj.hypotheses.llm.loader import Backend
 from saatt_mj.hypotheses.llm.prompt import build_prompt, build_trained_prompt
 from saatt_mj.hypotheses.llm.replay import ReplayCache, ReplayRejected, cache_key, checked_record
@@ -40,7 +41,9 @@ def model_key(llm_path: str | os.PathLike[str] | None) -> str:
     """The model's identity in cache keys, computed without loading or converting it.
 
     The default model is named by its file and wheel version (so a replay needs no
-    wheel); a user's GGUF file or directory by its name and weight-file sizes.
+    wheel); a user's GGUF file or directory by its name and the sha256 of its weight
+    files (sizes alone would let a retrained checkpoint of the same shape hit the cache
+    of the old one).
     """
     if loader.is_base(llm_path):
         return f"{loader.DEFAULT_GGUF}@{loader.DEFAULT_WHEEL}=={loader.DEFAULT_WHEEL_VERSION}"
@@ -52,11 +55,27 @@ def model_key(llm_path: str | os.PathLike[str] | None) -> str:
         return f"missing:{ad}"
     p = Path(llm_path).expanduser()
     if p.is_file():
-        return f"gguf:{p.name}:{p.stat().st_size}"
+        return f"gguf:{p.name}:{_file_digest(p)}"
     if p.is_dir():
-        sizes = ",".join(f"{f.name}:{f.stat().st_size}" for f in sorted(p.glob("*.safetensors")))
-        return f"hf:{p.name}:{sizes}"
+        files = sorted(p.glob("*.safetensors"))
+        return f"hf:{p.name}:" + ",".join(f"{f.name}:{_file_digest(f)}" for f in files)
     return f"missing:{p}"
+
+
+_DIGESTS: dict[tuple[str, int, int], str] = {}
+
+
+def _file_digest(path: Path) -> str:
+    """sha256 (first 16 hex digits) of a file, memoised per process by path, size, mtime."""
+    st = path.stat()
+    key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
+    if key not in _DIGESTS:
+        h = hashlib.sha256()
+        with path.open("rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                h.update(block)
+        _DIGESTS[key] = h.hexdigest()[:16]
+    return _DIGESTS[key]
 
 
 def hypothesis_from_dict(d: dict[str, Any]) -> Hypothesis:
@@ -217,6 +236,7 @@ class LLMSource:
                 "dtype": self.dtype,
                 "schema": SCHEMA_VERSION,
                 **({"adaptive_threads": True} if self.adaptive_threads else {}),
+                "numerics": numerics_key(),
             },
             seed,
         )

@@ -484,14 +484,14 @@ class Decoder:
         tokenizer: the model's tokenizer.
     """
 
-    def __init__(self, runner: Any, tokenizer: Any, adaptive_threads: bool = True) -> None:
+    def __init__(self, runner: Any, tokenizer: Any) -> None:
         self.runner = runner
         self.tokenizer = tokenizer
         self.info = TokenInfo(tokenizer, runner.vocab_size)
         self.lock = threading.Lock()
         self._prefix: _Prefix | None = None
         self.threads = torch.get_num_threads()  # the configured count (prefills use it)
-        self.free_cores = FreeCores() if adaptive_threads and self.threads > 1 else None
+        self.free_cores = FreeCores() if self.threads > 1 else None
         self._decode_threads = self.threads
 
     def _forward(
@@ -517,14 +517,18 @@ class Decoder:
         settings: SampleSettings,
         seed: int,
         shared: SharedText | None = None,
+        adaptive_threads: bool = False,
     ) -> tuple[list[Sample], EngineStats]:
         """Sample ``settings.k`` answers after the prompt ``prefix_ids + suffix_ids``.
 
         ``prefix_ids`` is the part cached between calls (empty: nothing cached).
+        ``adaptive_threads``: run small decode steps on the cores other processes leave
+        free (:mod:`.threads`); faster under contention, but not shown to keep every
+        bit of the output (a sampled split differed once in a check), so off by default.
         """
         with self.lock, torch.inference_mode():
             self._decode_threads = self.threads
-            if self.free_cores is not None:
+            if adaptive_threads and self.free_cores is not None:
                 self._decode_threads = decode_threads(self.threads, self.free_cores.free())
             try:
                 samples, stats = self._decode(

@@ -29,6 +29,7 @@ __all__ = [
     "SampleSettings",
     "decoder_for",
     "generate_answers",
+    "numerics_key",
     "prompt_ids",
 ]
 
@@ -50,6 +51,17 @@ def decoder_for(backend: Backend, lean: bool = True) -> Decoder:
             )
             _DECODERS[backend.model] = dec
         return dec
+
+
+def numerics_key() -> dict[str, Any]:
+    """What besides model, prompt, settings and seed changes the output bits (cache key).
+
+    A prefill's matrix products are blocked by thread count (bf16 results differ between
+    1 and 2 threads), and kernels change between torch versions.
+    """
+    import torch
+
+    return {"torch": torch.__version__, "threads": torch.get_num_threads()}
 
 
 def _chat_ids(
@@ -85,8 +97,14 @@ def generate_answers(
     schema: dict[str, Any] | None,
     settings: SampleSettings,
     seed: int,
+    adaptive_threads: bool = False,
 ) -> tuple[list[Sample], EngineStats, str]:
-    """Sample ``settings.k`` answers; returns (distinct samples, stats, prompt text)."""
+    """Sample ``settings.k`` answers; returns (distinct samples, stats, prompt text).
+
+    ``adaptive_threads``: see :meth:`saatt_mj.hypotheses.llm.decoding.Decoder.decode`.
+    """
     prefix, rest, full_text = prompt_ids(backend.tokenizer, prefix_messages, user_text)
-    samples, stats = decoder_for(backend).decode(prefix, rest, schema, settings, seed, RATIONALE)
+    samples, stats = decoder_for(backend).decode(
+        prefix, rest, schema, settings, seed, RATIONALE, adaptive_threads=adaptive_threads
+    )
     return samples, stats, full_text

@@ -2,11 +2,13 @@
 
 Under CPU contention an OpenMP team wider than the free cores waits at every barrier for
 the thread that shares a core with another process, so a call slows down far more
-than the load explains. A decode step of a few rows is thread-count invariant (the
-kernels split work by output rows, not by the reduction; checked by
-``tests/test_llm_runner.py``), so it may run on fewer threads without changing a bit.
-Prefills (hundreds of tokens) are not invariant and always run on the configured
-thread count, the one the process started with (``OMP_NUM_THREADS`` or all cores).
+than the load explains. The linear layers of a decode step of a few rows were measured
+thread-count invariant on SmolLM2's shapes (up to 254 rows x tokens; beyond that oneDNN
+blocks differently), so small steps may run on fewer threads. Prefills (hundreds of
+tokens) always run on the configured thread count, the one the process started with
+(``OMP_NUM_THREADS`` or all cores). One whole-call check still gave a different split of
+the k samples (same texts, counts 4/4 instead of 7/1) with 1 decode thread instead of 2,
+so the policy is an option (``LLMSource(adaptive_threads=True)``), off by default.
 """
 
 from __future__ import annotations
