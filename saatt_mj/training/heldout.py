@@ -147,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m saatt_mj.training.heldout", description=__doc__)
     p.add_argument("--llm", default="trained,base", help="comma list of models")
     p.add_argument("--episodes", type=int, default=30, help="held-out episodes")
-    p.add_argument("--calls", type=int, default=48, help="calls per model")
+    p.add_argument("--calls", type=int, default=36, help="calls per model")
     p.add_argument("--out", help="write the figures as JSON here")
     p.add_argument(
         "--write-manifest", action="store_true", help="add them to the trained adapter's manifest"
