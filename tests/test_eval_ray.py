@@ -20,7 +20,12 @@ from pathlib import Path
 
 import pytest
 
-from saatt_mj.eval.executors_ray import LOCAL_RAY_ENV, RayExecutor, start_local_ray
+from saatt_mj.eval.executors_ray import (
+    LOCAL_RAY_ENV,
+    SLOW_START_ENV,
+    RayExecutor,
+    start_local_ray,
+)
 from saatt_mj.eval.runner import run_suite
 from saatt_mj.eval.store import RunStore, digest
 from saatt_mj.eval.suite import load_suite, resolve
@@ -235,7 +240,7 @@ def head_node(tmp_path_factory):
     """``ray start --head`` on 127.0.0.1 (2 CPUs, no dashboard), stopped by its group."""
     port = _free_port()
     temp = tempfile.mkdtemp(prefix="rh", dir="/tmp")
-    env = {**os.environ, **LOCAL_RAY_ENV}
+    env = {**os.environ, **LOCAL_RAY_ENV, **SLOW_START_ENV}
     proc = subprocess.Popen(
         [
             str(RAY_BIN),
@@ -260,12 +265,12 @@ def head_node(tmp_path_factory):
         start_new_session=True,
     )
     try:
-        deadline = time.time() + 120
+        deadline = time.time() + 300
         while True:
             assert proc.poll() is None, proc.stderr.read()
             if len(_listening(_descendants(proc.pid))) >= 3:  # GCS, raylet, object manager
                 break
-            assert time.time() < deadline, "the head node did not start in 120 s"
+            assert time.time() < deadline, "the head node did not start in 300 s"
             time.sleep(0.5)
         yield f"127.0.0.1:{port}", proc
     finally:
@@ -377,7 +382,7 @@ def test_sweep_through_ray_equals_local(ray_session, tmp_path):
     )
     sweep = load_sweep(path)
     ex = RayExecutor()
-    res = run_sweep(sweep, tmp_path / "ray", ex, progress=False)
+    res = run_sweep(sweep, tmp_path / "ray", ex, progress=False, points_at_once=2)
     assert res.complete == 2 and not res.errors
     run_sweep(sweep, tmp_path / "local", InProcessExecutor(), progress=False)
     for pt in sweep.points:

@@ -33,6 +33,7 @@ neither the config hash nor the rows: local and Ray runs resume each other.
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 import shutil
 import sys
@@ -40,6 +41,7 @@ import tempfile
 import threading
 import traceback
 import uuid
+from collections import OrderedDict
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -57,6 +59,13 @@ from saatt_mj.eval.work import (
 LOCAL_RAY_ENV = {
     "RAY_USAGE_STATS_ENABLED": "0",  # no usage report sent anywhere
     "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0",  # node address 127.0.0.1: servers bind there
+}
+# Ray gives its (minimal, HTTP-less) dashboard process 60 s and its agents 30 s to come
+# up; a busy machine can take longer. Raised unless the user set them.
+STARTUP_TIMEOUT_S = 300
+SLOW_START_ENV = {
+    "RAY_DASHBOARD_STARTUP_TIMEOUT_S": str(STARTUP_TIMEOUT_S),
+    "RAY_agent_register_timeout_ms": str(STARTUP_TIMEOUT_S * 1000),
 }
 MAX_EARLY_LOSSES = 3  # episodes lost before any finished: the workers cannot run at all
 
@@ -94,10 +103,14 @@ def is_loopback(address: str) -> bool:
 def _use_loopback() -> None:
     """Make this process's Ray node address 127.0.0.1 (and its servers bind there)."""
     os.environ.update(LOCAL_RAY_ENV)
+    for k, v in SLOW_START_ENV.items():
+        os.environ.setdefault(k, v)
+    timeout = int(os.environ["RAY_DASHBOARD_STARTUP_TIMEOUT_S"])
     _ray()
-    from ray._private import ray_constants  # read at call time by Ray's node-address lookup
+    from ray._private import ray_constants  # read at call time (if ray was imported before)
 
     ray_constants.ENABLE_RAY_CLUSTER = False
+    ray_constants.RAY_DASHBOARD_STARTUP_TIMEOUT_S = timeout
 
 
 def start_local_ray(num_cpus: int, temp_dir: str | None = None) -> None:
@@ -107,36 +120,73 @@ def start_local_ray(num_cpus: int, temp_dir: str | None = None) -> None:
     kwargs: dict[str, Any] = {}
     if temp_dir is not None:
         kwargs["_temp_dir"] = temp_dir
-    ray.init(
-        address="local",
-        num_cpus=int(num_cpus),
-        include_dashboard=False,
-        log_to_driver=False,
-        configure_logging=False,
-        **kwargs,
-    )
+    for attempt in (1, 2):  # Ray's node start has fixed time limits a busy machine can miss
+        try:
+            ray.init(
+                address="local",
+                num_cpus=int(num_cpus),
+                include_dashboard=False,
+                log_to_driver=False,
+                configure_logging=False,
+                **kwargs,
+            )
+            return
+        except Exception as exc:  # noqa: BLE001 - Ray raises a bare Exception on a slow start
+            ray.shutdown()
+            if attempt == 2:  # not bad input: exit 1
+                from saatt_mj.eval.executors import WorkerInitError
+
+                raise WorkerInitError(
+                    f"a local Ray could not start: {exc}", traceback.format_exc(), False
+                ) from exc
+            print(f"warning: a local Ray did not start ({exc}); trying once more", file=sys.stderr)
 
 
 # ------------------------------------------------------------------- in the Ray worker
-_CACHE: dict[str, tuple[EpisodeWorker, Path | None]] = {}  # run token -> worker, rec folder
+# Per Ray worker process: the workers of the runs it served lately (a sweep's points may
+# run at once) and their hypothesis sources, shared by runs with the same source options
+# so the LLM loads once per process.
+_CACHE: OrderedDict[str, tuple[EpisodeWorker, Path | None]] = OrderedDict()
+_SOURCES: OrderedDict[str, Any] = OrderedDict()
+MAX_CACHED_RUNS = 8
+MAX_CACHED_SOURCES = 2
+
+
+def _source_key(settings: WorkerSettings) -> str:
+    return json.dumps(
+        [settings.hypotheses, settings.source_options, settings.plugins],
+        sort_keys=True,
+        default=str,
+    )
+
+
+def _source_for(settings: WorkerSettings) -> Any:
+    key = _source_key(settings)
+    if key not in _SOURCES:
+        _SOURCES[key] = EpisodeWorker.build_source(settings)
+        while len(_SOURCES) > MAX_CACHED_SOURCES:
+            _SOURCES.popitem(last=False)
+    _SOURCES.move_to_end(key)
+    return _SOURCES[key]
 
 
 def _worker_for(token: str, settings_box: list[Any]) -> EpisodeWorker:
-    """This process's worker of the run ``token`` (built on its first episode)."""
+    """This process's worker of the run ``token`` (built on its first episode there)."""
     if token in _CACHE:
+        _CACHE.move_to_end(token)
         return _CACHE[token][0]
-    for old in list(_CACHE):  # one run at a time per process: free the previous one
-        worker, folder = _CACHE.pop(old)
-        worker.close()
-        if folder is not None:
-            shutil.rmtree(folder, ignore_errors=True)
     settings: WorkerSettings = _ray().get(settings_box[0])
     folder = None
     if settings.recordings_tmp is not None:  # the driver's folder may not exist on this node
         folder = Path(tempfile.mkdtemp(prefix="saatt_rec_"))
         settings = dataclasses.replace(settings, recordings_tmp=folder)
-    worker = EpisodeWorker(settings)
+    worker = EpisodeWorker(settings, source=_source_for(settings))
     _CACHE[token] = (worker, folder)
+    while len(_CACHE) > MAX_CACHED_RUNS:  # the least recently used run's worker goes
+        old, (old_worker, old_folder) = _CACHE.popitem(last=False)
+        old_worker.close()
+        if old_folder is not None:
+            shutil.rmtree(old_folder, ignore_errors=True)
     return worker
 
 
@@ -183,8 +233,13 @@ class RayExecutor:
         self.max_in_flight = max_in_flight
         self._started = False
         self._remote: Any = None
+        self._lock = threading.Lock()  # runs of a sweep's points may start at once
 
     def _connect(self) -> Any:
+        with self._lock:
+            return self._connect_locked()
+
+    def _connect_locked(self) -> Any:
         ray = _ray()
         if not ray.is_initialized():
             if self.address is None:

@@ -125,10 +125,10 @@ def decide_model_id(cfg: RunConfig) -> str | None:
 class _Interrupt:
     """Ctrl-C sets ``stop`` (finished episodes are written); a second one raises."""
 
-    def __init__(self) -> None:
-        self.stop = threading.Event()
-        self._previous: Any = None
-        self._installed = threading.current_thread() is threading.main_thread()
+    def __init__(self, stop: threading.Event | None = None) -> None:
+        self.stop = stop if stop is not None else threading.Event()
+        self._previous: Any = None  # a caller that brings its own event handles Ctrl-C
+        self._installed = stop is None and threading.current_thread() is threading.main_thread()
 
     def __enter__(self) -> _Interrupt:
         if self._installed:
@@ -163,19 +163,21 @@ def run_suite(
     progress: bool = True,
     retry_errors: bool = False,
     executor: Executor | None = None,
+    stop: threading.Event | None = None,
 ) -> RunOutcome:
     """Run every episode of ``cfg`` not yet in ``out`` and return what happened.
 
     ``workers``: local worker processes (None: the core count; 0: in this process), used
     when no ``executor`` is given. ``resume``: finish the run in ``out`` (its configuration
     must match; damaged episodes are run again). ``retry_errors`` (with ``resume``): run
-    again the episodes recorded as ``error:``. Raises ``ConfigError`` for bad input (a
-    locked, foreign or unreadable run directory, a model that cannot be found) and
-    :class:`WorkerInitError` when workers cannot start.
+    again the episodes recorded as ``error:``. ``stop``: an event the caller sets to stop
+    the run (then this run leaves Ctrl-C to the caller; default: Ctrl-C stops it). Raises
+    ``ConfigError`` for bad input (a locked, foreign or unreadable run directory, a model
+    that cannot be found) and :class:`WorkerInitError` when workers cannot start.
     """
     store = RunStore(Path(out))
     with store.lock():
-        return _run_locked(cfg, store, workers, resume, progress, retry_errors, executor)
+        return _run_locked(cfg, store, workers, resume, progress, retry_errors, executor, stop)
 
 
 def _run_locked(
@@ -186,6 +188,7 @@ def _run_locked(
     progress: bool,
     retry_errors: bool,
     executor: Executor | None,
+    stop: threading.Event | None = None,
 ) -> RunOutcome:
     old = check_resume(store, cfg, resume)
     model_id = decide_model_id(cfg)
@@ -235,7 +238,7 @@ def _run_locked(
     outcome = RunOutcome(total=len(valid), done=len(done), ran=0)
     started = time.perf_counter()
     bar = _Progress(cfg, done, progress)
-    interrupt = _Interrupt()
+    interrupt = _Interrupt(stop)
     try:
         with interrupt:
             _drive(executor, settings, todo, interrupt, store, outcome, bar)

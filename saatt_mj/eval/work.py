@@ -169,24 +169,32 @@ class EpisodeWorker:
     the run before its first episode.
     """
 
-    def __init__(self, settings: WorkerSettings) -> None:
-        from saatt_mj.hypotheses import make_source
+    def __init__(self, settings: WorkerSettings, source: Any | None = None) -> None:
+        """``source``: a hypothesis source built by :meth:`build_source` for settings with
+        the same ``hypotheses`` and ``source_options`` (shared, e.g. by a sweep's points in
+        one Ray worker, so the LLM loads once); None builds one."""
         from saatt_mj.worlds import make_world
 
         registry.load_plugins(settings.plugins)  # module:attribute entries of the run
         self.settings = settings
         self.world = make_world(settings.backend, settings.params)
-        self.source = None
-        if settings.hypotheses is not None:
-            self.source = make_source(settings.hypotheses, **settings.source_options)
-            if registry.source(settings.hypotheses).uses_llm:
-                self._load_model()
+        self.source = source if source is not None else self.build_source(settings)
         self.methods = {m: self._make_method(m) for m in settings.methods}
 
-    def _load_model(self) -> None:
-        """Load the model now: one that cannot load is bad input (exit 2), even with a
-        replay cache, never a row of navigation failures."""
-        self.source.warm_up()  # type: ignore[union-attr]
+    @staticmethod
+    def build_source(settings: WorkerSettings) -> Any | None:
+        """The run's hypothesis source (None: no method takes one), its model loaded now:
+        one that cannot load is bad input (exit 2), even with a replay cache, never a row
+        of navigation failures."""
+        from saatt_mj.hypotheses import make_source
+
+        if settings.hypotheses is None:
+            return None
+        registry.load_plugins(settings.plugins)
+        source = make_source(settings.hypotheses, **settings.source_options)
+        if registry.source(settings.hypotheses).uses_llm:
+            source.warm_up()
+        return source
 
     def _make_method(self, name: str) -> Any:
         from saatt_mj import nav

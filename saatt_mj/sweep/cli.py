@@ -42,6 +42,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="N",
         help="local worker processes, or the CPUs of a private Ray (default: the cores)",
     )
+    p.add_argument(
+        "--points-at-once",
+        type=int,
+        default=1,
+        metavar="N",
+        help="run N points concurrently (for a cluster larger than one point; default 1)",
+    )
     for flag in ("backend", "scenarios", "methods", "seeds", "hypotheses"):
         p.add_argument(f"--{flag}", metavar="VALUE", help=f"override the sweep's {flag}")
     p.add_argument(
@@ -72,6 +79,8 @@ def main(argv: list[str] | None = None) -> int:
         check_out_dir(args.out)
         if args.ray_address is not None and args.executor != "ray":
             raise ConfigError("--ray-address only works with --executor ray")
+        if args.points_at_once < 1:
+            raise ConfigError(f"--points-at-once must be >= 1, got {args.points_at_once}")
         if args.workers is not None and args.workers < 0:
             raise ConfigError(f"--workers must be >= 0, got {args.workers}")
         sweep = load_sweep(args.sweep)
@@ -104,7 +113,14 @@ def main(argv: list[str] | None = None) -> int:
         executor = None
         try:
             executor = make_executor(args.workers, args.executor, args.ray_address)
-            result = run_sweep(sweep, out, executor, flags=flags, progress=not args.no_progress)
+            result = run_sweep(
+                sweep,
+                out,
+                executor,
+                flags=flags,
+                progress=not args.no_progress,
+                points_at_once=args.points_at_once,
+            )
         except WorkerInitError as exc:
             print(f"error: a worker could not start: {exc}", file=sys.stderr)
             return 2 if exc.is_config else 1
