@@ -34,8 +34,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("sweep", metavar="SWEEP.toml", help="sweep file (sweeps/*.toml)")
     p.add_argument("--out", metavar="DIR", help="output directory (default: runs/sweep_<name>)")
-    p.add_argument("--executor", choices=("local", "ray"), default="local")
-    p.add_argument("--ray-address", metavar="auto|HOST:PORT", help="with --executor ray")
+    p.add_argument(
+        "--executor",
+        choices=("local", "ray"),
+        default="local",
+        help="where episodes run: local worker processes or Ray tasks (docs/scale.md); one "
+        "executor serves every point",
+    )
+    p.add_argument(
+        "--ray-address",
+        metavar="auto|HOST:PORT",
+        help="with --executor ray: join this cluster instead of a private Ray on 127.0.0.1",
+    )
     p.add_argument(
         "--workers",
         type=int,
