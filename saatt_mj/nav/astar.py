@@ -20,6 +20,16 @@ from saatt_mj.types import Command, Decision, Layout, Observation, PathTrace
 
 BLOCKED_COST = 50.0
 _SQRT2 = math.sqrt(2.0)
+_MOVES = (
+    (-1, 0, 1.0),
+    (1, 0, 1.0),
+    (0, -1, 1.0),
+    (0, 1, 1.0),
+    (-1, -1, _SQRT2),
+    (-1, 1, _SQRT2),
+    (1, -1, _SQRT2),
+    (1, 1, _SQRT2),
+)
 
 
 def astar_grid(
@@ -31,47 +41,43 @@ def astar_grid(
     ``BLOCKED_COST``. The octile-distance heuristic is admissible, so the path is optimal.
     """
     rows, cols = blocked.shape
+    n = rows * cols
     block = blocked.ravel().tolist()
     s = start[0] * cols + start[1]
     g_idx = goal[0] * cols + goal[1]
     gr, gc = goal
-    moves = [
-        (-1, 0, 1.0),
-        (1, 0, 1.0),
-        (0, -1, 1.0),
-        (0, 1, 1.0),
-        (-1, -1, _SQRT2),
-        (-1, 1, _SQRT2),
-        (1, -1, _SQRT2),
-        (1, 1, _SQRT2),
-    ]
-    g_cost = {s: 0.0}
-    parent = {s: -1}
-    closed = set()
+    # Flat lists instead of dicts and a set (about 1.5x faster); the heap entries and
+    # the update rule are unchanged, so the pop order and the path are the same.
+    g_cost = [math.inf] * n
+    g_cost[s] = 0.0
+    parent = [-2] * n  # -2: not reached, -1: the start
+    parent[s] = -1
+    closed = bytearray(n)
     heap = [(0.0, 0.0, s)]
+    pop, push = heapq.heappop, heapq.heappush
     while heap:
-        _, g, cur = heapq.heappop(heap)
-        if cur in closed:
+        _, g, cur = pop(heap)
+        if closed[cur]:
             continue
         if cur == g_idx:
             break
-        closed.add(cur)
+        closed[cur] = 1
         r, c = divmod(cur, cols)
-        for dr, dc, step in moves:
+        for dr, dc, step in _MOVES:
             nr, nc = r + dr, c + dc
             if nr < 0 or nc < 0 or nr >= rows or nc >= cols:
                 continue
             nxt = nr * cols + nc
-            if nxt in closed:
+            if closed[nxt]:
                 continue
             ng = g + (step * BLOCKED_COST if block[nxt] else step)
-            if ng < g_cost.get(nxt, math.inf):
+            if ng < g_cost[nxt]:
                 g_cost[nxt] = ng
                 parent[nxt] = cur
                 ar, ac = abs(nr - gr), abs(nc - gc)
                 h = (ar + ac) + (_SQRT2 - 2.0) * min(ar, ac)
-                heapq.heappush(heap, (ng + h, ng, nxt))
-    if g_idx not in parent:
+                push(heap, (ng + h, ng, nxt))
+    if parent[g_idx] == -2:
         return [start]
     path = []
     cur = g_idx
