@@ -4,7 +4,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup eval quick test bench lint clean viewer-deps
+.PHONY: setup eval quick test bench lint clean viewer-deps train
 
 setup: $(STAMP)
 
@@ -18,8 +18,12 @@ $(STAMP): pyproject.toml Makefile
 	-$(VENV)/bin/rerun analytics disable >/dev/null 2>&1
 	touch $(STAMP)
 
+# LLM_CACHE: the LLM's record-and-replay cache; a rerun replays every call whose model,
+# prompt, sampling settings, seed and numerics (torch version, threads) are unchanged.
+LLM_CACHE ?= runs/llm-cache
+
 eval: setup
-	$(PY) -m saatt_mj.eval --out runs/paper --resume
+	$(PY) -m saatt_mj.eval --out runs/paper --resume --llm-cache $(LLM_CACHE)
 
 quick: setup
 	$(PY) -m saatt_mj.eval --suite quick --out runs/quick --resume
@@ -27,11 +31,20 @@ quick: setup
 test: setup
 	$(PY) -m pytest
 
+# Train the LLM's LoRA adapter in the simulator (about 30 min on 2 cores; docs/training.md),
+# then measure it and the base model on the generator's held-out seeds.
+train: setup
+	$(PY) -m saatt_mj.train
+	$(PY) -m saatt_mj.training.heldout --write-manifest
+
 bench: setup
 	$(PY) -m saatt_mj.bench
 
+# ruff check (pyflakes, pycodestyle incl. line length 100, isort, bugbear, pyupgrade) and
+# ruff format --check (the formatting the tree is kept in; `ruff format saatt_mj tests` fixes it).
 lint: setup
 	$(VENV)/bin/ruff check saatt_mj tests
+	$(VENV)/bin/ruff format --check saatt_mj tests
 
 # System packages for the headless viewer screenshot (`view --screenshot`: xvfb and Mesa's
 # software Vulkan) and for offscreen MuJoCo rendering (`view --video`: EGL / OSMesa).

@@ -7,9 +7,15 @@ Sections (``--only`` picks some; all run by default) and their fields:
   physics        mujoco_raw_steps_per_s, mujoco_task_steps_per_s, mujoco_overhead_ratio,
                  mujoco_episode_rtf (saatt_mj/benches/physics.py)
   llm            llm_call_p50_s, llm_call_p95_s, llm_tokens_per_s, llm_budget_ratio
+  llm_speed      llm_forward_ms (one decode step of 1 row, warm; _hf: the model's own
+                 forward, interleaved), llm_call_p95_s_12ped (D_crowd, 12 pedestrians)
+  llm_contention llm_contention_ratio: call p95 with one competing CPU-bound process
+                 over p95 without (the bench starts and stops it); _adaptive likewise
   recording      recording_overhead_ratio(_cpu), recording_ms_per_episode,
                  recording_first_write_s, and the same on MuJoCo
   pedestrian_ik  ped_ik_ms: posing one articulated pedestrian for one control step
+  ray            ray_throughput_ratio: episodes/s through Ray (2 CPUs) / local runner (2
+                 workers), same 60 2D episodes; ray_episodes_per_s, local_episodes_per_s
   --suite-timing paper_suite_wall_s: the whole paper suite as `make eval` runs it (minutes)
 
 A section that fails is reported as ``<section>_error`` and the others still run. Each
@@ -40,6 +46,18 @@ def _llm() -> dict[str, Any]:
     return measure()
 
 
+def _llm_speed() -> dict[str, Any]:
+    from saatt_mj.benches.llm_speed import measure_speed
+
+    return measure_speed()
+
+
+def _llm_contention() -> dict[str, Any]:
+    from saatt_mj.benches.llm_speed import contention_ratio
+
+    return contention_ratio()
+
+
 def _recording() -> dict[str, Any]:
     from saatt_mj.benches.recording import measure, measure_mujoco
 
@@ -50,6 +68,12 @@ def _pedestrian_ik() -> dict[str, Any]:
     from saatt_mj.benches.pedestrian_ik import measure_ped_ik
 
     return measure_ped_ik()
+
+
+def _ray() -> dict[str, Any]:
+    from saatt_mj.benches.ray_throughput import measure
+
+    return measure()
 
 
 def _suite_timing() -> dict[str, Any]:
@@ -63,8 +87,11 @@ SECTIONS: dict[str, Callable[[], dict[str, Any]]] = {
     "saatt": saatt_step,
     "physics": _physics,
     "llm": _llm,
+    "llm_speed": _llm_speed,
+    "llm_contention": _llm_contention,
     "recording": _recording,
     "pedestrian_ik": _pedestrian_ik,
+    "ray": _ray,
 }
 
 

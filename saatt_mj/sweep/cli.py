@@ -34,13 +34,30 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("sweep", metavar="SWEEP.toml", help="sweep file (sweeps/*.toml)")
     p.add_argument("--out", metavar="DIR", help="output directory (default: runs/sweep_<name>)")
-    p.add_argument("--executor", choices=("local", "ray"), default="local")
-    p.add_argument("--ray-address", metavar="auto|HOST:PORT", help="with --executor ray")
+    p.add_argument(
+        "--executor",
+        choices=("local", "ray"),
+        default="local",
+        help="where episodes run: local worker processes or Ray tasks (docs/scale.md); one "
+        "executor serves every point",
+    )
+    p.add_argument(
+        "--ray-address",
+        metavar="auto|HOST:PORT",
+        help="with --executor ray: join this cluster instead of a private Ray on 127.0.0.1",
+    )
     p.add_argument(
         "--workers",
         type=int,
         metavar="N",
         help="local worker processes, or the CPUs of a private Ray (default: the cores)",
+    )
+    p.add_argument(
+        "--points-at-once",
+        type=int,
+        default=1,
+        metavar="N",
+        help="run N points concurrently (for a cluster larger than one point; default 1)",
     )
     for flag in ("backend", "scenarios", "methods", "seeds", "hypotheses"):
         p.add_argument(f"--{flag}", metavar="VALUE", help=f"override the sweep's {flag}")
@@ -72,6 +89,8 @@ def main(argv: list[str] | None = None) -> int:
         check_out_dir(args.out)
         if args.ray_address is not None and args.executor != "ray":
             raise ConfigError("--ray-address only works with --executor ray")
+        if args.points_at_once < 1:
+            raise ConfigError(f"--points-at-once must be >= 1, got {args.points_at_once}")
         if args.workers is not None and args.workers < 0:
             raise ConfigError(f"--workers must be >= 0, got {args.workers}")
         sweep = load_sweep(args.sweep)
@@ -104,7 +123,14 @@ def main(argv: list[str] | None = None) -> int:
         executor = None
         try:
             executor = make_executor(args.workers, args.executor, args.ray_address)
-            result = run_sweep(sweep, out, executor, flags=flags, progress=not args.no_progress)
+            result = run_sweep(
+                sweep,
+                out,
+                executor,
+                flags=flags,
+                progress=not args.no_progress,
+                points_at_once=args.points_at_once,
+            )
         except WorkerInitError as exc:
             print(f"error: a worker could not start: {exc}", file=sys.stderr)
             return 2 if exc.is_config else 1
