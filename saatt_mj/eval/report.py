@@ -405,7 +405,10 @@ def write_all(run_dir: Path) -> list[Path]:
                 for r in errored[:50]
             ]
         if failed:
-            md.append(f"{len(failed)} episode(s) ended early by the world (kept, success = 0):")
+            md.append(
+                f"{len(failed)} episode(s) failed: ended by the world, or at the step limit "
+                "(timeout, stuck, held) (kept, success = 0):"
+            )
             md += [
                 f"- {r['scenario']} {r['method']} seed {r['seed']}: {r['failure_reason']}"
                 for r in failed[:50]
