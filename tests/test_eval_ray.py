@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import os
+import shutil
 import signal
 import socket
 import subprocess
@@ -152,6 +153,7 @@ def ray_session(tmp_path_factory):
                 os.environ[k] = v
     yield die_dir
     ray.shutdown()
+    shutil.rmtree(temp, ignore_errors=True)
 
 
 def test_ray_rows_equal_local_and_only_loopback_listens(ray_session, tmp_path):
@@ -284,6 +286,7 @@ def head_node(tmp_path_factory):
                 break
             except subprocess.TimeoutExpired:
                 continue
+        shutil.rmtree(temp, ignore_errors=True)
 
 
 def _cli(out: Path, *extra: str) -> subprocess.Popen:
