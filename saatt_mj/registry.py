@@ -402,7 +402,7 @@ for _entry in (
     ),
     SourceInfo(
         "llm",
-        "saatt_mj.hypotheses.llm:LLMSource",
+        "saatt_mj.hypotheses.llm.source:LLMSource",
         uses_llm=True,
         description="a local language model (SmolLM2-135M)",
     ),

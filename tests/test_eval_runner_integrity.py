@@ -274,7 +274,7 @@ def test_episode_at_the_step_limit_is_a_timeout():
 
 # ------------------------------------------------------------------ recordings
 def test_verify_catches_bytes_changed_inside_a_recording(tmp_path, episode_rows):
-    from saatt_mj.view import verify
+    from saatt_mj.view.launcher import verify
 
     out = tmp_path / "run"
     run_suite(_cfg(methods="astar", seeds="0", record=True), out, workers=0, progress=False)

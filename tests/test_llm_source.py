@@ -137,7 +137,7 @@ def test_garbage_output_gives_recorded_fallback(tiny_backend):
 
 
 def test_engine_failure_gives_fallback_not_crash(tiny_backend, monkeypatch):
-    import saatt_mj.hypotheses.llm as llm_mod
+    import saatt_mj.hypotheses.llm.source as llm_mod
 
     def boom(*args, **kwargs):
         raise RuntimeError("decoder exploded")

@@ -21,7 +21,7 @@ from saatt_mj.recording import (
     recording_path,
     validate_recording,
 )
-from saatt_mj.view import rerun_executable
+from saatt_mj.view.launcher import rerun_executable
 from saatt_mj.world2d import World2D
 
 PARAMS = Params()

@@ -14,7 +14,7 @@ import pytest
 from saatt_mj.errors import RecordingError
 from saatt_mj.eval.runner import run_suite
 from saatt_mj.eval.suite import load_suite, resolve
-from saatt_mj.view import main, video_command
+from saatt_mj.view.launcher import main, video_command
 from saatt_mj.view.video import gl_backend, load_replay, srt_cues
 
 

@@ -16,7 +16,7 @@ from saatt_mj.episode import run_episode
 from saatt_mj.errors import RecordingError
 from saatt_mj.params import Params
 from saatt_mj.recording import EpisodeRecorder, list_episodes, recording_path, resolve_episode
-from saatt_mj.view import HOST, build_command, free_port, main, web_url
+from saatt_mj.view.launcher import HOST, build_command, free_port, main, web_url
 from saatt_mj.world2d import World2D
 
 PARAMS = Params()
@@ -205,7 +205,7 @@ def test_screenshot_command(run_dir, tmp_path, monkeypatch):
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     import shutil
 
-    from saatt_mj.view import vulkan_icds
+    from saatt_mj.view.launcher import vulkan_icds
 
     if shutil.which("xvfb-run") and vulkan_icds():
         headless = build_command(rrd, layout, screenshot=tmp_path / "shot.png")
@@ -242,7 +242,7 @@ def test_print_command_is_shell_quoted(run_dir, tmp_path, capsys):
 
 
 def test_headless_screenshot_names_the_missing_packages(run_dir, tmp_path, monkeypatch):
-    import saatt_mj.view as view
+    import saatt_mj.view.launcher as view
 
     rrd = run_dir / "recordings" / "A_astar_0.rrd"
     layout = run_dir / "recordings" / "layout.rbl"

@@ -2,6 +2,6 @@
 
 import sys
 
-from saatt_mj.view import main
+from saatt_mj.view.launcher import main
 
 sys.exit(main())
