@@ -5,8 +5,20 @@
 (:mod:`.schema`, :mod:`.engine`, :mod:`.decoding`, :mod:`.runner`), parses them into
 hypotheses and logs the call; :mod:`.loader` finds and loads the weights (base GGUF, the
 trained adapter, or a user's directory), :mod:`.replay` is the record-and-replay cache.
+
+The names below load :mod:`.source` (and torch) on first use only, so code that needs just
+the answer schema (the hypothesis checks of every source) does not import torch.
 """
 
-from saatt_mj.hypotheses.llm.source import LLMSource, hypothesis_from_dict, model_key
+from __future__ import annotations
+
+import importlib
+from typing import Any
 
 __all__ = ["LLMSource", "model_key", "hypothesis_from_dict"]
+
+
+def __getattr__(name: str) -> Any:
+    if name in __all__:
+        return getattr(importlib.import_module("saatt_mj.hypotheses.llm.source"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
