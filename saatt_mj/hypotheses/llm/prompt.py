@@ -18,13 +18,12 @@ import numpy as np
 
 from saatt_mj.hypotheses import cues as cues_mod
 from saatt_mj.hypotheses.base import Scene
-from saatt_mj.types import Observation
 
 PROMPT_VERSION = "saatt-llm-prompt-v4"
 STILL_MPS = 0.1
 TREND_WINDOW_S = 2.0
-PLAN_SPEED_MPS = 1.5  # v_nom (Table II): the speed the wheelchair drives its path at
-HORIZON_S = 10.0
+
+
 FACING_TOL_DEG = 45.0
 
 SYSTEM = """You predict what pedestrians near a robotic wheelchair will do next, for its planner.
@@ -152,52 +151,10 @@ def _faces(yaw: float, src: np.ndarray, dst: np.ndarray) -> bool:
     return abs(math.degrees(diff)) <= FACING_TOL_DEG
 
 
-def _speed_history(scene: Scene, ped_id: int) -> list[tuple[float, float]]:
-    """(t_s, speed) of ``ped_id`` over the history window, oldest first."""
-    out = []
-    for obs in scene.history or (scene.obs,):
-        for p in obs.pedestrians:
-            if p.id == ped_id:
-                out.append((obs.t_s, p.speed))
-    return out
-
-
-def closest_approach(
-    obs: Observation, ped_xy: np.ndarray, ped_vel: np.ndarray
-) -> tuple[float, float, float, float]:
-    """(distance m, time s, lateral offset m (left > 0), along-path m) of a pedestrian.
-
-    The wheelchair is taken to drive straight to its goal at ``max(v, v_nom)``; the
-    pedestrian keeps its velocity. The time is limited to ``[0, HORIZON_S]``.
-    """
-    wc = obs.wheelchair
-    p0 = wc.xy
-    to_goal = obs.goal_xy - p0
-    dist_goal = float(np.hypot(*to_goal))
-    u = (
-        to_goal / dist_goal
-        if dist_goal > 1e-6
-        else np.array([math.cos(wc.theta), math.sin(wc.theta)])
-    )
-    v_plan = max(wc.v, PLAN_SPEED_MPS)
-    rel_p = ped_xy - p0
-    rel_v = ped_vel - u * v_plan
-    vv = float(rel_v @ rel_v)
-    t_star = 0.0 if vv < 1e-9 else float(np.clip(-(rel_p @ rel_v) / vv, 0.0, HORIZON_S))
-    # the wheelchair stops at its goal
-    t_goal = dist_goal / v_plan if v_plan > 0 else 0.0
-    if t_star > t_goal:
-        ts = np.linspace(0.0, HORIZON_S, 101)
-        wc_path = p0[None, :] + u[None, :] * np.minimum(ts, t_goal)[:, None] * v_plan
-        ped_path = ped_xy[None, :] + ped_vel[None, :] * ts[:, None]
-        d = np.hypot(*(ped_path - wc_path).T)
-        i = int(np.argmin(d))
-        d_star, t_star = float(d[i]), float(ts[i])
-    else:
-        d_star = float(np.hypot(*(rel_p + rel_v * t_star)))
-    lateral = float(u[0] * rel_p[1] - u[1] * rel_p[0])
-    along = float(rel_p @ u)
-    return d_star, t_star, lateral, along
+# One geometry for the prompt and the cues (the trained prompt, the training labels and the
+# rationale checker read the same numbers).
+_speed_history = cues_mod.speed_history
+closest_approach = cues_mod.closest_approach
 
 
 def build_user_text(scene: Scene) -> str:
