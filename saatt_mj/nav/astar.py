@@ -14,10 +14,10 @@ import math
 
 import numpy as np
 
-from saatt_mj.nav.progress import BackOff
+from saatt_mj.nav.progress import BackOff, recovery_decision
 from saatt_mj.nav.pure_pursuit import pure_pursuit
 from saatt_mj.params import Params
-from saatt_mj.types import Command, Decision, Layout, Observation, PathTrace, RecoveryTrace
+from saatt_mj.types import Command, Decision, Layout, Observation, PathTrace
 
 BLOCKED_COST = 50.0
 _SQRT2 = math.sqrt(2.0)
@@ -167,16 +167,7 @@ class AStarMethod:
     def act(self, obs: Observation) -> tuple[Command, Decision]:
         backing = self.recovery.step(obs)
         if backing is not None:
-            cmd, target, v_ref, why = backing
-            return cmd, Decision(
-                step=obs.step,
-                method=self.name,
-                command=cmd,
-                waypoint=target,
-                v_ref=v_ref,
-                rationale=f"A*: recovery: {why}",
-                plan=RecoveryTrace(target),
-            )
+            return recovery_decision(self.name, obs, backing, "A*: ")
         path = self.plan(obs)
         wc = obs.wheelchair
         wp = lookahead_point(path, wc.xy, self.params.astar.lookahead_m)

@@ -24,7 +24,7 @@ import numpy as np
 from saatt_mj.geometry import wrap_angle
 from saatt_mj.nav.pure_pursuit import pure_pursuit
 from saatt_mj.params import Params, RecoveryParams
-from saatt_mj.types import Command, Observation
+from saatt_mj.types import Command, Decision, Observation, RecoveryTrace
 
 BACK_OFF_HEADINGS = 16  # candidate directions, evenly spaced
 TURN_FIRST_RAD = math.radians(45.0)  # turn on the spot until the heading error is below this
@@ -202,3 +202,23 @@ class BackOff:
     def hold(self) -> None:
         """The planner holds on purpose (waiting before a group): not stuck."""
         self.monitor.clear()
+
+
+def recovery_decision(
+    method: str,
+    obs: Observation,
+    backing: tuple[Command, tuple[float, float], float, str],
+    label: str = "",
+) -> tuple[Command, Decision]:
+    """The (command, Decision) of one back-off step (``backing`` from :meth:`BackOff.step`);
+    the rationale reads ``"<label>recovery: <why>"``."""
+    cmd, target, v_ref, why = backing
+    return cmd, Decision(
+        step=obs.step,
+        method=method,
+        command=cmd,
+        waypoint=target,
+        v_ref=v_ref,
+        rationale=f"{label}recovery: {why}",
+        plan=RecoveryTrace(target),
+    )

@@ -19,7 +19,7 @@ import numpy as np
 
 from saatt_mj.hypotheses.base import HypothesisSource, Scene, check_result
 from saatt_mj.nav.planner import Bubble, make_bubble, rule_plan
-from saatt_mj.nav.progress import BackOff
+from saatt_mj.nav.progress import BackOff, recovery_decision
 from saatt_mj.nav.pure_pursuit import pure_pursuit
 from saatt_mj.nav.scorer import rollout_hypothesis
 from saatt_mj.params import Params, TriggerParams
@@ -31,7 +31,6 @@ from saatt_mj.types import (
     HypothesisPlanTrace,
     Layout,
     Observation,
-    RecoveryTrace,
     ScoredHypothesis,
 )
 
@@ -75,7 +74,7 @@ class AblationMethod:
     def act(self, obs: Observation) -> tuple[Command, Decision]:
         backing = self.recovery.step(obs)
         if backing is not None:
-            return _recovery_decision(self.name, obs, backing)
+            return recovery_decision(self.name, obs, backing)
         wc = obs.wheelchair
         peds = [(p.id, p.x, p.y, p.radius_m, p.vx, p.vy) for p in obs.pedestrians]
         plan = rule_plan(wc.x, wc.y, wc.theta, obs.goal, peds, None, [], False, self.params)
@@ -90,21 +89,6 @@ class AblationMethod:
             v_ref=plan.v_ref,
             rationale=f"Ablation: {plan.reason}",
         )
-
-
-def _recovery_decision(
-    method: str, obs: Observation, backing: tuple[Command, tuple[float, float], float, str]
-) -> tuple[Command, Decision]:
-    cmd, target, v_ref, why = backing
-    return cmd, Decision(
-        step=obs.step,
-        method=method,
-        command=cmd,
-        waypoint=target,
-        v_ref=v_ref,
-        rationale=f"recovery: {why}",
-        plan=RecoveryTrace(target),
-    )
 
 
 class SAATTMethod:
@@ -185,7 +169,7 @@ class SAATTMethod:
         backing = self.recovery.step(obs, known)
         if backing is not None:
             self._t_last = -math.inf  # plan again from scratch once clear
-            return _recovery_decision(self.name, obs, backing)
+            return recovery_decision(self.name, obs, backing)
         min_dist = min(
             (math.dist((p.x, p.y), (wc.x, wc.y)) for p in obs.pedestrians), default=math.inf
         )

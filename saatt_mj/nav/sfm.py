@@ -14,10 +14,10 @@ import math
 
 import numpy as np
 
-from saatt_mj.nav.progress import BackOff
+from saatt_mj.nav.progress import BackOff, recovery_decision
 from saatt_mj.nav.pure_pursuit import pure_pursuit
 from saatt_mj.params import Params
-from saatt_mj.types import Command, Decision, ForceTrace, Layout, Observation, RecoveryTrace
+from saatt_mj.types import Command, Decision, ForceTrace, Layout, Observation
 
 
 def social_force(obs: Observation, params: Params) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -66,16 +66,7 @@ class SFMMethod:
     def act(self, obs: Observation) -> tuple[Command, Decision]:
         backing = self.recovery.step(obs)
         if backing is not None:
-            cmd, target, v_ref, why = backing
-            return cmd, Decision(
-                step=obs.step,
-                method=self.name,
-                command=cmd,
-                waypoint=target,
-                v_ref=v_ref,
-                rationale=f"SFM: recovery: {why}",
-                plan=RecoveryTrace(target),
-            )
+            return recovery_decision(self.name, obs, backing, "SFM: ")
         force, parts = social_force(obs, self.params)
         wc = obs.wheelchair
         norm = float(np.linalg.norm(force))
