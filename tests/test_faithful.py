@@ -51,6 +51,9 @@ CIRCLE = _scene(
 )
 NOBODY = _scene({})
 AWAY = _scene({0: (8.0, 5.0, 0, 1.0, 1.0, None)})  # walks off toward +x, away from W's path
+# 2.5 m from W with W ahead: slowing to a fifth (gave way), speeding up to double (sped up)
+GAVE_WAY = _scene({0: (6.5, 3.0, 180, 0.2, 1.0, None)})
+SPED_UP = _scene({0: (6.5, 3.0, 180, 2.0, 1.0, None)})
 
 TRUE = [
     (CROSSER, "P0 walks on at a steady pace."),
@@ -89,6 +92,9 @@ TRUE = [
     (FACE_TO_FACE, "P0 and P1 talk to each other face each other; they are not"),
     (BACK_TO_BACK, "P0 and P1 are going back-to-back, so the other is not"),
     (FACE_TO_FACE, "P0-P1 stand face-to-face."),
+    (GAVE_WAY, "P0 gave way to W, so it yields."),
+    (GAVE_WAY, "P0 slows down with W ahead, so it yields."),
+    (SPED_UP, "P0 sped up ahead of W, so it rushes."),
 ]
 
 FALSE = [
@@ -122,6 +128,11 @@ FALSE = [
     (NOBODY, "P0 walks on.", "P0"),
     (CROSSER, "Nobody is around.", "visible"),
     (AWAY, "P0 heads for W's path.", "closest approach"),
+    # reactions (what it did earlier) that the scene does not show
+    (CROSSER, "P0 gave way to W, so it yields.", "reaction"),
+    (YIELDER, "P0 gave way to W.", "reaction"),  # slowing, but 5 m from W
+    (SPED_UP, "P0 gave way to W.", "reaction"),
+    (GAVE_WAY, "P0 sped up ahead of W, so it rushes.", "reaction"),
     # what the base model wrote in B_back and B (2D, seed 0)
     (BACK_TO_BACK, "P0-M and-P1 talk face-to-face, so", "face to face"),
     (BACK_TO_BACK, "P0 and P1 walk to the other person, so we are no longer", "motion"),
@@ -210,7 +221,7 @@ def test_the_training_targets_rationales_are_faithful_to_their_scenes():
             cues = scene_cues(scene)
             listed = trained_scene_text(scene)[2]
             intents = {
-                i: intent_label(truth[i], reacting[i], scene.obs.step, DT, cues.peds[i].motion)
+                i: intent_label(truth[i], reacting[i], scene.obs.step, DT, cues.peds[i].reaction)
                 for i in listed
             }
             text = compose_rationale(cues, listed, intents, group_links(layout, listed)[1])

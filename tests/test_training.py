@@ -12,7 +12,12 @@ import pytest
 
 from saatt_mj.errors import ModelError
 from saatt_mj.hypotheses.base import Scene
-from saatt_mj.hypotheses.cues import MOTION_PHRASES, RELATION_PHRASES, scene_cues
+from saatt_mj.hypotheses.cues import (
+    MOTION_PHRASES,
+    REACTION_PHRASES,
+    RELATION_PHRASES,
+    scene_cues,
+)
 from saatt_mj.hypotheses.llm import loader, model_key
 from saatt_mj.hypotheses.llm.prompt import (
     MAX_LISTED_WITH_NEIGHBOURS,
@@ -63,16 +68,20 @@ def test_quarter_turns_keep_the_layout_in_the_room():
     assert back.goal == pytest.approx(lay.goal)
 
 
-def test_intent_label_reveals_only_a_reaction_nearby_in_time():
-    reacting = [False] * 100
+def test_intent_label_reveals_a_reaction_nearby_in_time_or_seen_in_the_scene():
+    reacting = [False] * 200
     reacting[50:60] = [True] * 10
-    assert intent_label("constant_velocity", reacting, 55, 0.1, "slowing down") == (
-        "constant_velocity"
-    )
-    assert intent_label("yield", reacting, 55, 0.1, "slowing down") == "yield"
-    assert intent_label("yield", reacting, 35, 0.1, "walking steady") == "yield"  # 1.5 s before
-    assert intent_label("rush", reacting, 20, 0.1, "walking steady") == "constant_velocity"
-    assert intent_label("rush", reacting, 80, 0.1, "walking steady") == "constant_velocity"
+    assert intent_label("constant_velocity", reacting, 55, 0.1, "gave way") == ("constant_velocity")
+    assert intent_label("yield", reacting, 55, 0.1) == "yield"
+    assert intent_label("yield", reacting, 35, 0.1) == "yield"  # 1.5 s before
+    assert intent_label("rush", reacting, 20, 0.1) == "constant_velocity"
+    # after the reaction: known only while the scene shows it (its reaction cue)
+    assert intent_label("rush", reacting, 80, 0.1) == "constant_velocity"
+    assert intent_label("rush", reacting, 80, 0.1, "sped up") == "rush"
+    assert intent_label("rush", reacting, 80, 0.1, "gave way") == "constant_velocity"
+    assert intent_label("yield", reacting, 120, 0.1, "gave way") == "yield"
+    # the cue must come from a reaction within the memory (10 s), not before it
+    assert intent_label("yield", reacting, 170, 0.1, "gave way") == "constant_velocity"
 
 
 @pytest.fixture(scope="module")
@@ -95,7 +104,7 @@ def test_targets_parse_and_agree_with_their_labels(samples):
 
 def test_rationales_are_sentences_naming_only_listed_pedestrians(samples):
     phrases = set(MOTION_PHRASES.values()) | set(RELATION_PHRASES.values())
-    phrases |= {"heads for W's path"}
+    phrases |= {"heads for W's path"} | set(REACTION_PHRASES.values())
     for s in samples:
         r = json.loads(s.answer)["rationale"]
         assert r.endswith(".") and r[0].isupper()
@@ -118,6 +127,10 @@ def test_rationale_motion_phrases_match_the_cues():
             for m in re.finditer(r"P(\d+) and P(\d+) (stand face to face|stand back to back)", r):
                 rel = {v: k for k, v in RELATION_PHRASES.items()}[m.group(3)]
                 assert cues.pair(int(m.group(1)), int(m.group(2))).relation == rel
+                checked += 1
+            for m in re.finditer(r"P(\d+) (gave way to W|sped up ahead of W)", r):
+                reaction = {v: k for k, v in REACTION_PHRASES.items()}[m.group(2)]
+                assert cues.peds[int(m.group(1))].reaction == reaction
                 checked += 1
     assert checked > 5
 

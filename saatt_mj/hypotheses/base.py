@@ -15,7 +15,10 @@ class Scene:
     """What a hypothesis source sees: the current observation and recent history.
 
     ``history`` holds the observations of the last few seconds, oldest first, ending
-    with ``obs``. ``seed`` is the episode seed, ``call_index`` counts calls within it.
+    with ``obs``. ``memory`` holds a longer stretch the same way (the last
+    ``cues.MEMORY_S``; empty: ``history`` only), from which the reaction cue (who gave
+    way to the chair, who sped up ahead of it) is read. ``seed`` is the episode seed,
+    ``call_index`` counts calls within it.
     """
 
     obs: Observation
@@ -23,6 +26,7 @@ class Scene:
     seed: int = 0
     call_index: int = 0
     dt_s: float = 0.1
+    memory: tuple[Observation, ...] = ()
 
 
 @dataclass

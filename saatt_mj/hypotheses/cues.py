@@ -11,6 +11,14 @@ from the wheelchair W, which side of W's straight path to the goal it is on, whe
 is ahead of it (in its walking direction), and the closest approach if W drives that
 path at max(v, 1.5 m/s) and the pedestrian keeps its velocity.
 
+Per pedestrian, from the longer ``Scene.memory`` (the last ``MEMORY_S``), its reaction to
+W (``REACTIONS``): ``gave way`` when, walking with W ahead of it and near
+(``REACT_NEAR_M``), it slowed to at most half its speed within ``REACTION_LAG_S``;
+``sped up`` when, walking with W ahead and near, it sped up by a quarter or more within
+that time after walking steadily for as long before (starting from a standstill, or
+picking up again after a stop, is neither). The latest such event counts. A
+reader who saw it knows what the person did even after it walks on.
+
 Per pair (:class:`PairCue`): the centre distance and the relation (``RELATIONS``):
 
 * ``face to face``: both still, each facing the other (within ``GROUP_FACING_TOL_DEG``);
@@ -45,11 +53,17 @@ PLAN_SPEED_MPS = 1.5  # v_nom (Table II): the speed W is taken to drive its path
 HORIZON_S = 10.0  # closest approach is looked for within this time (s)
 FACING_TOL_DEG = 45.0  # "faces X": X within this angle of the body yaw
 GROUP_FACING_TOL_DEG = 60.0  # members of a circle of 3-4 face the centre, not each other
-GROUP_DISTANCE_M = 3.5  # pairs farther apart than this are not described
+GROUP_DISTANCE_M = 4.5  # pairs farther apart than this are not described
 SIDE_BY_SIDE_M = 2.0  # walking together / side by side: closer than this (m)
 SAME_VELOCITY_MPS = 0.3  # walking together: velocity difference below this (m/s)
 COURSE_M = 1.5  # "heads for W's path": closest approach below this (m) ...
 COURSE_S = 6.0  # ... within this time (s)
+MEMORY_S = 10.0  # the reaction cue looks back this far (s)
+REACTION_LAG_S = 1.0  # a reaction: the speed now against this long before (s)
+REACT_NEAR_M = 4.0  # ... with W ahead and closer than this (centre distance, m)
+REACT_FROM_MPS = 0.3  # ... and the pedestrian walking at least this fast before
+GAVE_WAY_SHARE = 0.5  # gave way: the speed fell to at most this share
+SPED_UP_SHARE = 1.25  # sped up: the speed rose to at least this share
 
 MOTIONS: tuple[str, ...] = ("still", "stopping", "slowing down", "speeding up", "walking steady")
 RELATIONS: tuple[str, ...] = (
@@ -76,6 +90,9 @@ RELATION_PHRASES: dict[str, str] = {
     "side by side": "stand side by side",
 }
 GROUP_RELATIONS = ("face to face", "walking together")  # relations a social group shows
+REACTIONS: tuple[str, ...] = ("gave way", "sped up")
+# reaction cue -> the phrase a rationale uses ("P0 gave way to W ...")
+REACTION_PHRASES: dict[str, str] = {"gave way": "gave way to W", "sped up": "sped up ahead of W"}
 
 
 @dataclass(frozen=True)
@@ -96,6 +113,7 @@ class PedCue:
     w_ahead: bool  # W is in front of the pedestrian (in its walking direction)
     approach_m: float  # closest approach to W driving its path
     approach_s: float
+    reaction: str = ""  # one of REACTIONS (seen within MEMORY_S), or ""
 
     @property
     def walking(self) -> bool:
@@ -205,6 +223,34 @@ def closest_approach(
     return d_star, t_star, lateral, along
 
 
+def reaction_cues(scene: Scene) -> dict[int, str]:
+    """The latest reaction (``REACTIONS``) of each pedestrian seen in ``scene.memory``
+    (else ``scene.history``), by id; pedestrians without one are left out."""
+    frames = scene.memory or scene.history or (scene.obs,)
+    lag = max(1, int(round(REACTION_LAG_S / scene.dt_s)))
+    states = [({p.id: p for p in o.pedestrians}, o.wheelchair.xy) for o in frames]
+    out: dict[int, str] = {}
+    for j in range(lag, len(states)):
+        now, _ = states[j]
+        then, w_then = states[j - lag]
+        before = states[j - 2 * lag][0] if j >= 2 * lag else {}
+        for pid, p in now.items():
+            q = then.get(pid)
+            if q is None or q.speed < REACT_FROM_MPS:
+                continue
+            rel = w_then - q.xy
+            if float(np.hypot(*rel)) > REACT_NEAR_M or float(rel @ q.velocity) <= 0.0:
+                continue
+            if p.speed <= GAVE_WAY_SHARE * q.speed:
+                out[pid] = "gave way"
+            elif p.speed >= SPED_UP_SHARE * q.speed:
+                # walking steadily before (not picking up again after a stop)
+                b = before.get(pid)
+                if b is not None and b.speed >= REACT_FROM_MPS and q.speed >= 0.9 * b.speed:
+                    out[pid] = "sped up"
+    return out
+
+
 # ---------------------------------------------------------------------------- cues
 def motion_cue(scene: Scene, p: PedestrianState) -> tuple[str, float]:
     """(motion cue, speed TREND_WINDOW_S ago) of pedestrian ``p`` in ``scene``."""
@@ -272,6 +318,7 @@ def scene_cues(scene: Scene) -> SceneCues:
     obs = scene.obs
     wc = obs.wheelchair
     peds = sorted(obs.pedestrians, key=lambda p: p.id)
+    reactions = reaction_cues(scene)
     out: dict[int, PedCue] = {}
     for p in peds:
         motion, s_then = motion_cue(scene, p)
@@ -299,6 +346,7 @@ def scene_cues(scene: Scene) -> SceneCues:
             w_ahead=float(rel @ heading) > 0.0,
             approach_m=d_star,
             approach_s=t_star,
+            reaction=reactions.get(p.id, ""),
         )
     pairs = []
     for i, a in enumerate(peds):

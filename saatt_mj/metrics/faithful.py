@@ -45,6 +45,9 @@ How the checker reads a rationale (rules, no model):
      observed cluster (``SceneCues.clusters``: pairs linked face to face or walking
      together); one person: is in some cluster. Negated (``not a group``), or *alone /
      strangers / separately / independently / on its own* -> the opposite;
+   * reaction (past, from ``Scene.memory``): *gave way (to W) / made way / let W pass*
+     -> reaction cue ``gave way``; *sped up / hurried ahead of W / rushed ahead* ->
+     reaction cue ``sped up``;
    * *nobody / no one / no pedestrians* (no subject) -> no pedestrian is visible.
 
    A statement needing two people (face to face, back to back, side by side) made of
@@ -159,6 +162,11 @@ NOT_GROUP_WORDS = re.compile(
 # "heads for W's path": cues' heads_for_path (closest approach < 1.5 m within 6 s)
 HEADS_FOR_PATH = re.compile(
     r"\b(?:head(?:s|ing)? (?:for|toward|towards|into|to)|cross(?:es|ing)?) W(?: s)? path\b"
+)
+# reaction statements (what it did earlier, ``cues.REACTIONS``) -> the reaction cue
+REACTION_CLAIMS: tuple[tuple[re.Pattern[str], str], ...] = (
+    (re.compile(r"\b(?:gave|made|gives|makes) way\b|\blet W pass\b"), "gave way"),
+    (re.compile(r"\bsped up\b|\b(?:hurried|rushed|sped) ahead\b"), "sped up"),
 )
 NOBODY = re.compile(
     r"\b(?:no one|nobody|no-one|no pedestrians?|no people)\b(?!.*\b(?:near|close|nearby)\b)"
@@ -441,6 +449,19 @@ def check_rationale(rationale: str, scene: Scene) -> Verdict:
                         m.group(0).replace("W s", "W's"),
                         f"its closest approach to W's path is {c.approach_m:.1f} m in "
                         f"{c.approach_s:.1f} s",
+                    )
+            for rx, reaction in REACTION_CLAIMS:
+                m = rx.search(pred)
+                if m is None:
+                    continue
+                for i in unit:
+                    seen = cues.peds[i].reaction
+                    claim(
+                        seen == reaction,
+                        _negated(pred, m.start()),
+                        f"P{i}",
+                        m.group(0),
+                        f"its reaction cue is {seen or 'none'}",
                     )
             objects = tuple(
                 int(x[1:])

@@ -183,9 +183,11 @@ def faithful_share(
     dt_s: float = 0.1,
 ) -> float:
     """``rationale_faithful``: share of source calls whose chosen hypothesis' rationale is
-    faithful to the scene of the call (its observation and the 3 s before it). NaN without
+    faithful to the scene of the call (its observation, the 3 s before it and, for the
+    reaction cue, the ``cues.MEMORY_S`` before it). NaN without
     calls or observations."""
     from saatt_mj.hypotheses.base import Scene
+    from saatt_mj.hypotheses.cues import MEMORY_S
     from saatt_mj.metrics.faithful import is_faithful
 
     at = {o.step: k for k, o in enumerate(observations)}
@@ -195,7 +197,8 @@ def faithful_share(
         if k is None:
             continue
         history = tuple(observations[max(0, k - HISTORY_STEPS) : k + 1])
-        scene = Scene(obs=observations[k], history=history, dt_s=dt_s)
+        memory = tuple(observations[max(0, k - int(round(MEMORY_S / dt_s))) : k + 1])
+        scene = Scene(obs=observations[k], history=history, dt_s=dt_s, memory=memory)
         n += 1
         ok += is_faithful(_chosen_rationale(d), scene)
     return ok / n if n else math.nan

@@ -18,6 +18,7 @@ from collections import deque
 import numpy as np
 
 from saatt_mj.hypotheses.base import HypothesisSource, Scene, check_result
+from saatt_mj.hypotheses.cues import MEMORY_S
 from saatt_mj.nav.planner import Bubble, make_bubble, rule_plan
 from saatt_mj.nav.progress import BackOff, recovery_decision
 from saatt_mj.nav.pure_pursuit import pure_pursuit
@@ -111,6 +112,8 @@ class SAATTMethod:
         self._t_last = -math.inf
         self._hypotheses: list[Hypothesis] = []
         self._history: deque[Observation] = deque(maxlen=HISTORY_STEPS + 1)
+        memory_steps = int(round(MEMORY_S / self.params.env.dt_s))
+        self._memory: deque[Observation] = deque(maxlen=memory_steps + 1)
         self._calls = 0
         self.llm_fallbacks = 0
         self.detour_steps = 0
@@ -139,6 +142,7 @@ class SAATTMethod:
             seed=self._seed,
             call_index=self._calls,
             dt_s=self.params.env.dt_s,
+            memory=tuple(self._memory),
         )
         result = check_result(  # unknown intents, absent ids, bad fallback counts refused
             self.source.generate(scene, tr.k, tr.temperature, self._rng),
@@ -160,6 +164,7 @@ class SAATTMethod:
     def act(self, obs: Observation) -> tuple[Command, Decision]:
         params = self.params
         self._history.append(obs)
+        self._memory.append(obs)
         wc = obs.wheelchair
         known = [
             (b.centre[0], b.centre[1], b.radius_m)

@@ -9,7 +9,7 @@
 * ``python -m saatt_mj.train`` (``make train``): all of it, writing the adapter.
 """
 
-GENERATOR_VERSION = "saatt-train-scenes-v1"
+GENERATOR_VERSION = "saatt-train-scenes-v2"  # v2: reaction cue labels, wider pairs
 # Training and held-out seeds: far from the evaluation seeds (tasks/ use 0-29 and up).
 TRAIN_SEED_BASE = 1_000_000
 HELDOUT_SEED_BASE = 2_000_000

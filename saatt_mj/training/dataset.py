@@ -92,7 +92,7 @@ def label_scene(
     text, cue_values, listed = trained_scene_text(scene)
     behaviours = {int(s.id): s.behaviour for s in layout.pedestrians}
     intents = {
-        i: intent_label(behaviours[i], reacting[i], obs.step, dt_s, cues.peds[i].motion)
+        i: intent_label(behaviours[i], reacting[i], obs.step, dt_s, cues.peds[i].reaction)
         for i in listed
     }
     links, groups = group_links(layout, listed)

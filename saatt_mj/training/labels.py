@@ -10,8 +10,12 @@ pedestrian's reaction over the episode, ``reacting[t]`` of
   which one it is; in the ``AHEAD_S`` before, it looks like any walker heading for W's
   path, and these samples (true intents, drawn equally from the three) teach the model
   that such a walker *may* yield or rush: the spread of its k samples;
-* a yielder or rusher that does not react in that window: ``constant_velocity`` (until
-  the encounter it walks at a constant velocity, and nobody can know more).
+* a yielder or rusher that reacted earlier, within ``cues.MEMORY_S``, and whose reaction
+  cue (``cues.REACTIONS``: "gave way" for a yielder, "sped up" for a rusher) the scene
+  shows: its true intent (a reader who saw it stop for W knows it yields, even after it
+  walks on);
+* a yielder or rusher otherwise: ``constant_velocity`` (until the encounter it walks at
+  a constant velocity, and nobody can know more).
 
 Group labels: the layout's true groups, restricted to listed pedestrians (at least two).
 ``with`` names the group's lowest other listed id (so the links connect the group).
@@ -27,7 +31,9 @@ import json
 from collections.abc import Sequence
 
 from saatt_mj.hypotheses.cues import (
+    MEMORY_S,
     MOTION_PHRASES,
+    REACTION_PHRASES,
     RELATION_PHRASES,
     SceneCues,
 )
@@ -38,17 +44,23 @@ AHEAD_S = 2.0
 MAX_RATIONALE_WORDS = 16
 
 
+REACTION_OF = {"yield": "gave way", "rush": "sped up"}  # behaviour -> its reaction cue
+
+
 def intent_label(
-    behaviour: str, reacting: Sequence[bool], step: int, dt_s: float, motion: str
+    behaviour: str, reacting: Sequence[bool], step: int, dt_s: float, reaction: str = ""
 ) -> str:
-    """The label of one pedestrian at control ``step`` (see the module docstring)."""
+    """The label of one pedestrian at control ``step`` (see the module docstring);
+    ``reaction``: its reaction cue in the scene (``cues.REACTIONS`` or "")."""
     if behaviour == "constant_velocity":
         return "constant_velocity"
     lo = max(0, step - int(round(PAST_S / dt_s)))
     hi = min(len(reacting), step + int(round(AHEAD_S / dt_s)) + 1)
     if any(reacting[lo:hi]):
         return behaviour
-    del motion
+    past = reacting[max(0, step - int(round(MEMORY_S / dt_s))) : step + 1]
+    if any(past) and reaction == REACTION_OF.get(behaviour):
+        return behaviour
     return "constant_velocity"
 
 
@@ -94,11 +106,17 @@ def compose_rationale(
     for i in near:
         c = cues.peds[i]
         it = intents.get(i, "constant_velocity")
-        if it == "yield" and c.motion in ("slowing down", "stopping", "still"):
+        if it == "yield" and c.motion in ("slowing down", "stopping") and c.w_ahead:
             clauses.append(f"P{i} {MOTION_PHRASES[c.motion]} with W ahead, so it yields")
             used.add(i)
-        elif it == "rush" and c.motion == "speeding up":
+        elif it == "yield" and c.reaction == "gave way":
+            clauses.append(f"P{i} {REACTION_PHRASES[c.reaction]}, so it yields")
+            used.add(i)
+        elif it == "rush" and c.motion == "speeding up" and c.w_ahead:
             clauses.append(f"P{i} {MOTION_PHRASES[c.motion]} to cross before W")
+            used.add(i)
+        elif it == "rush" and c.reaction == "sped up":
+            clauses.append(f"P{i} {REACTION_PHRASES[c.reaction]}, so it rushes")
             used.add(i)
         if len(clauses) >= 2:
             break

@@ -205,8 +205,8 @@ class _Builder:
         if kind == "conversing":
             n = int(rng.choice([2, 2, 3, 4]))
             centre = self.on_path(float(rng.uniform(0.3, 0.75)), float(rng.uniform(-2.5, 2.5)))
-            if n == 2:
-                r = float(rng.uniform(0.5, 1.6))
+            if n == 2:  # 1.0-4.2 m apart: close pairs and wide ones
+                r = float(rng.uniform(0.5, 2.1))
             else:
                 r = float(rng.uniform(0.6, 1.4))
             rot = float(rng.uniform(0, 2 * math.pi))

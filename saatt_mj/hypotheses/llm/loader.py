@@ -173,7 +173,29 @@ def check_adapter(d: Path) -> Path:
             f"LoRA adapter {str(d)!r} has no {ADAPTER_WEIGHTS} (pickled adapter weights are "
             "never loaded); train one with `python -m saatt_mj.train` or pass --llm base"
         )
+    check_adapter_prompt(d)
     return d
+
+
+def check_adapter_prompt(d: Path) -> None:
+    """A ModelError when the adapter's manifest names a prompt other than the trained
+    prompt this code builds (an adapter reads only the prompt it was trained on). An
+    adapter without a manifest (trained elsewhere) is taken as it is."""
+    from saatt_mj.hypotheses.llm.prompt import TRAINED_PROMPT_VERSION
+
+    manifest = d / "manifest.json"
+    if not manifest.is_file():
+        return
+    try:
+        version = json.loads(manifest.read_text()).get("prompt_version")
+    except (OSError, ValueError, AttributeError) as exc:
+        raise ModelError(f"LoRA adapter {str(d)!r}: unreadable manifest.json ({exc})") from exc
+    if version is not None and version != TRAINED_PROMPT_VERSION:
+        raise ModelError(
+            f"LoRA adapter {str(d)!r} was trained on prompt {version!r}, but this code "
+            f"builds {TRAINED_PROMPT_VERSION!r}; retrain it with `python -m saatt_mj.train` "
+            "or pass --llm base"
+        )
 
 
 def adapter_sha256(d: Path) -> str:

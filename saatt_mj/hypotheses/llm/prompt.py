@@ -251,7 +251,7 @@ def scene_text_and_cues(scene: Scene) -> tuple[str, dict[int, tuple[str, str]]]:
 
 
 # ------------------------------------------------------------ the trained model's prompt
-TRAINED_PROMPT_VERSION = "saatt-llm-trained-prompt-v1"
+TRAINED_PROMPT_VERSION = "saatt-llm-trained-prompt-v2"  # v2: the reaction cue; pairs to 4.5 m
 MAX_LISTED = 4  # the nearest pedestrians described (plus their close neighbours)
 MAX_LISTED_WITH_NEIGHBOURS = 6
 MAX_FACED = 2  # faced pedestrians named per pedestrian
@@ -289,7 +289,8 @@ def _trained_faces(p: cues_mod.PedCue, listed: set[int]) -> list[str]:
 
 
 def _trained_ped_line(p: cues_mod.PedCue, listed: set[int]) -> str:
-    """One pedestrian, compactly: motion, facing, W-relative place, closest approach."""
+    """One pedestrian, compactly: motion, its reaction to W (``cues.REACTIONS``: "gave way
+    to W", "sped up ahead of W"), facing, W-relative place, closest approach."""
     if p.motion == "still":
         parts = [f"P{p.id}: still"]
     elif p.motion == "stopping":
@@ -302,6 +303,8 @@ def _trained_ped_line(p: cues_mod.PedCue, listed: set[int]) -> str:
         else:
             motion += f", {p.motion} ({_fmt(p.speed_then_mps)} to {_fmt(p.speed_mps)})"
         parts = [motion, "W ahead" if p.w_ahead else "W behind"]
+    if p.reaction:
+        parts.append(cues_mod.REACTION_PHRASES[p.reaction])
     whom = _trained_faces(p, listed)
     if whom and not p.walking:
         parts.append("facing " + " and ".join(whom))
