@@ -98,6 +98,21 @@ def test_intent_accuracy_reacting_leaves_out_a_reactive_person_not_yet_reacting(
     assert reacting_accuracy(rows, truth, {0: 2, 1: 4}) == 0.0
 
 
+def test_intent_accuracy_reacting_calls_scores_only_readings_made_after_the_reaction():
+    truth = {0: "yield"}
+    rows = [
+        _dec(0, {"0": "constant_velocity"}, True),  # call before the reaction
+        _dec(1, {"0": "constant_velocity"}),  # reaction at 1: acts on the call at 0
+        _dec(2, {"0": "rush"}),
+        _dec(3, {"0": "yield"}, True),  # the next call reads it
+        _dec(4, {"0": "yield"}),
+        _dec(5, {"0": "rush"}),
+    ]
+    assert reacting_accuracy(rows, truth, {0: 1}) == 2 / 5
+    assert reacting_accuracy(rows, truth, {0: 1}, by_call=True) == 2 / 3
+    assert math.isnan(reacting_accuracy(rows[:3], truth, {0: 1}, by_call=True))
+
+
 def test_coverage_and_distinct_hypotheses_per_call():
     truth = {0: "rush"}
     h = lambda i, g=(): {"intents": {"0": i}, "groups": [list(x) for x in g]}  # noqa: E731

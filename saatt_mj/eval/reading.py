@@ -1,7 +1,8 @@
 """The report's section on SAATT's reading of people (issues 4, 8 and 12).
 
 Per scenario, over the SAATT episodes of a run: the episode columns ``intent_accuracy``,
-``intent_accuracy_reacting``, ``group_precision``, ``group_recall``, ``needless_detours``,
+``intent_accuracy_reacting``, ``intent_accuracy_reacting_calls``, ``group_precision``,
+``group_recall``, ``needless_detours``,
 ``detour_steps``, ``llm_fallbacks``, ``source_calls``, ``hypothesis_coverage``,
 ``distinct_hypotheses`` and ``rationale_faithful`` (means over the episodes where they
 are defined; see :mod:`saatt_mj.metrics.reading`), and the hypothesis-quality figures of
@@ -26,6 +27,7 @@ from saatt_mj.scenarios import load
 COLUMNS = (
     "intent_accuracy",
     "intent_accuracy_reacting",
+    "intent_accuracy_reacting_calls",
     "group_precision",
     "group_recall",
     "needless_detours",
@@ -95,14 +97,16 @@ def reading_md(summary: dict[str, Any], source: str) -> list[str]:
         "Means over SAATT's episodes (– where undefined). intent accuracy: share of decisions "
         "whose chosen hypothesis gives every pedestrian its true intent; after reaction: the "
         "same over the decisions once a yielder or rusher has started reacting (pedestrians "
-        "not yet reacting left out); group precision / recall: named groups against the "
+        "not yet reacting left out); read after reaction: the same over the decisions acting "
+        "on a call made after the reaction started (the trigger's latency left out); "
+        "group precision / recall: named groups against the "
         "scenario's true groups; needless detours: detours started around people who are not "
         "a group.",
         "",
-        "| scenario | episodes | intent accuracy | after reaction | group precision "
-        "| group recall | needless detours | detour steps "
+        "| scenario | episodes | intent accuracy | after reaction | read after reaction "
+        "| group precision | group recall | needless detours | detour steps "
         "| chosen intents (yield / rush / const.) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for scenario, e in summary.items():
         ci = e["quality"].get("chosen_intent_distribution", {})
@@ -111,7 +115,8 @@ def reading_md(summary: dict[str, Any], source: str) -> list[str]:
         )
         lines.append(
             f"| {scenario} | {e['episodes']} | {_fmt(e['intent_accuracy'])} "
-            f"| {_fmt(e['intent_accuracy_reacting'])} | {_fmt(e['group_precision'])} "
+            f"| {_fmt(e['intent_accuracy_reacting'])} "
+            f"| {_fmt(e['intent_accuracy_reacting_calls'])} | {_fmt(e['group_precision'])} "
             f"| {_fmt(e['group_recall'])} | {_fmt(e['needless_detours'])} "
             f"| {_fmt(e['detour_steps'])} | {intents} |"
         )
@@ -143,6 +148,7 @@ def reading_md(summary: dict[str, Any], source: str) -> list[str]:
 COMPARE_COLUMNS: tuple[tuple[str, str], ...] = (
     ("intent_accuracy", "intent acc."),
     ("intent_accuracy_reacting", "after reaction"),
+    ("intent_accuracy_reacting_calls", "read after reaction"),
     ("group_precision", "group prec."),
     ("group_recall", "group rec."),
     ("needless_detours", "needless detours"),

@@ -9,6 +9,10 @@ decision logs can be scored too.
 * ``needless_detours``: detours started around people who are not a true group.
 * ``intent_accuracy_reacting`` (:func:`reacting_accuracy`): intent accuracy over the
   decisions taken once a reactive pedestrian (yield or rush) has started reacting.
+* ``intent_accuracy_reacting_calls``: the same over the decisions whose hypotheses come
+  from a call made at or after that moment (``by_call=True``): a reading that could have
+  seen the reaction. The decisions in between (at most the trigger's ``dt_min`` steps per
+  reaction) still act on a call made before it, when no reader could know.
 * ``hypothesis_coverage``, ``distinct_hypotheses`` (per source call) and
   ``rationale_faithful`` (share of calls whose chosen rationale is faithful to the
   scene, :mod:`saatt_mj.metrics.faithful`): see :func:`episode_reading`.
@@ -94,22 +98,28 @@ def reacting_accuracy(
     decisions: Iterable[Mapping[str, Any]],
     true_intents: Mapping[int, str],
     onsets: Mapping[int, int] | None,
+    by_call: bool = False,
 ) -> float:
     """``intent_accuracy_reacting``: over the decisions at or after the first step at
     which a reactive pedestrian reacted, the share whose chosen hypothesis gives every
     pedestrian whose intent can be seen by then its true intent: the constant-velocity
     ones and the reactive ones that have started reacting (a yielder that has not yet
     reacted looks like a steady walker, so it is left out until it does). NaN when no
-    pedestrian reacted or ``onsets`` is None."""
+    pedestrian reacted or ``onsets`` is None. With ``by_call``, a decision counts from the
+    step of the source call its hypotheses come from (the latest call at or before it),
+    so only readings made after a reaction started are scored."""
     if not onsets:
         return math.nan
     first = min(onsets.values())
     n = correct = 0
+    call_step = -1
     for d in decisions:
+        if d.get("llm_called"):
+            call_step = int(d.get("step", -1))
         plan = d.get("plan") or {}
-        if "chosen_intents" not in plan or int(d.get("step", -1)) < first:
+        step = call_step if by_call else int(d.get("step", -1))
+        if "chosen_intents" not in plan or step < first:
             continue
-        step = int(d["step"])
         intents = {int(k): v for k, v in plan["chosen_intents"].items()}
         n += 1
         correct += all(
@@ -219,8 +229,10 @@ def episode_reading(
     """
     truth = {p.id: p.behaviour for p in layout.pedestrians}
     out = reading_scores(decisions, truth, layout.groups)
-    out["intent_accuracy_reacting"] = reacting_accuracy(
-        decisions, truth, reaction_onsets(reacting) if reacting is not None else None
+    onsets = reaction_onsets(reacting) if reacting is not None else None
+    out["intent_accuracy_reacting"] = reacting_accuracy(decisions, truth, onsets)
+    out["intent_accuracy_reacting_calls"] = reacting_accuracy(
+        decisions, truth, onsets, by_call=True
     )
     out.update(call_figures(decisions, truth))
     out["rationale_faithful"] = faithful_share(decisions, observations, dt_s)
