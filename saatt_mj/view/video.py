@@ -128,7 +128,7 @@ def _caption_lines(rep: EpisodeReplay, k: int, dt: float, width_chars: int) -> l
             ),
             None,
         )
-        from saatt_mj.eval.figures import _chosen_text
+        from saatt_mj.eval.figures_scene import _chosen_text
 
         intents, why = _chosen_text(d)
         plan = d.get("plan") if isinstance(d.get("plan"), dict) else {}
