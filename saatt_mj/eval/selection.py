@@ -62,8 +62,10 @@ def add_selection_flags(
     p.add_argument(
         "--llm",
         metavar="MODEL",
-        help="LLM for --hypotheses llm: base (SmolLM2-135M, few-shot prompt; the default), "
-        "trained (the committed LoRA adapter), or a path (model directory, .gguf, adapter)",
+        help="LLM for --hypotheses llm: trained (the committed LoRA adapter; the paper, quick "
+        "and extended suites' choice), base (SmolLM2-135M with the few-shot prompt; used when "
+        "neither this flag nor the suite names one), or a path (model directory, .gguf, "
+        "adapter) (default: the suite's)",
     )
     if llm_cache:
         p.add_argument("--llm-cache", metavar="DIR", help="cache folder for the LLM source")
