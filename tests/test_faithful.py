@@ -51,9 +51,23 @@ CIRCLE = _scene(
 )
 NOBODY = _scene({})
 AWAY = _scene({0: (8.0, 5.0, 0, 1.0, 1.0, None)})  # walks off toward +x, away from W's path
-# 2.5 m from W with W ahead: slowing to a fifth (gave way), speeding up to double (sped up)
+# 2.5 m from W with W ahead: slowing to a fifth (gave way)
 GAVE_WAY = _scene({0: (6.5, 3.0, 180, 0.2, 1.0, None)})
-SPED_UP = _scene({0: (6.5, 3.0, 180, 2.0, 1.0, None)})
+
+
+def _speeds_scene(speeds):
+    """One pedestrian at (6.5, 3) walking toward -x at ``speeds`` (one per step), W at
+    (5, 1) heading +y."""
+    history = []
+    for k, v in enumerate(speeds):
+        ped = PedestrianState(0, 6.5, 3.0, -v, 0.0, 0.3, math.pi)
+        wc = WheelchairState(5.0, 1.0, math.pi / 2, 0.8)
+        history.append(Observation(k, k * DT, wc, (ped,), (5.0, 9.0), 10.0, 10.0))
+    return Scene(obs=history[-1], history=tuple(history[-21:]), dt_s=DT, memory=tuple(history))
+
+
+# walking steadily at 1 m/s, then speeding up to 1.6 m/s (sped up)
+SPED_UP = _speeds_scene([1.0] * 20 + [1.6 - 0.6 * 0.7**k for k in range(12)])
 
 TRUE = [
     (CROSSER, "P0 walks on at a steady pace."),

@@ -216,3 +216,35 @@ def test_target_rationales_pass_the_rationale_checker():
             if not v.faithful:
                 assert "face to face, not a group" in r, (r, v.problems)
     assert n > 50
+
+
+def _walker_scene(speeds):
+    """A pedestrian walking toward -x at the given speeds (one per 0.1 s step), 2 m in
+    front of the wheelchair W, which it faces."""
+    from saatt_mj.types import Observation, PedestrianState, WheelchairState
+
+    obs = []
+    for k, v in enumerate(speeds):
+        ped = PedestrianState(0, 7.0, 3.0, -v, 0.0, 0.3, math.pi)
+        wc = WheelchairState(5.0, 3.0, 0.0, 0.0)
+        obs.append(Observation(k, k * 0.1, wc, (ped,), (9.0, 3.0), 10.0, 10.0))
+    return Scene(obs=obs[-1], history=tuple(obs[-31:]), dt_s=0.1, memory=tuple(obs))
+
+
+def test_reaction_cue_reads_giving_way_and_speeding_up_but_not_a_restart_or_a_dip():
+    from saatt_mj.hypotheses.cues import reaction_cues
+
+    steady = [0.8] * 20
+    assert reaction_cues(_walker_scene(steady + [0.8] * 10)) == {}
+    assert reaction_cues(_walker_scene(steady + [0.8 * 0.7**k for k in range(10)])) == {
+        0: "gave way"
+    }
+    assert (
+        reaction_cues(_walker_scene(steady + [0.8 * (1.6 - 0.6 * 0.7**k) for k in range(10)]))[0]
+        == "sped up"
+    )
+    # walking on after a stop, or after a brief slow-down, is not speeding up
+    restart = [0.0] * 20 + [0.8 * (1 - 0.7**k) for k in range(15)]
+    assert reaction_cues(_walker_scene(restart)) == {}
+    dip = steady + [0.55] * 10 + [0.8] * 10
+    assert reaction_cues(_walker_scene(dip)) == {}

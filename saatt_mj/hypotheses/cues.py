@@ -15,9 +15,9 @@ Per pedestrian, from the longer ``Scene.memory`` (the last ``MEMORY_S``), its re
 W (``REACTIONS``): ``gave way`` when, walking with W ahead of it and near
 (``REACT_NEAR_M``), it slowed to at most half its speed within ``REACTION_LAG_S``;
 ``sped up`` when, walking with W ahead and near, it sped up by a quarter or more within
-that time after walking steadily for as long before (starting from a standstill, or
-picking up again after a stop, is neither). The latest such event counts. A
-reader who saw it knows what the person did even after it walks on.
+that time after walking steadily (within 10 %) for as long before (starting from a
+standstill, or picking up again after a stop or a slow-down, is neither). The latest such
+event counts. A reader who saw it knows what the person did even after it walks on.
 
 Per pair (:class:`PairCue`): the centre distance and the relation (``RELATIONS``):
 
@@ -63,7 +63,8 @@ REACTION_LAG_S = 1.0  # a reaction: the speed now against this long before (s)
 REACT_NEAR_M = 4.0  # ... with W ahead and closer than this (centre distance, m)
 REACT_FROM_MPS = 0.3  # ... and the pedestrian walking at least this fast before
 GAVE_WAY_SHARE = 0.5  # gave way: the speed fell to at most this share
-SPED_UP_SHARE = 1.25  # sped up: the speed rose to at least this share
+SPED_UP_SHARE = 1.25  # sped up: the speed rose to at least this share ...
+STEADY_SHARE = 0.1  # ... after a lag in which the speed changed by at most this share
 
 MOTIONS: tuple[str, ...] = ("still", "stopping", "slowing down", "speeding up", "walking steady")
 RELATIONS: tuple[str, ...] = (
@@ -244,9 +245,13 @@ def reaction_cues(scene: Scene) -> dict[int, str]:
             if p.speed <= GAVE_WAY_SHARE * q.speed:
                 out[pid] = "gave way"
             elif p.speed >= SPED_UP_SHARE * q.speed:
-                # walking steadily before (not picking up again after a stop)
+                # walking steadily before (not picking up again after a stop or a slow-down)
                 b = before.get(pid)
-                if b is not None and b.speed >= REACT_FROM_MPS and q.speed >= 0.9 * b.speed:
+                if (
+                    b is not None
+                    and b.speed >= REACT_FROM_MPS
+                    and abs(q.speed - b.speed) <= STEADY_SHARE * b.speed
+                ):
                     out[pid] = "sped up"
     return out
 
