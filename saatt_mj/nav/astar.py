@@ -9,6 +9,7 @@ exists even when the wheelchair already stands inside an inflated zone.
 
 from __future__ import annotations
 
+import functools
 import heapq
 import math
 
@@ -33,6 +34,34 @@ _MOVES = (
 )
 
 
+@functools.lru_cache(maxsize=8)
+def _neighbours(rows: int, cols: int) -> tuple[tuple[tuple[int, float, float], ...], ...]:
+    """Per flat cell: its in-grid neighbours as (cell, step cost free, step cost blocked),
+    in ``_MOVES`` order (built once per grid shape)."""
+    table = []
+    for r in range(rows):
+        for c in range(cols):
+            out = []
+            for dr, dc, step in _MOVES:
+                nr, nc = r + dr, c + dc
+                if 0 <= nr < rows and 0 <= nc < cols:
+                    out.append((nr * cols + nc, step, step * BLOCKED_COST))
+            table.append(tuple(out))
+    return tuple(table)
+
+
+@functools.lru_cache(maxsize=8)
+def _octile_to(rows: int, cols: int, gr: int, gc: int) -> tuple[float, ...]:
+    """Per flat cell: the octile-distance heuristic to the goal cell (built once per goal)."""
+    out = []
+    for r in range(rows):
+        ar = abs(r - gr)
+        for c in range(cols):
+            ac = abs(c - gc)
+            out.append((ar + ac) + (_SQRT2 - 2.0) * min(ar, ac))
+    return tuple(out)
+
+
 def astar_grid(
     blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int]
 ) -> list[tuple[int, int]]:
@@ -43,12 +72,17 @@ def astar_grid(
     """
     rows, cols = blocked.shape
     n = rows * cols
-    block = blocked.ravel().tolist()
+    # One byte per cell (0 free, 1 blocked): indexing bytes is as fast as a list, and
+    # building it is a copy instead of n Python objects.
+    block = np.ascontiguousarray(blocked, dtype=bool).tobytes()
     s = start[0] * cols + start[1]
     g_idx = goal[0] * cols + goal[1]
-    gr, gc = goal
-    # Flat lists instead of dicts and a set (about 1.5x faster); the heap entries and
-    # the update rule are unchanged, so the pop order and the path are the same.
+    # Flat lists instead of dicts and a set; the neighbours, their step costs and the
+    # heuristic come from tables built once per grid shape / goal with the very same
+    # arithmetic. The heap entries and the update rule are unchanged, so the pop order
+    # and the path are the same.
+    nbrs = _neighbours(rows, cols)
+    hcost = _octile_to(rows, cols, int(goal[0]), int(goal[1]))
     g_cost = [math.inf] * n
     g_cost[s] = 0.0
     parent = [-2] * n  # -2: not reached, -1: the start
@@ -63,21 +97,14 @@ def astar_grid(
         if cur == g_idx:
             break
         closed[cur] = 1
-        r, c = divmod(cur, cols)
-        for dr, dc, step in _MOVES:
-            nr, nc = r + dr, c + dc
-            if nr < 0 or nc < 0 or nr >= rows or nc >= cols:
-                continue
-            nxt = nr * cols + nc
+        for nxt, step, step_blocked in nbrs[cur]:
             if closed[nxt]:
                 continue
-            ng = g + (step * BLOCKED_COST if block[nxt] else step)
+            ng = g + (step_blocked if block[nxt] else step)
             if ng < g_cost[nxt]:
                 g_cost[nxt] = ng
                 parent[nxt] = cur
-                ar, ac = abs(nr - gr), abs(nc - gc)
-                h = (ar + ac) + (_SQRT2 - 2.0) * min(ar, ac)
-                push(heap, (ng + h, ng, nxt))
+                push(heap, (ng + hcost[nxt], ng, nxt))
     if parent[g_idx] == -2:
         return [start]
     path = []
@@ -96,7 +123,8 @@ def lookahead_point(path_xy: np.ndarray, position: np.ndarray, lookahead_m: floa
     remaining = lookahead_m
     for k in range(nearest, len(path_xy) - 1):
         seg = path_xy[k + 1] - path_xy[k]
-        length = float(np.linalg.norm(seg))
+        # np.linalg.norm of a 1-D float vector is sqrt(x.dot(x)): the same number.
+        length = math.sqrt(seg.dot(seg))
         if length >= remaining:
             return path_xy[k] + seg * (remaining / length)
         remaining -= length
@@ -149,9 +177,23 @@ class AStarMethod:
         assert self._static is not None and self._centres is not None
         blocked = self._static.copy()
         infl = self.params.astar.ped_inflation_m
+        res = self.params.astar.resolution_m
+        rows, cols = blocked.shape
         for ped in obs.pedestrians:
-            d2 = (self._centres[..., 0] - ped.x) ** 2 + (self._centres[..., 1] - ped.y) ** 2
-            blocked |= d2 < infl**2
+            # Only the cells around the disc can be in it (a cell centre farther than
+            # infl along x or y is outside): the same test on that window, with a
+            # margin of two cells, gives the same cells as the test on the whole grid.
+            if not (math.isfinite(ped.x) and math.isfinite(ped.y)):
+                window = (slice(None), slice(None))
+            else:
+                c0 = min(max(int(math.floor((ped.x - infl) / res)) - 2, 0), cols)
+                c1 = min(max(int(math.ceil((ped.x + infl) / res)) + 3, 0), cols)
+                r0 = min(max(int(math.floor((ped.y - infl) / res)) - 2, 0), rows)
+                r1 = min(max(int(math.ceil((ped.y + infl) / res)) + 3, 0), rows)
+                window = (slice(r0, r1), slice(c0, c1))
+            centres = self._centres[window]
+            d2 = (centres[..., 0] - ped.x) ** 2 + (centres[..., 1] - ped.y) ** 2
+            blocked[window] |= d2 < infl**2
         return blocked
 
     def plan(self, obs: Observation) -> np.ndarray:

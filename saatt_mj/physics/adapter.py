@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from saatt_mj.types import Command
@@ -44,8 +46,14 @@ class DiffDriveAdapter:
 
     def __call__(self, command: Command) -> np.ndarray:
         """Advance the commanded speed by one control step and return wheel targets."""
-        a = float(command.a) if np.isfinite(command.a) else 0.0
-        w = float(command.omega) if np.isfinite(command.omega) else 0.0
-        self.v_cmd = float(np.clip(self.v_cmd + a * self.dt_s, 0.0, self.v_max_mps))
-        self.omega_cmd = float(np.clip(w, -self.omega_max_radps, self.omega_max_radps))
-        return self.wheel_speeds(self.v_cmd, self.omega_cmd)
+        # Scalar min/max: the same values as np.clip on finite floats, without numpy's
+        # per-call overhead (this runs every control step).
+        a, w = float(command.a), float(command.omega)
+        a = a if math.isfinite(a) else 0.0
+        w = w if math.isfinite(w) else 0.0
+        self.v_cmd = min(max(self.v_cmd + a * self.dt_s, 0.0), self.v_max_mps)
+        self.omega_cmd = min(max(w, -self.omega_max_radps), self.omega_max_radps)
+        half = 0.5 * self.omega_cmd * self.track_m
+        r, top = self.wheel_radius_m, self.max_wheel_speed_radps
+        left, right = (self.v_cmd - half) / r, (self.v_cmd + half) / r
+        return np.array([min(max(left, -top), top), min(max(right, -top), top)])

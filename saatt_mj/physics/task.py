@@ -132,6 +132,7 @@ class SocialNavTask(composer.Task):
         self._bumper_radius_m = 0.0
         self._free_dof_adr = 0
         self._wheelchair_radius_m = float(wheelchair_radius_m)
+        self._tip_cos = math.cos(math.radians(self._options.tip_limit_deg))
         self._motions: list[PedestrianMotion] = []
         self._poses_now = np.zeros((0, 3))  # the motions' (x, y, yaw) now
         self._wc_ctrl_idx = np.zeros(2, dtype=int)
@@ -142,9 +143,19 @@ class SocialNavTask(composer.Task):
         self._bumper_id = -1
         self._ped_geom_ids = np.zeros(0, dtype=int)
         self._wall_geom_ids = np.zeros(0, dtype=int)
+        # Per-step caches (after_compile): plain-int indices and the raw MjData, so the
+        # hooks run on Python ints and MuJoCo's own arrays, not dm_control wrappers.
+        self._data = None
+        self._warning_counts = np.zeros(0, dtype=int)
+        self._ped_index: list[tuple[int, ...]] = []  # qpos x/y/yaw, qvel x/y/yaw, ctrl x/y
+        self._found_idx = np.zeros((0, 0), dtype=int)  # contact "found" samples per sensor
+        self._wall_set: frozenset[int] = frozenset()
         self.step_ped_contact = False
         self.step_wall_contact = False
         self.step_peak_force_n = 0.0
+        # Called with the raw MjData once the control step's inputs are set, just before
+        # its physics runs (the bench records the states there to replay them raw).
+        self.physics_start_hook = None
 
     # ------------------------------------------------------------------ properties
     @property
@@ -238,6 +249,17 @@ class SocialNavTask(composer.Task):
         )
         walls = [self._arena.mjcf_model.find("geom", n) for n in C.ROOM_WALLS]
         self._wall_geom_ids = np.array([int(physics.bind(w).element_id) for w in walls], dtype=int)
+        self._wall_set = frozenset(self._wall_geom_ids.tolist())
+        self._ped_index = [
+            (*map(int, qa), *map(int, va), *map(int, ca))
+            for qa, va, ca in zip(
+                self._ped_qpos_adr, self._ped_qvel_adr, self._ped_ctrl_idx, strict=True
+            )
+        ]
+        self._found_idx = np.array(
+            [start + 4 * np.arange(n) for start, n in self._contact_hist], dtype=int
+        ).reshape(len(self._contact_hist), self._n_sub)
+        self._raw_data(physics)
 
     @staticmethod
     def _history_slot(physics, sensor, dim: int) -> tuple[int, int]:
@@ -256,6 +278,14 @@ class SocialNavTask(composer.Task):
     def _history(self, physics, slot: tuple[int, int], dim: int) -> np.ndarray:
         start, n = slot
         return physics.data.ptr.history[start : start + n * dim].reshape(n, dim)
+
+    def _raw_data(self, physics):
+        """The raw ``mujoco.MjData`` of ``physics`` (cached; refreshed if it was replaced),
+        and the warning counters as a live view (dm_control's own, as its step checks)."""
+        data = physics.data.ptr
+        self._data = data
+        self._warning_counts = np.asarray(physics.data.warning.number)
+        return data
 
     def initialize_episode(self, physics, random_state) -> None:
         opts = self._options
@@ -295,6 +325,7 @@ class SocialNavTask(composer.Task):
             physics.data.qacc_warmstart[:] = 0.0
             physics.data.time = 0.0
             physics.data.ptr.history[:] = 0.0
+        self._raw_data(physics)
         self._control_step = 0
         self._ped_touched[:] = False
         self._on_script[:] = True
@@ -303,14 +334,17 @@ class SocialNavTask(composer.Task):
         self.step_peak_force_n = 0.0
 
     def before_step(self, physics, action, random_state) -> None:
-        physics.data.ctrl[self._wc_ctrl_idx] = action
+        data = self._data
+        data.ctrl[self._wc_ctrl_idx] = action
         self._set_pedestrians(physics)
+        if self.physics_start_hook is not None:
+            self.physics_start_hook(data)
         if self._fused and self._n_sub > 1:
             # Composer runs one substep; run the other n - 1 here in C. Same stepping as
             # dm_control's (legacy) Physics.step: mj_step1 has run on the current state,
             # so finish it with mj_step2, take full steps, end with mj_step1. New MuJoCo
             # warnings are caught by failure_reason() after the control step.
-            model, data = physics.model.ptr, physics.data.ptr
+            model = physics.model.ptr
             mujoco.mj_step2(model, data)
             if self._n_sub > 2:
                 mujoco.mj_step(model, data, self._n_sub - 2)
@@ -322,11 +356,14 @@ class SocialNavTask(composer.Task):
         self.step_wall_contact = False
         self.step_peak_force_n = 0.0
         self._ped_touched[:] = False
-        history = physics.data.ptr.history
+        data = self._data
+        history = data.history
+        # One gather for every sensor's "found" samples; the sensors touched are read below.
+        touched = history[self._found_idx].max(axis=1) > 0.0 if self._contact_hist else ()
         for j, (start, n) in enumerate(self._contact_hist):
-            samples = history[start : start + 4 * n]
-            found = samples[0::4]
-            if found.max() > 0.0:
+            if touched[j]:
+                samples = history[start : start + 4 * n]
+                found = samples[0::4]
                 self._ped_touched[j] = True
                 self.step_ped_contact = True
                 block = samples.reshape(n, 4)
@@ -335,27 +372,35 @@ class SocialNavTask(composer.Task):
                 self.step_peak_force_n = max(self.step_peak_force_n, peak)
         self._scan_wall_contacts(physics)
         if self._pedestrians:
-            target = self._poses_now
-            qpos, snap = physics.data.qpos, self._options.pedestrian_snap_m
-            for j in range(len(self._pedestrians)):
-                ix, iy, _ = self._ped_qpos_adr[j]
-                err = math.hypot(qpos[ix] - target[j, 0], qpos[iy] - target[j, 1])
+            target = self._poses_now.tolist()
+            qpos, snap = data.qpos, self._options.pedestrian_snap_m
+            for j, index in enumerate(self._ped_index):
+                ix, iy = index[0], index[1]
+                err = math.hypot(qpos[ix] - target[j][0], qpos[iy] - target[j][1])
                 self._on_script[j] = (not self._ped_touched[j]) and err < snap
 
     def measured_pedestrian(self, physics, index: int) -> tuple[float, float, float, float]:
         """Physical (x, y, vx, vy) of pedestrian ``index`` (m, m/s)."""
         qa, va = self._ped_qpos_adr[index], self._ped_qvel_adr[index]
-        q, v = physics.data.qpos, physics.data.qvel
+        q, v = self._data.qpos, self._data.qvel
         return float(q[qa[0]]), float(q[qa[1]]), float(v[va[0]]), float(v[va[1]])
 
     def seat_specific_force_mean(self, physics) -> np.ndarray:
         """Seat accelerometer (m/s^2, seat frame) averaged over the last control step."""
-        return self._history(physics, self._accel_hist, 3).mean(axis=0)
+        start, n = self._accel_hist
+        # What .mean(axis=0) computes (numpy's _mean: add.reduce, then divide by the
+        # count), without its Python-level bookkeeping.
+        return np.add.reduce(self._data.history[start : start + n * 3].reshape(n, 3), axis=0) / n
 
     @property
     def on_script(self) -> np.ndarray:
         """Per pedestrian: exactly on its script now (True) or pushed off it (False)."""
         return self._on_script.copy()
+
+    @property
+    def on_script_now(self) -> np.ndarray:
+        """``on_script`` without the copy (read-only use; changes at the next step)."""
+        return self._on_script
 
     def get_reward(self, physics) -> float:
         return 1.0 if self.distance_to_goal(physics) < self._goal_tolerance_m else 0.0
@@ -371,7 +416,7 @@ class SocialNavTask(composer.Task):
 
     # ------------------------------------------------------------------ helpers
     def distance_to_goal(self, physics) -> float:
-        xy = physics.data.site_xpos[self._ref_site_id]
+        xy = self._data.site_xpos[self._ref_site_id]
         return float(math.hypot(xy[0] - self._layout.goal[0], xy[1] - self._layout.goal[1]))
 
     @property
@@ -403,7 +448,8 @@ class SocialNavTask(composer.Task):
         pose0 = self._poses_now
         # Exactly the 2D world's order: each motion reacts to the wheelchair where it
         # is at the start of the step.
-        chair_xy = physics.data.site_xpos[self._ref_site_id, :2].copy()
+        data = self._data
+        chair_xy = data.site_xpos[self._ref_site_id, :2].copy()
         t_s = self._control_step * dt
         body_poses = (
             self._poser.step(dt, self._motions, self._layout.groups)
@@ -413,23 +459,23 @@ class SocialNavTask(composer.Task):
         for motion in self._motions:
             motion.step(t_s, dt, chair_xy)
         pose1 = self._poses_now = self.pedestrian_poses()
-        qpos, qvel, ctrl = physics.data.qpos, physics.data.qvel, physics.data.ctrl
+        qpos, qvel, ctrl = data.qpos, data.qvel, data.ctrl
         return_s = self._options.pedestrian_return_s
         limit = self._options.pedestrian_return_speed_mps
         changed = False
-        for j in range(len(self._pedestrians)):
-            ix, iy, iyaw = self._ped_qpos_adr[j]
-            vx_i, vy_i, vyaw_i = self._ped_qvel_adr[j]
-            cx, cy = self._ped_ctrl_idx[j]
-            x0, y0, yaw0 = pose0[j]
-            vx, vy = (pose1[j, 0] - x0) / dt, (pose1[j, 1] - y0) / dt
-            if self._on_script[j]:
+        # Python floats and ints throughout (the same IEEE operations as on numpy scalars).
+        rows0, rows1 = pose0.tolist(), pose1.tolist()
+        on_script, touched = self._on_script.tolist(), self._ped_touched.tolist()
+        for j, (ix, iy, iyaw, vx_i, vy_i, vyaw_i, cx, cy) in enumerate(self._ped_index):
+            x0, y0, yaw0 = rows0[j]
+            vx, vy = (rows1[j][0] - x0) / dt, (rows1[j][1] - y0) / dt
+            if on_script[j]:
                 qx, qy, qvx, qvy = x0, y0, vx, vy
                 wx, wy = vx, vy
             else:
                 qx, qy, qvx, qvy = qpos[ix], qpos[iy], qvel[vx_i], qvel[vy_i]
                 wx, wy = vx, vy
-                if not self._ped_touched[j]:  # free again: drift back to the path, gently
+                if not touched[j]:  # free again: drift back to the path, gently
                     bx, by = (x0 - qx) / return_s, (y0 - qy) / return_s
                     speed = math.hypot(bx, by)
                     scale = limit / speed if speed > limit else 1.0
@@ -452,19 +498,24 @@ class SocialNavTask(composer.Task):
                 ped.apply(physics, pose, root_xy=False)  # posture; x, y stay with the loop
             changed = True
         if changed:  # position/velocity-dependent quantities must see the new state
-            mujoco.mj_step1(physics.model.ptr, physics.data.ptr)
+            mujoco.mj_step1(physics.model.ptr, data)
 
     def _scan_wall_contacts(self, physics) -> None:
         """Flag a bumper-wall contact at the end of the control step."""
-        data = physics.data.ptr
+        data = self._data
         n = data.ncon
         if n == 0 or not self._wall_geom_ids.size:
             return
-        geoms = data.contact.geom[:n]
-        at_bumper = (geoms[:, 0] == self._bumper_id) | (geoms[:, 1] == self._bumper_id)
-        if at_bumper.any():
-            other = np.where(geoms[:, 0] == self._bumper_id, geoms[:, 1], geoms[:, 0])[at_bumper]
-            self.step_wall_contact = bool(np.isin(other, self._wall_geom_ids).any())
+        # A handful of contacts: plain Python over the (geom1, geom2) pairs.
+        bumper, walls = self._bumper_id, self._wall_set
+        for g0, g1 in data.contact.geom[:n].tolist():
+            if g0 == bumper:
+                if g1 in walls:
+                    self.step_wall_contact = True
+                    return
+            elif g1 == bumper and g0 in walls:
+                self.step_wall_contact = True
+                return
 
     def invalid_state(self, physics) -> str | None:
         """Why the physics state cannot be trusted (NaN, MuJoCo warnings, runaway), or None.
@@ -472,10 +523,10 @@ class SocialNavTask(composer.Task):
         After a MuJoCo warning the state may have been reset by MuJoCo itself, so
         nothing measured in that step is usable.
         """
-        data = physics.data
+        data = self._data
         if not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()):
             return f"physics diverged: non-finite state at t = {data.time:.3f} s"
-        counts = np.asarray(data.warning.number)
+        counts = self._warning_counts
         if counts.any():
             names = [
                 n for n, c in zip(mujoco.mjtWarning.__members__, counts, strict=False) if c > 0
@@ -489,8 +540,8 @@ class SocialNavTask(composer.Task):
 
     def tipped_over(self, physics) -> str | None:
         """A (valid) state in which the chair lies tilted beyond ``tip_limit_deg``, or None."""
-        up_z = float(physics.data.site_xmat[self._ref_site_id, 8])
-        if up_z < math.cos(math.radians(self._options.tip_limit_deg)):
+        up_z = float(self._data.site_xmat[self._ref_site_id, 8])
+        if up_z < self._tip_cos:
             tilt = math.degrees(math.acos(max(-1.0, min(1.0, up_z))))
             return (
                 f"wheelchair tipped over: chassis tilted {tilt:.0f} deg "

@@ -13,6 +13,7 @@ from saatt_mj.pedestrians.facing import observed_pedestrians
 from saatt_mj.physics import constants as C
 from saatt_mj.physics.adapter import DiffDriveAdapter
 from saatt_mj.physics.entities import STATE_SLICES
+from saatt_mj.physics.observation import PlainUpdater
 from saatt_mj.physics.options import PhysicsOptions
 from saatt_mj.physics.scene import build_scene
 from saatt_mj.physics.task import SocialNavTask, layout_structure
@@ -21,6 +22,25 @@ from saatt_mj.seeding import stream_seed32
 from saatt_mj.types import Command, Layout, Observation, WheelchairState, WorldScene
 
 _STATE_KEY = "wheelchair/state"
+_POS, _QUAT, _VEL, _GYRO, _ACCEL = (
+    STATE_SLICES[k]
+    for k in ("chassis_pos", "chassis_quat", "chassis_vel", "seat_gyro", "seat_accel")
+)
+
+
+class _Environment(composer.Environment):
+    """composer's environment with :class:`PlainUpdater` (same observations, less Python)."""
+
+    def _make_observation_updater(self):
+        pad_with_initial_value = (
+            self._delayed_observation_padding == composer.ObservationPadding.INITIAL_VALUE
+        )
+        return PlainUpdater(
+            self._task.observables,
+            self._task.physics_steps_per_control_step,
+            self._strip_singleton_obs_buffer_dim,
+            pad_with_initial_value,
+        )
 
 
 def make_environment(
@@ -36,7 +56,7 @@ def make_environment(
     ``goal_tolerance_m``, ``terminate_at_goal``).
     """
     task = SocialNavTask(layout, options, **task_kwargs)
-    return composer.Environment(
+    return _Environment(
         task,
         time_limit=time_limit_s,
         random_state=seed,
@@ -74,6 +94,7 @@ class MujocoWorld:
         self._scenes: dict[tuple, tuple[WorldScene, np.ndarray]] = {}
         self._scene_ids = np.zeros(0, int)
         self._scene_data = None
+        self._gravity = np.zeros(3)
         self._reset_accumulators()
 
     # ------------------------------------------------------------------ access
@@ -115,6 +136,7 @@ class MujocoWorld:
             self._last_obs = obs
             return obs
         self._adapter.reset()
+        self._gravity = np.array(env.physics.model.ptr.opt.gravity, dtype=float)
         invalid = self.task.invalid_state(env.physics)
         if invalid:  # recorded; the first step raises it, the trajectory stays clean
             self._fail(f"at reset: {invalid}")
@@ -133,20 +155,22 @@ class MujocoWorld:
         if self._failure:
             raise SimulationError(self._failure)
         wheels = self._adapter(command)
+        env = self._env
         try:
-            timestep = self._env.step(wheels)
+            timestep = env.step(wheels)
         except Exception as exc:  # noqa: BLE001 - PhysicsError, mujoco.FatalError, ...
             self._fail(f"physics step {self._step + 1} failed: {type(exc).__name__}: {exc}")
             raise SimulationError(self._failure) from exc
         self._step += 1
-        physics = self._env.physics
-        invalid = self.task.invalid_state(physics)
+        physics = env.physics
+        task = env.task
+        invalid = task.invalid_state(physics)
         if invalid:  # nothing measured in this step is usable: do not return it
             self._fail(invalid)
             raise SimulationError(invalid)
         obs = self._observe(timestep.observation)
         self._record_step(obs)
-        tipped = self.task.tipped_over(physics)
+        tipped = task.tipped_over(physics)
         if tipped:  # a valid last observation; the episode ends here
             self._fail(tipped)
         self._last_obs = obs
@@ -270,34 +294,39 @@ class MujocoWorld:
     def _observe(self, observation: dict[str, np.ndarray]) -> Observation:
         layout = self._layout
         state = np.asarray(observation[_STATE_KEY], dtype=float)
-        pos = state[STATE_SLICES["chassis_pos"]]
-        quat = state[STATE_SLICES["chassis_quat"]]
-        vel = state[STATE_SLICES["chassis_vel"]]
-        gyro = state[STATE_SLICES["seat_gyro"]]
-        accel = state[STATE_SLICES["seat_accel"]]
+        values = state.tolist()  # Python floats: the same numbers, cheaper to pick apart
+        pos = values[_POS]
+        quat = values[_QUAT]
+        vel = values[_VEL]
+        gyro = values[_GYRO]
         # The seat IMU samples every physics step; its mean over the control step (a
         # 10 Hz anti-aliased reading) is rotated to the world frame (seat frame =
         # chassis frame, rigidly mounted) and gravity removed. At reset: the reading.
-        physics = self._env.physics
-        gravity = np.asarray(physics.model.opt.gravity, dtype=float)
-        specific = self._env.task.seat_specific_force_mean(physics) if self._step > 0 else accel
+        env = self._env
+        task, physics = env.task, env.physics
+        gravity = self._gravity
+        specific = task.seat_specific_force_mean(physics) if self._step > 0 else state[_ACCEL]
         self._seat_acc.append(quat_matrix(quat) @ specific + gravity)
         t_s = self._step * self.params.env.dt_s
-        task, physics = self._env.task, self._env.physics
         # On the script: exactly the 2D world's pedestrian; pushed off it: the measured body.
-        pushed = {
-            j: task.measured_pedestrian(physics, j) for j, on in enumerate(task.on_script) if not on
-        }
+        on_script = task.on_script_now
+        pushed = (
+            {}
+            if on_script.all()
+            else {
+                j: task.measured_pedestrian(physics, j) for j, on in enumerate(on_script) if not on
+            }
+        )
         peds = observed_pedestrians(task.motions, layout.groups, pushed)
         return Observation(
             step=self._step,
             t_s=t_s,
             wheelchair=WheelchairState(
-                x=float(pos[0]),
-                y=float(pos[1]),
+                x=pos[0],
+                y=pos[1],
                 theta=quat_yaw(quat),
-                v=float(vel[0]),
-                omega=float(gyro[2]),
+                v=vel[0],
+                omega=gyro[2],
             ),
             pedestrians=tuple(peds),
             goal=layout.goal,
