@@ -5,7 +5,8 @@ Sections (``--only`` picks some; all run by default) and their fields:
   world2d        world2d_episode_rtf: simulated s per wall s, A* in scenario C (median)
   saatt          saatt_step_ms: one SAATT control step, heuristic source, rollouts included
   physics        mujoco_raw_steps_per_s, mujoco_task_steps_per_s, mujoco_overhead_ratio,
-                 mujoco_episode_rtf (saatt_mj/benches/physics.py)
+                 mujoco_world_step_ratio(_B, _C), mujoco_episode_rtf; _rest_start: raw
+                 stepping from rest, the earlier definition (saatt_mj/benches/physics.py)
   llm            llm_call_p50_s, llm_call_p95_s, llm_tokens_per_s, llm_budget_ratio
   llm_speed      llm_forward_ms (one decode step of 1 row, warm; _hf: the model's own
                  forward, interleaved), llm_call_p95_s_12ped (D_crowd, 12 pedestrians)
