@@ -8,8 +8,9 @@ Fields (bench sections ``llm_speed`` and ``llm_contention``):
   interleaved in the same loop so both see the same machine load:
   ``llm_forward_ms_hf`` (the model's own ``transformers`` forward) and the CPU time of
   each (``*_cpu_ms``, less sensitive to other processes).
-* ``llm_call_p95_s_12ped``: p95 latency of full calls (k = 8, temperature 0.7) on
-  scenario D_crowd scenes with 12 visible pedestrians.
+* ``llm_call_p95_s_12ped``: p95 latency of full calls (k = 8, temperature 0.7) of the
+  trained adapter (the suites' model) on scenario D_crowd scenes with 12 visible
+  pedestrians; ``..._12ped_base``: the same for the few-shot base model.
 * ``llm_contention_ratio``: p95 latency of full calls on the B/C bench scenes while one
   CPU-bound process (started and stopped here) competes for the cores, over the p95
   without it, measured in alternating blocks. ``llm_contention_ratio_adaptive``: the
@@ -124,11 +125,12 @@ def _calls(src: Any, scenes: list[Any], seed0: int) -> list[dict[str, Any]]:
     return out
 
 
-def crowd_p95(n: int = 4) -> dict[str, Any]:
-    """Full calls on 12-pedestrian crowd scenes."""
+def crowd_p95(n: int = 4, llm: str = "trained", suffix: str = "") -> dict[str, Any]:
+    """Full calls of model ``llm`` (the suites' trained adapter by default) on
+    12-pedestrian crowd scenes; field names end in ``_12ped`` + ``suffix``."""
     from saatt_mj.hypotheses.llm import LLMSource
 
-    src = LLMSource()
+    src = LLMSource(llm_path=llm)
     scenes = crowd_scenes(n)
     if not scenes:
         raise RuntimeError("no D_crowd layout with 12 visible pedestrians in seeds 0-399")
@@ -136,7 +138,7 @@ def crowd_p95(n: int = 4) -> dict[str, Any]:
     load0 = os.getloadavg()[0]
     recs = _calls(src, scenes, 2000)
     lat = np.array([r["latency_s"] for r in recs])
-    return {
+    figures = {
         "llm_call_p95_s_12ped": round(float(np.percentile(lat, 95)), 3),
         "llm_call_p50_s_12ped": round(float(np.percentile(lat, 50)), 3),
         "llm_forward_passes_mean_12ped": float(np.mean([r["forward_calls"] for r in recs])),
@@ -144,11 +146,12 @@ def crowd_p95(n: int = 4) -> dict[str, Any]:
         "llm_calls_12ped": len(recs),
         "llm_12ped_load_average_1min": [load0, os.getloadavg()[0]],
     }
+    return {k + suffix: v for k, v in figures.items()}
 
 
 def measure_speed() -> dict[str, Any]:
     """The ``llm_speed`` section: forward step and crowd calls."""
-    return {**forward_ms(), **crowd_p95()}
+    return {**forward_ms(), **crowd_p95(), **crowd_p95(llm="base", suffix="_base")}
 
 
 def contention_ratio(
