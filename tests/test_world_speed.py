@@ -17,22 +17,10 @@ import math
 import numpy as np
 import pytest
 
-from saatt_mj.nav.astar import BLOCKED_COST, AStarMethod, astar_grid
+from saatt_mj.nav.astar import _MOVES, _SQRT2, BLOCKED_COST, AStarMethod, astar_grid
 from saatt_mj.params import Params
 from saatt_mj.physics.adapter import DiffDriveAdapter
 from saatt_mj.types import Command, Layout, Observation, PedestrianState, WheelchairState
-
-_SQRT2 = math.sqrt(2.0)
-_MOVES = (
-    (-1, 0, 1.0),
-    (1, 0, 1.0),
-    (0, -1, 1.0),
-    (0, 1, 1.0),
-    (-1, -1, _SQRT2),
-    (-1, 1, _SQRT2),
-    (1, -1, _SQRT2),
-    (1, 1, _SQRT2),
-)
 
 
 def plain_astar(blocked, start, goal):

@@ -301,7 +301,8 @@ def pair_relation(a: PedestrianState, b: PedestrianState, motion_a: str, motion_
     return ""
 
 
-def _components(ids: list[int], links: list[tuple[int, int]]) -> tuple[tuple[int, ...], ...]:
+def connected_groups(ids: list[int], links: list[tuple[int, int]]) -> tuple[tuple[int, ...], ...]:
+    """The connected components (>= 2 ids, each sorted, sorted) of ``ids`` under ``links``."""
     parent = {i: i for i in ids}
 
     def find(i: int) -> int:
@@ -362,5 +363,5 @@ def scene_cues(scene: Scene) -> SceneCues:
             rel = pair_relation(a, b, out[a.id].motion, out[b.id].motion)
             pairs.append(PairCue(a.id, b.id, d, rel))
     links = [(p.a, p.b) for p in pairs if p.relation in GROUP_RELATIONS]
-    clusters = _components([p.id for p in peds], links)
+    clusters = connected_groups([p.id for p in peds], links)
     return SceneCues(out, tuple(pairs), clusters)

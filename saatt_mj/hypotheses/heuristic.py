@@ -20,6 +20,7 @@ import math
 import numpy as np
 
 from saatt_mj.hypotheses.base import GenerationResult, Scene
+from saatt_mj.hypotheses.cues import connected_groups
 from saatt_mj.params import Params, PlannerParams
 from saatt_mj.types import INTENTS, Hypothesis, Observation
 
@@ -48,22 +49,13 @@ def still_groups(
     """Connected groups (>= 2) of still pedestrians closer than ``group_distance_m``
     (the fixed-distance reading used before issue 13; kept for comparison)."""
     still = [p for p in obs.pedestrians if p.speed < still_speed_mps]
-    parent = {p.id: p.id for p in still}
-
-    def find(i: int) -> int:
-        while parent[i] != i:
-            i = parent[i]
-        return i
-
-    for a in range(len(still)):
-        for b in range(a + 1, len(still)):
-            pa, pb = still[a], still[b]
-            if math.hypot(pa.x - pb.x, pa.y - pb.y) < group_distance_m:
-                parent[find(pa.id)] = find(pb.id)
-    comps: dict[int, list[int]] = {}
-    for p in still:
-        comps.setdefault(find(p.id), []).append(p.id)
-    return sorted(sorted(c) for c in comps.values() if len(c) >= 2)
+    links = [
+        (pa.id, pb.id)
+        for a, pa in enumerate(still)
+        for pb in still[a + 1 :]
+        if math.hypot(pa.x - pb.x, pa.y - pb.y) < group_distance_m
+    ]
+    return [list(c) for c in connected_groups([p.id for p in still], links)]
 
 
 def _faces(yaw: float, frm: tuple[float, float], to: tuple[float, float], cos_limit: float) -> bool:
@@ -81,13 +73,7 @@ def facing_groups(obs: Observation, planner: PlannerParams) -> list[list[int]]:
     cos_limit = math.cos(math.radians(planner.group_facing_deg))
     where = {p.id: (p.x, p.y) for p in still}
     yaw = {p.id: p.yaw for p in still}
-    parent = {p.id: p.id for p in still}
-
-    def find(i: int) -> int:
-        while parent[i] != i:
-            i = parent[i]
-        return i
-
+    links = []
     for a in range(len(still)):
         for b in range(a + 1, len(still)):
             i, j = still[a].id, still[b].id
@@ -96,13 +82,10 @@ def facing_groups(obs: Observation, planner: PlannerParams) -> list[list[int]]:
             if _faces(yaw[i], where[i], where[j], cos_limit) and _faces(
                 yaw[j], where[j], where[i], cos_limit
             ):
-                parent[find(i)] = find(j)
-    comps: dict[int, list[int]] = {}
-    for p in still:
-        comps.setdefault(find(p.id), []).append(p.id)
+                links.append((i, j))
     out = []
-    for members in comps.values():
-        members = sorted(members)
+    for component in connected_groups([p.id for p in still], links):
+        members = list(component)
         while len(members) >= 2:
             cx = sum(where[i][0] for i in members) / len(members)
             cy = sum(where[i][1] for i in members) / len(members)
