@@ -111,8 +111,8 @@ class SAATTMethod:
     def _reset_state(self) -> None:
         self._t_last = -math.inf
         self._hypotheses: list[Hypothesis] = []
-        self._history: deque[Observation] = deque(maxlen=HISTORY_STEPS + 1)
-        memory_steps = int(round(MEMORY_S / self.params.env.dt_s))
+        # the source's history (HISTORY_STEPS) is the tail of this longer memory
+        memory_steps = max(HISTORY_STEPS, int(round(MEMORY_S / self.params.env.dt_s)))
         self._memory: deque[Observation] = deque(maxlen=memory_steps + 1)
         self._calls = 0
         self.llm_fallbacks = 0
@@ -138,7 +138,7 @@ class SAATTMethod:
             return {"source": "none", "note": "no pedestrians visible, source not called"}
         scene = Scene(
             obs=obs,
-            history=tuple(self._history),
+            history=tuple(self._memory)[-(HISTORY_STEPS + 1) :],
             seed=self._seed,
             call_index=self._calls,
             dt_s=self.params.env.dt_s,
@@ -163,7 +163,6 @@ class SAATTMethod:
 
     def act(self, obs: Observation) -> tuple[Command, Decision]:
         params = self.params
-        self._history.append(obs)
         self._memory.append(obs)
         wc = obs.wheelchair
         known = [
