@@ -170,3 +170,51 @@ def test_cache_hits_only_with_the_same_numerics(tokenizer, tmp_path):
     finally:
         torch.set_num_threads(n)
         engine._DECODERS.pop(model, None)
+
+
+_ONE_CALL = """
+import json, sys
+import numpy as np, torch
+sys.path.insert(0, sys.argv[1])
+import test_llm_runner as t
+from saatt_mj.hypotheses.base import Scene
+from saatt_mj.hypotheses.llm import LLMSource, loader
+from saatt_mj.hypotheses.llm.loader import Backend
+from saatt_mj.types import Observation, PedestrianState, WheelchairState
+tok = loader.load_tokenizer(None)
+peds = tuple(PedestrianState(i, 2.0 + i, 5.0 + 0.3 * i, 0.4, -0.2) for i in range(3))
+obs = Observation(step=20, t_s=2.0, wheelchair=WheelchairState(4.7, 1.3, 1.4, 0.5, 0.0),
+                  pedestrians=peds, goal=(5.6, 8.5), room_width_m=10.0, room_height_m=10.0)
+backend = Backend(model=t._tiny_llama(len(tok), torch.float32, seed=3), tokenizer=tok,
+                  model_id="tiny3", source="test")
+src = LLMSource(backend=backend, max_rationale_tokens=12)
+rec = src.generate(Scene(obs=obs, history=(obs,), seed=0, call_index=0), 8, 1.5,
+                   np.random.default_rng(5)).record
+print(json.dumps(rec["raw"]))
+"""
+
+
+def test_a_call_gives_the_same_answers_under_any_string_hash_seed(tokenizer):
+    """Worker processes hash strings with different seeds; the samples may not follow.
+
+    The schema enforcer walks sets of characters, so the order of its allowed-token
+    lists changed with ``PYTHONHASHSEED``, and the draws are made over that order.
+    """
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    outs = set()
+    for hash_seed in ("1", "2", "3", "4"):
+        env = {**os.environ, "PYTHONHASHSEED": hash_seed, "OMP_NUM_THREADS": "1"}
+        done = subprocess.run(
+            [sys.executable, "-c", _ONE_CALL, str(Path(__file__).parent)],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert done.returncode == 0, done.stderr[-2000:]
+        outs.add(done.stdout.strip().splitlines()[-1])
+    assert len(outs) == 1, outs

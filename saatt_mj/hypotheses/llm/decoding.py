@@ -208,7 +208,9 @@ class _Call:
             key = ("list", id(token_list))
         hit = self.memo.get(key)
         if hit is None:
-            ids = torch.tensor(token_list.allowed_tokens, dtype=torch.long)
+            # ascending: the enforcer walks sets of characters, so its list order follows
+            # the process's string-hash seed, and inverse-CDF draws follow the order
+            ids = torch.tensor(sorted(token_list.allowed_tokens), dtype=torch.long)
             hit = self.memo[key] = ids[~self.info.is_eos[ids]]
         return hit
 

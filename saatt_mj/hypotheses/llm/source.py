@@ -33,6 +33,9 @@ from saatt_mj.types import Hypothesis
 __all__ = ["LLMSource", "model_key", "hypothesis_from_dict"]
 
 SCHEMA_VERSION = "saatt-llm-schema-v2"
+# how draws are made over the allowed tokens; v2: in ascending token order (v1 took the
+# schema enforcer's order, which changed with PYTHONHASHSEED), so v1 replays are misses
+DRAW_VERSION = "draws-v2"
 DEFAULT_MAX_RATIONALE_TOKENS = 16
 TRAINED_MAX_RATIONALE_TOKENS = 24  # the trained rationales: one sentence of at most 16 words
 
@@ -235,6 +238,7 @@ class LLMSource:
                 **settings.key(),
                 "dtype": self.dtype,
                 "schema": SCHEMA_VERSION,
+                "draws": DRAW_VERSION,
                 **({"adaptive_threads": True} if self.adaptive_threads else {}),
                 "numerics": numerics_key(),
             },
