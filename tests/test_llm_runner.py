@@ -45,13 +45,15 @@ def _tiny_llama(vocab: int, dtype=torch.float32, seed: int = 0):
 
 
 def _random_session(a, b, rng: np.random.Generator, vocab: int, steps: int = 10) -> int:
-    """Drive two runners through the same engine-like sequence; count differing logits."""
-    differing = 0
+    """Drive two runners through the same engine-like sequence; (forwards whose logits
+    differ, largest logit difference)."""
+    differing, largest = 0, 0.0
     ca, cb = a.new_cache(), b.new_cache(8)  # a tiny capacity: the static cache must grow
     prefix = rng.integers(1, vocab, size=int(rng.integers(5, 40))).tolist()
     la, ma = a.forward([prefix], [0], None, ca)
     lb, mb = b.forward([prefix], [0], None, cb)
     differing += not torch.equal(la[0], lb[0])
+    largest = max(largest, float((la[0] - lb[0]).abs().max()))
     pos = [len(prefix)]
     for step in range(steps):
         rows = ma.shape[0]
@@ -69,23 +71,30 @@ def _random_session(a, b, rng: np.random.Generator, vocab: int, steps: int = 10)
         la, ma = a.forward(chunks, pos, ma, ca, n_out)
         lb, mb = b.forward(chunks, pos, mb, cb, n_out)
         differing += not all(torch.equal(x, y) for x, y in zip(la, lb, strict=True))
+        largest = max(largest, *(float((x - y).abs().max()) for x, y in zip(la, lb, strict=True)))
         if rng.random() < 0.4:  # a rejected draft column is masked out afterwards
             r = int(rng.integers(0, ma.shape[0]))
             ma[r, -1] = 0
             mb[r, -1] = 0
         pos = [p + len(c) for p, c in zip(pos, chunks, strict=True)]
-    return differing
+    return differing, largest
 
 
 @pytest.mark.parametrize("dtype", ["float32", "bfloat16"])
-def test_lean_llama_runner_is_bit_identical_to_the_model(dtype):
+def test_lean_llama_runner_gives_the_models_logits(dtype):
+    """Bit for bit in bf16 (the engine's dtype). In float32 the one place the lean runner
+    calls another SDPA kernel (one-token queries with nothing masked: packed GQA, not
+    ``enable_gqa``) may round the last bit differently."""
     vocab = 300
     model = _tiny_llama(vocab, getattr(torch, dtype))
     hf, lean = HFRunner(model, None), LlamaRunner(model, None)
     rng = np.random.default_rng(3)
     with torch.inference_mode():
-        differing = sum(_random_session(hf, lean, rng, vocab) for _ in range(4))
-    assert differing == 0
+        results = [_random_session(hf, lean, rng, vocab) for _ in range(4)]
+    if dtype == "bfloat16":
+        assert sum(d for d, _ in results) == 0
+    else:
+        assert max(x for _, x in results) <= 1e-6
 
 
 def test_lean_runner_is_checked_before_use():

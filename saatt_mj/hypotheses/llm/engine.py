@@ -57,11 +57,18 @@ def numerics_key() -> dict[str, Any]:
     """What besides model, prompt, settings and seed changes the output bits (cache key).
 
     A prefill's matrix products are blocked by thread count (bf16 results differ between
-    1 and 2 threads), and kernels change between torch versions.
+    1 and 2 threads), kernels change between torch versions, and the lean runner's choice
+    of attention kernels (``runner.RUNNER_VERSION``) changes the last bits.
     """
     import torch
 
-    return {"torch": torch.__version__, "threads": torch.get_num_threads()}
+    from saatt_mj.hypotheses.llm.runner import RUNNER_VERSION
+
+    return {
+        "torch": torch.__version__,
+        "threads": torch.get_num_threads(),
+        "runner": RUNNER_VERSION,
+    }
 
 
 def _chat_ids(

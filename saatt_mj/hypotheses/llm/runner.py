@@ -28,6 +28,10 @@ import torch.nn.functional as F
 log = logging.getLogger(__name__)
 
 
+# the lean runner's kernels; 2: one-token queries always take the packed-GQA SDPA call
+RUNNER_VERSION = 2
+
+
 def _forward_kwarg_name(model: Any) -> str:
     params = inspect.signature(model.forward).parameters
     return "cache" if "cache" in params else "past_key_values"
@@ -177,8 +181,11 @@ class LlamaRunner:
 
     Op for op what ``transformers`` (5.x) computes for ``LlamaForCausalLM`` with SDPA
     attention, including which SDPA call it makes: no mask when nothing is masked and
-    the query is one token or the whole sequence, a packed-GQA call for one-token
-    queries under a mask, repeated key/value heads otherwise.
+    the query is the whole sequence, a packed-GQA call for one-token queries (the
+    model's own forward makes it under a mask only; unmasked, it calls SDPA with
+    ``enable_gqa``, whose bf16 CPU kernel is 6-9x slower for 1-8 rows: 0.29 against 0.04
+    ms per layer for one row, 2.6 against 0.31 ms for eight, 400 keys, one thread; the two
+    agree to the last bf16 bit in nearly every case), repeated key/value heads otherwise.
     """
 
     name = "llama"
@@ -293,13 +300,13 @@ class LlamaRunner:
             kbuf[:, :, past:kv_len] = ks
             vbuf[:, :, past:kv_len] = vs
             keys, values = kbuf[:, :, :kv_len], vbuf[:, :, :kv_len]
-            if g > 1 and mask is None:
-                out = F.scaled_dot_product_attention(
-                    qs, keys, values, scale=self.scaling, is_causal=q > 1, enable_gqa=True
-                )
-            elif g > 1 and q == 1:
+            if g > 1 and q == 1:
                 out = F.scaled_dot_product_attention(
                     qs.reshape(b, n_kv, g, hd), keys, values, attn_mask=mask, scale=self.scaling
+                )
+            elif g > 1 and mask is None:
+                out = F.scaled_dot_product_attention(
+                    qs, keys, values, scale=self.scaling, is_causal=True, enable_gqa=True
                 )
             else:
                 if g > 1:
