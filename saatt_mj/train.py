@@ -136,10 +136,14 @@ def main(argv: list[str] | None = None) -> int:
 
     model, tok, base_dir = lora.load_base()
     pad = tok.pad_token_id if tok.pad_token_id is not None else 0
-    enc_train = [lora.encode_sample(tok, s.messages(), s.answer, s.listed) for s in chosen]
+    enc_train = [
+        lora.encode_sample(tok, s.messages(), s.answer, s.listed, s.partners) for s in chosen
+    ]
     # the held-out loss (before, at checkpoints, after) on a fixed, seeded subset
     held_loss_set = random.Random(a.seed).sample(heldout, min(HELDOUT_LOSS_SAMPLES, len(heldout)))
-    enc_held = [lora.encode_sample(tok, s.messages(), s.answer, s.listed) for s in held_loss_set]
+    enc_held = [
+        lora.encode_sample(tok, s.messages(), s.answer, s.listed, s.partners) for s in held_loss_set
+    ]
     model = lora.lora_model(model, cfg)
     base_loss = lora.evaluate_loss(model, enc_held, pad)
     print(f"held-out free-token loss before training: {base_loss:.4f}", flush=True)

@@ -204,41 +204,17 @@ def test_not_a_group_is_refuted_only_by_links_between_the_people_named():
 
 def test_the_training_targets_rationales_are_faithful_to_their_scenes():
     """The checker and the training-target composer read the same cues: every composed
-    rationale of a few training episodes passes, except the one form the two disagree on
-    by design (a face-to-face pair that is not a true group: "not a group" is not what
-    the observation shows)."""
-    import numpy as np
+    rationale of a few training episodes (both drivers) passes, except the one form the
+    two disagree on by design (a face-to-face pair that is not a true group: "not a
+    group" is not what the observation shows)."""
+    import json
 
-    from saatt_mj.hypotheses.cues import scene_cues
-    from saatt_mj.hypotheses.llm.prompt import trained_scene_text
-    from saatt_mj.nav.saatt import SAATTMethod
-    from saatt_mj.params import Params
     from saatt_mj.training import dataset
-    from saatt_mj.training.labels import compose_rationale, group_links, intent_label
-    from saatt_mj.world2d import World2D
 
-    params = Params()
     checked = 0
     for seed in (100, 101, 102, 103, 104, 105, 12):
-        layout = dataset.sample_layout(seed)
-        world, source = World2D(params.env), dataset._RecordingOracle()
-        method = SAATTMethod(params, source)
-        method.reset(layout, np.random.default_rng(seed))
-        obs = world.reset(layout)
-        reacting = {p.id: [False] for p in layout.pedestrians}
-        for _ in range(200):
-            obs = world.step(method.act(obs)[0])
-            for m in world.pedestrians:
-                reacting[m.script.id].append(bool(m.reacting))
-        truth = {p.id: p.behaviour for p in layout.pedestrians}
-        for scene in source.scenes:
-            cues = scene_cues(scene)
-            listed = trained_scene_text(scene)[2]
-            intents = {
-                i: intent_label(truth[i], reacting[i], scene.obs.step, DT, cues.peds[i].reaction)
-                for i in listed
-            }
-            text = compose_rationale(cues, listed, intents, group_links(layout, listed)[1])
+        for scene, sample in dataset.episode_scenes(seed):
+            text = json.loads(sample.answer)["rationale"]
             verdict = check_rationale(text, scene)
             checked += 1
             if "face to face, not a group" in text:

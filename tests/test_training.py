@@ -80,8 +80,10 @@ def test_intent_label_reveals_a_reaction_nearby_in_time_or_seen_in_the_scene():
     assert intent_label("rush", reacting, 80, 0.1, "sped up") == "rush"
     assert intent_label("rush", reacting, 80, 0.1, "gave way") == "constant_velocity"
     assert intent_label("yield", reacting, 120, 0.1, "gave way") == "yield"
-    # the cue must come from a reaction within the memory (10 s), not before it
-    assert intent_label("yield", reacting, 170, 0.1, "gave way") == "constant_velocity"
+    assert intent_label("yield", reacting, 220, 0.1, "gave way") == "yield"  # 16 s after
+    # the cue must come from a reaction within the memory (20 s), not before it
+    reacting += [False] * 100
+    assert intent_label("yield", reacting, 270, 0.1, "gave way") == "constant_velocity"
 
 
 @pytest.fixture(scope="module")
@@ -173,15 +175,22 @@ def test_trained_prompt_grows_with_the_people_that_matter_not_with_all_pairs():
 def test_targets_tokenise_as_the_engine_feeds_them(tokenizer, samples):
     from saatt_mj.training.lora import encode_sample
 
-    s = next(x for x in samples if len(x.listed) >= 2)
-    enc = encode_sample(tokenizer, s.messages(), s.answer, s.listed)
-    text = tokenizer.decode(enc.ids)
-    assert text.endswith(s.answer[: -len('"}')])
-    free = [tokenizer.decode([t]) for t, m in zip(enc.ids, enc.loss_mask, strict=True) if m]
-    rationale = json.loads(s.answer)["rationale"]
-    assert "".join(free).endswith(rationale)
-    # one or two free tokens per intent and group link, the rest is forced
-    assert len(free) - len(tokenizer.encode(rationale)) <= 4 * len(s.listed)
+    def lonely(x):
+        return sum(not x.partners[i] for i in x.listed)
+
+    for s in (
+        next(x for x in samples if len(x.listed) >= 2 and lonely(x) == 0),
+        next(x for x in samples if len(x.listed) >= 2 and lonely(x) > 0),
+    ):
+        enc = encode_sample(tokenizer, s.messages(), s.answer, s.listed, s.partners)
+        text = tokenizer.decode(enc.ids)
+        assert text.endswith(s.answer[: -len('"}')])
+        free = [tokenizer.decode([t]) for t, m in zip(enc.ids, enc.loss_mask, strict=True) if m]
+        rationale = json.loads(s.answer)["rationale"]
+        assert "".join(free).endswith(rationale)
+        # one free token per intent, one per group link that has a choice; the rest
+        # (a link of someone without a listed pair: "none") is forced
+        assert len(free) - len(tokenizer.encode(rationale)) == 2 * len(s.listed) - lonely(s)
 
 
 def test_adapter_names_and_errors(tmp_path):
@@ -218,14 +227,14 @@ def test_target_rationales_pass_the_rationale_checker():
     assert n > 50
 
 
-def _walker_scene(speeds):
+def _walker_scene(speeds, y=3.0):
     """A pedestrian walking toward -x at the given speeds (one per 0.1 s step), 2 m in
-    front of the wheelchair W, which it faces."""
+    front of the wheelchair W (at y = 3, driving +x), which it faces."""
     from saatt_mj.types import Observation, PedestrianState, WheelchairState
 
     obs = []
     for k, v in enumerate(speeds):
-        ped = PedestrianState(0, 7.0, 3.0, -v, 0.0, 0.3, math.pi)
+        ped = PedestrianState(0, 7.0, y, -v, 0.0, 0.3, math.pi)
         wc = WheelchairState(5.0, 3.0, 0.0, 0.0)
         obs.append(Observation(k, k * 0.1, wc, (ped,), (9.0, 3.0), 10.0, 10.0))
     return Scene(obs=obs[-1], history=tuple(obs[-31:]), dt_s=0.1, memory=tuple(obs))
@@ -248,3 +257,86 @@ def test_reaction_cue_reads_giving_way_and_speeding_up_but_not_a_restart_or_a_di
     assert reaction_cues(_walker_scene(restart)) == {}
     dip = steady + [0.55] * 10 + [0.8] * 10
     assert reaction_cues(_walker_scene(dip)) == {}
+    # the first reaction counts: a yielder picking up again after giving way walks on
+    stop = [0.8 * 0.7**k for k in range(10)] + [0.0] * 20
+    resume = [0.35] * 20 + [0.35 * (1.8 - 0.8 * 0.7**k) for k in range(10)]
+    assert reaction_cues(_walker_scene([0.35] * 20 + resume)) == {0: "sped up"}
+    assert reaction_cues(_walker_scene(steady + stop + resume)) == {0: "gave way"}
+    # stopping near W but off its course (2.5 m beside W's path) is no reaction
+    assert reaction_cues(_walker_scene(steady + stop, y=5.5)) == {}
+
+
+def _two_people_scene(walk_first: bool):
+    """P0 at (3, 5) and P1 at (5, 5), standing face to face for the last 3 s; with
+    ``walk_first``, they walked toward each other (1 m/s) for the 5 s before that."""
+    obs = []
+    for k in range(80):
+        t = k * 0.1
+        moving = walk_first and k < 50
+        v = 1.0 if moving else 0.0
+        dx = (50 - k) * 0.1 if moving else 0.0
+        p0 = PedestrianState(0, 3.0 - dx, 5.0, v, 0.0, 0.3, 0.0)
+        p1 = PedestrianState(1, 5.0 + dx, 5.0, -v, 0.0, 0.3, math.pi)
+        wc = WheelchairState(4.0, 1.0, math.pi / 2, 0.5)
+        obs.append(Observation(k, t, wc, (p0, p1), (4.0, 9.0), 10.0, 10.0))
+    return Scene(obs=obs[-1], history=tuple(obs[-31:]), dt_s=0.1, memory=tuple(obs))
+
+
+def test_face_to_face_needs_people_who_stood_throughout_the_memory():
+    settled = scene_cues(_two_people_scene(walk_first=False))
+    assert settled.pair(0, 1).relation == "face to face"
+    assert settled.clusters == ((0, 1),)
+    # two walkers who stopped facing each other (to let W pass, say) are not a circle
+    stopped = scene_cues(_two_people_scene(walk_first=True))
+    assert stopped.peds[0].motion == "still" and not stopped.peds[0].settled
+    assert stopped.pair(0, 1).relation == ""
+    assert stopped.clusters == ()
+
+
+def test_with_may_name_only_a_partner_of_a_listed_pair():
+    from saatt_mj.hypotheses.llm.schema import answer_schema
+    from saatt_mj.training.labels import group_links
+    from saatt_mj.training.lora import _segments
+
+    partners = {0: (1,), 1: (0, 2), 2: (1,), 3: ()}
+    schema = answer_schema([0, 1, 2, 3], None, partners)
+    withs = {
+        k: v["properties"]["with"]["enum"] for k, v in schema["properties"].items() if k[0] == "P"
+    }
+    assert withs == {
+        "P0": ["none", "P1"],
+        "P1": ["none", "P0", "P2"],
+        "P2": ["none", "P1"],
+        "P3": ["none"],
+    }
+    assert answer_schema([0, 1, 2, 3])["properties"]["P3"]["properties"]["with"]["enum"] == [
+        "none",
+        "P0",
+        "P1",
+        "P2",
+    ]
+    # a true group {0, 1, 2} seen as the listed pairs 0-1 and 1-2 (0-2 is not listed)
+    layout = sample_layout(TRAIN_SEED_BASE)
+    layout = type(layout)(**{**layout.__dict__, "groups": ((0, 1, 2), (3, 4))})
+    links, groups = group_links(layout, [0, 1, 2, 3], partners)
+    assert links == {0: "P1", 1: "P0", 2: "P1", 3: "none"}  # P3's mate P4 is not listed
+    assert groups == [[0, 1, 2]]
+    answer = answer_text_for(links)
+    withs_fed = [
+        (text, opts)
+        for text, free, opts in _segments(answer, [0, 1, 2, 3], partners)
+        if free and "none" in opts
+    ]
+    assert withs_fed == [
+        ("P1", ["none", "P1"]),
+        ("P0", ["none", "P0", "P2"]),
+        ("P1", ["none", "P1"]),
+        ("none", ["none"]),
+    ]
+
+
+def answer_text_for(links):
+    from saatt_mj.training.labels import answer_text
+
+    cues = {i: ("still", None) for i in links}
+    return answer_text(sorted(links), cues, dict.fromkeys(links, "constant_velocity"), links, "x.")

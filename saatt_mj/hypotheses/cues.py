@@ -13,15 +13,18 @@ path at max(v, 1.5 m/s) and the pedestrian keeps its velocity.
 
 Per pedestrian, from the longer ``Scene.memory`` (the last ``MEMORY_S``), its reaction to
 W (``REACTIONS``): ``gave way`` when, walking with W ahead of it and near
-(``REACT_NEAR_M``), it slowed to at most half its speed within ``REACTION_LAG_S``;
-``sped up`` when, walking with W ahead and near, it sped up by a quarter or more within
-that time after walking steadily (within 10 %) for as long before (starting from a
-standstill, or picking up again after a stop or a slow-down, is neither). The latest such
-event counts. A reader who saw it knows what the person did even after it walks on.
+(``REACT_NEAR_M``) and on a course to meet W (``COURSE_M``, ``COURSE_S``), it slowed to
+at most half its speed within ``REACTION_LAG_S``; ``sped up`` when, so placed, it sped up
+by a quarter or more within that time after walking steadily (within 10 %) for as long
+before (starting from a standstill, or picking up again after a stop or a slow-down, is
+neither). The first such event counts. A reader who saw it knows what the person did
+even after it walks on.
 
 Per pair (:class:`PairCue`): the centre distance and the relation (``RELATIONS``):
 
-* ``face to face``: both still, each facing the other (within ``GROUP_FACING_TOL_DEG``);
+* ``face to face``: both still, each facing the other (within ``GROUP_FACING_TOL_DEG``),
+  and neither walked within the memory (two walkers who stopped, say to let W pass, and
+  happen to face each other are not standing in conversation);
 * ``walking together``: both walking, closer than ``SIDE_BY_SIDE_M``, similar velocity;
 * ``walking toward each other``: both walking, each facing the other;
 * ``back to back``: each facing away from the other;
@@ -58,7 +61,7 @@ SIDE_BY_SIDE_M = 2.0  # walking together / side by side: closer than this (m)
 SAME_VELOCITY_MPS = 0.3  # walking together: velocity difference below this (m/s)
 COURSE_M = 1.5  # "heads for W's path": closest approach below this (m) ...
 COURSE_S = 6.0  # ... within this time (s)
-MEMORY_S = 10.0  # the reaction cue looks back this far (s)
+MEMORY_S = 20.0  # the reaction cue looks back this far (s)
 REACTION_LAG_S = 1.0  # a reaction: the speed now against this long before (s)
 REACT_NEAR_M = 4.0  # ... with W ahead and closer than this (centre distance, m)
 REACT_FROM_MPS = 0.3  # ... and the pedestrian walking at least this fast before
@@ -115,6 +118,7 @@ class PedCue:
     approach_m: float  # closest approach to W driving its path
     approach_s: float
     reaction: str = ""  # one of REACTIONS (seen within MEMORY_S), or ""
+    settled: bool = True  # did not walk (REACT_FROM_MPS or faster) within MEMORY_S
 
     @property
     def walking(self) -> bool:
@@ -225,34 +229,48 @@ def closest_approach(
 
 
 def reaction_cues(scene: Scene) -> dict[int, str]:
-    """The latest reaction (``REACTIONS``) of each pedestrian seen in ``scene.memory``
-    (else ``scene.history``), by id; pedestrians without one are left out."""
+    """The first reaction (``REACTIONS``) of each pedestrian seen in ``scene.memory``
+    (else ``scene.history``), by id; pedestrians without one are left out.
+
+    A reaction is a change of speed while the person was on a course to meet W (within
+    ``COURSE_M`` and ``COURSE_S``, W driving its path) with W near and ahead of it; a
+    person who only stops at the end of its own way is not reacting. The first reaction
+    counts: a yielder picking up again after giving way, or a rusher slowing once past,
+    is walking on, not reacting anew.
+    """
     frames = scene.memory or scene.history or (scene.obs,)
     lag = max(1, int(round(REACTION_LAG_S / scene.dt_s)))
-    states = [({p.id: p for p in o.pedestrians}, o.wheelchair.xy) for o in frames]
+    states = [{p.id: p for p in o.pedestrians} for o in frames]
     out: dict[int, str] = {}
     for j in range(lag, len(states)):
-        now, _ = states[j]
-        then, w_then = states[j - lag]
-        before = states[j - 2 * lag][0] if j >= 2 * lag else {}
+        now, then = states[j], states[j - lag]
+        before = states[j - 2 * lag] if j >= 2 * lag else {}
+        obs_then = frames[j - lag]
+        w_then = obs_then.wheelchair.xy
         for pid, p in now.items():
             q = then.get(pid)
-            if q is None or q.speed < REACT_FROM_MPS:
+            if pid in out or q is None or q.speed < REACT_FROM_MPS:
                 continue
             rel = w_then - q.xy
             if float(np.hypot(*rel)) > REACT_NEAR_M or float(rel @ q.velocity) <= 0.0:
                 continue
             if p.speed <= GAVE_WAY_SHARE * q.speed:
-                out[pid] = "gave way"
+                kind = "gave way"
             elif p.speed >= SPED_UP_SHARE * q.speed:
                 # walking steadily before (not picking up again after a stop or a slow-down)
                 b = before.get(pid)
                 if (
-                    b is not None
-                    and b.speed >= REACT_FROM_MPS
-                    and abs(q.speed - b.speed) <= STEADY_SHARE * b.speed
+                    b is None
+                    or b.speed < REACT_FROM_MPS
+                    or abs(q.speed - b.speed) > STEADY_SHARE * b.speed
                 ):
-                    out[pid] = "sped up"
+                    continue
+                kind = "sped up"
+            else:
+                continue
+            d_m, t_s, _, _ = closest_approach(obs_then, q.xy, q.velocity)
+            if d_m < COURSE_M and t_s < COURSE_S:
+                out[pid] = kind
     return out
 
 
@@ -277,8 +295,11 @@ def motion_cue(scene: Scene, p: PedestrianState) -> tuple[str, float]:
     return "walking steady", s_then
 
 
-def pair_relation(a: PedestrianState, b: PedestrianState, motion_a: str, motion_b: str) -> str:
-    """The relation of two pedestrians (one of RELATIONS, or "")."""
+def pair_relation(
+    a: PedestrianState, b: PedestrianState, motion_a: str, motion_b: str, settled: bool = True
+) -> str:
+    """The relation of two pedestrians (one of RELATIONS, or ""); ``settled``: neither
+    walked within the memory (``PedCue.settled``)."""
     d = float(np.hypot(*(a.xy - b.xy)))
     walk_a = motion_a not in ("still", "stopping")
     walk_b = motion_b not in ("still", "stopping")
@@ -292,7 +313,7 @@ def pair_relation(a: PedestrianState, b: PedestrianState, motion_a: str, motion_
         return ""
     tol = GROUP_FACING_TOL_DEG
     if faces(a.yaw, a.xy, b.xy, tol) and faces(b.yaw, b.xy, a.xy, tol):
-        return "face to face"
+        return "face to face" if settled else ""
     if faces(a.yaw + math.pi, a.xy, b.xy) and faces(b.yaw + math.pi, b.xy, a.xy):
         return "back to back"
     same_way = abs(((a.yaw - b.yaw) + math.pi) % (2 * math.pi) - math.pi) < math.radians(45.0)
@@ -325,6 +346,12 @@ def scene_cues(scene: Scene) -> SceneCues:
     wc = obs.wheelchair
     peds = sorted(obs.pedestrians, key=lambda p: p.id)
     reactions = reaction_cues(scene)
+    walked = {
+        p.id
+        for o in (scene.memory or scene.history or ())
+        for p in o.pedestrians
+        if p.speed >= REACT_FROM_MPS
+    }
     out: dict[int, PedCue] = {}
     for p in peds:
         motion, s_then = motion_cue(scene, p)
@@ -353,6 +380,7 @@ def scene_cues(scene: Scene) -> SceneCues:
             approach_m=d_star,
             approach_s=t_star,
             reaction=reactions.get(p.id, ""),
+            settled=p.id not in walked and p.speed < REACT_FROM_MPS,
         )
     pairs = []
     for i, a in enumerate(peds):
@@ -360,7 +388,8 @@ def scene_cues(scene: Scene) -> SceneCues:
             d = float(np.hypot(*(a.xy - b.xy)))
             if d > GROUP_DISTANCE_M:
                 continue
-            rel = pair_relation(a, b, out[a.id].motion, out[b.id].motion)
+            settled = out[a.id].settled and out[b.id].settled
+            rel = pair_relation(a, b, out[a.id].motion, out[b.id].motion, settled)
             pairs.append(PairCue(a.id, b.id, d, rel))
     links = [(p.a, p.b) for p in pairs if p.relation in GROUP_RELATIONS]
     clusters = connected_groups([p.id for p in peds], links)

@@ -361,9 +361,8 @@ def _back_to_back(scene: Scene, a: int, b: int) -> bool:
 
 
 def _side_by_side(scene: Scene, cues: C.SceneCues, a: int, b: int) -> bool:
-    by_id = {p.id: p for p in scene.obs.pedestrians}
-    rel = C.pair_relation(by_id[a], by_id[b], cues.peds[a].motion, cues.peds[b].motion)
-    return rel in ("side by side", "walking together")
+    pc = cues.pair(a, b)  # pairs farther than GROUP_DISTANCE_M are neither
+    return pc is not None and pc.relation in ("side by side", "walking together")
 
 
 def _pairs(ids: tuple[int, ...]) -> list[tuple[int, int]]:
@@ -374,13 +373,9 @@ def _linked(scene: Scene, cues: C.SceneCues, ids: tuple[int, ...]) -> bool:
     """Every pair of ``ids`` shows a group relation itself (one person: is in a cluster)."""
     if len(ids) == 1:
         return any(ids[0] in c for c in cues.clusters)
-    by_id = {p.id: p for p in scene.obs.pedestrians}
     for a, b in _pairs(ids):
-        pa, pb = by_id[a], by_id[b]
-        if float(np.hypot(*(pa.xy - pb.xy))) > C.GROUP_DISTANCE_M:
-            return False
-        rel = C.pair_relation(pa, pb, cues.peds[a].motion, cues.peds[b].motion)
-        if rel not in C.GROUP_RELATIONS:
+        pc = cues.pair(a, b)  # None: farther apart than GROUP_DISTANCE_M
+        if pc is None or pc.relation not in C.GROUP_RELATIONS:
             return False
     return True
 

@@ -9,9 +9,9 @@
 * ``python -m saatt_mj.train`` (``make train``): all of it, writing the adapter.
 """
 
-GENERATOR_VERSION = (
-    "saatt-train-scenes-v2.1"  # v2: reaction cue labels, wider pairs; v2.1: steadier "sped up"
-)
+# v2: reaction cue labels, wider pairs; v2.1: steadier "sped up"; v3: the chair drives on
+# the heuristic reading in odd seeds, reactions on a course to meet W, links only in pairs
+GENERATOR_VERSION = "saatt-train-scenes-v3"
 # Training and held-out seeds: far from the evaluation seeds (tasks/ use 0-29 and up).
 TRAIN_SEED_BASE = 1_000_000
 HELDOUT_SEED_BASE = 2_000_000

@@ -2,11 +2,13 @@
 
 Each episode steps a :func:`~saatt_mj.training.scenes.sample_layout` layout in the 2D
 world (the same :class:`~saatt_mj.scenarios.motion.PedestrianMotion` and observation
-builder the evaluation worlds use), with SAATT driving on the layout's true reading (the
-oracle source), so the chair moves as SAATT would. Whenever SAATT's trigger (Eqs. 1-3)
-calls its source, the scene (observation and history) is kept. After the episode every
-kept scene is labelled (:mod:`.labels`: the reactions that follow are known then) and
-becomes one sample: the trained prompt's messages and the target answer.
+builder the evaluation worlds use), with SAATT driving, so the chair moves as SAATT
+would: on the layout's true reading (the oracle source) in even seeds, on the heuristic
+source's reading in odd ones (``DRIVERS``), which misreads people as a model may, so
+the chair also waits in front of yielders and stalls beside groups. Whenever SAATT's
+trigger (Eqs. 1-3) calls its source, the scene (observation and history) is kept. After
+the episode every kept scene is labelled (:mod:`.labels`: the reactions that follow are
+known then) and becomes one sample: the trained prompt's messages and the target answer.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import numpy as np
 
 from saatt_mj.hypotheses.base import GenerationResult, Scene
 from saatt_mj.hypotheses.cues import scene_cues
+from saatt_mj.hypotheses.heuristic import HeuristicSource
 from saatt_mj.hypotheses.llm.prompt import TRAINED_SYSTEM, trained_scene_text
 from saatt_mj.hypotheses.oracle import OracleSource
 from saatt_mj.nav.saatt import SAATTMethod
@@ -32,18 +35,24 @@ from saatt_mj.world2d.world import World2D
 MAX_EPISODE_S = 30.0
 
 
-class _RecordingOracle(OracleSource):
-    """The oracle source, keeping every scene it is asked about."""
+DRIVERS = ("oracle", "heuristic")  # the source SAATT drives on, by seed parity
 
-    def __init__(self) -> None:
-        super().__init__()
+
+class _Recording:
+    """A hypothesis source that keeps every scene it is asked about (``inner`` answers)."""
+
+    def __init__(self, inner: OracleSource | HeuristicSource) -> None:
+        self.inner = inner
         self.scenes: list[Scene] = []
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
 
     def generate(
         self, scene: Scene, k: int, temperature: float, rng: np.random.Generator
     ) -> GenerationResult:
         self.scenes.append(scene)
-        return super().generate(scene, k, temperature, rng)
+        return self.inner.generate(scene, k, temperature, rng)
 
 
 @dataclass
@@ -60,11 +69,15 @@ class Sample:
     groups: list[list[int]]
     n_visible: int
     behaviours: dict[int, str]
+    # per listed id, whom its "with" may name (the prompt's pairs); None: any listed id
+    partners: dict[int, list[int]] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         d = dict(self.__dict__)
         d["intents"] = {str(k): v for k, v in self.intents.items()}
         d["behaviours"] = {str(k): v for k, v in self.behaviours.items()}
+        if self.partners is not None:
+            d["partners"] = {str(k): v for k, v in self.partners.items()}
         return d
 
     @staticmethod
@@ -74,6 +87,11 @@ class Sample:
                 **d,
                 "intents": {int(k): v for k, v in d["intents"].items()},
                 "behaviours": {int(k): v for k, v in d["behaviours"].items()},
+                "partners": (
+                    None
+                    if d.get("partners") is None
+                    else {int(k): list(v) for k, v in d["partners"].items()}
+                ),
             }
         )
 
@@ -89,13 +107,13 @@ def label_scene(
     if not obs.pedestrians:
         return None
     cues = scene_cues(scene)
-    text, cue_values, listed = trained_scene_text(scene)
+    text, cue_values, listed, partners = trained_scene_text(scene)
     behaviours = {int(s.id): s.behaviour for s in layout.pedestrians}
     intents = {
         i: intent_label(behaviours[i], reacting[i], obs.step, dt_s, cues.peds[i].reaction)
         for i in listed
     }
-    links, groups = group_links(layout, listed)
+    links, groups = group_links(layout, listed, partners)
     rationale = compose_rationale(cues, listed, intents, groups)
     return Sample(
         seed=int(layout.seed),
@@ -108,6 +126,7 @@ def label_scene(
         groups=groups,
         n_visible=len(obs.pedestrians),
         behaviours={i: behaviours[i] for i in listed},
+        partners={i: list(js) for i, js in partners.items()},
     )
 
 
@@ -121,10 +140,12 @@ def episode_scenes(seed: int, params: Params | None = None) -> list[tuple[Scene,
     params = params or Params()
     layout = sample_layout(seed)
     world = World2D(params.env)
-    source = _RecordingOracle()
+    oracle = OracleSource()
+    oracle.reset(layout)
+    driver = oracle if DRIVERS[int(seed) % 2] == "oracle" else HeuristicSource(params.planner)
+    source = _Recording(driver)
     method = SAATTMethod(params, source)
     method.reset(layout, np.random.default_rng([0x7A11, seed]))
-    source.reset(layout)
     obs = world.reset(layout)
     reacting: dict[int, list[bool]] = {int(s.id): [False] for s in layout.pedestrians}
     dt = params.env.dt_s

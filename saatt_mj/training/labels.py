@@ -18,7 +18,9 @@ pedestrian's reaction over the episode, ``reacting[t]`` of
   a constant velocity, and nobody can know more).
 
 Group labels: the layout's true groups, restricted to listed pedestrians (at least two).
-``with`` names the group's lowest other listed id (so the links connect the group).
+``with`` names the group's lowest other listed id (so the links connect the group); with
+the prompt's pair partners (``partners``: the answer may only link listed pairs), the
+lowest group member among its partners, and the groups are what those links connect.
 
 The rationale (one sentence, at most ``MAX_RATIONALE_WORDS`` words) is composed from the
 cues of :mod:`saatt_mj.hypotheses.cues` of the listed pedestrians and uses only its
@@ -28,7 +30,7 @@ phrases (``MOTION_PHRASES``, ``RELATION_PHRASES``).
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 from saatt_mj.hypotheses.cues import (
     MEMORY_S,
@@ -36,6 +38,7 @@ from saatt_mj.hypotheses.cues import (
     REACTION_PHRASES,
     RELATION_PHRASES,
     SceneCues,
+    connected_groups,
 )
 from saatt_mj.types import Layout
 
@@ -64,19 +67,33 @@ def intent_label(
     return "constant_velocity"
 
 
-def group_links(layout: Layout, listed: Sequence[int]) -> tuple[dict[int, str], list[list[int]]]:
+def group_links(
+    layout: Layout,
+    listed: Sequence[int],
+    partners: Mapping[int, Sequence[int]] | None = None,
+) -> tuple[dict[int, str], list[list[int]]]:
     """(``with`` per listed id, groups of listed ids) from the layout's true groups."""
     lset = set(listed)
     links = {i: "none" for i in listed}
     groups = []
+    edges: list[tuple[int, int]] = []
     for g in layout.groups:
         members = sorted(i for i in g if i in lset)
         if len(members) < 2:
             continue
-        groups.append(members)
+        if partners is None:
+            groups.append(members)
+            for i in members:
+                other = members[1] if i == members[0] else members[0]
+                links[i] = f"P{other}"
+            continue
         for i in members:
-            other = members[1] if i == members[0] else members[0]
-            links[i] = f"P{other}"
+            mates = [j for j in members if j != i and j in set(partners.get(i, ()))]
+            if mates:
+                links[i] = f"P{mates[0]}"
+                edges.append((i, mates[0]))
+    if partners is not None:
+        groups = [list(c) for c in connected_groups(sorted(lset), edges) if len(c) >= 2]
     return links, groups
 
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 import json
 import random
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,8 +38,11 @@ class Encoded:
     loss_mask: list[int]  # 1 where ids[j] is a free token (predicted from ids[:j])
 
 
-def _segments(answer: str, listed: Sequence[int]) -> list[tuple[str, bool, list[str]]]:
-    """The answer as (text, free, options) pieces: free pieces are field values."""
+def _segments(
+    answer: str, listed: Sequence[int], partners: Mapping[int, Sequence[int]] | None = None
+) -> list[tuple[str, bool, list[str]]]:
+    """The answer as (text, free, options) pieces: free pieces are field values
+    (``partners``: whom each "with" may name, as in the schema; None: any listed id)."""
     obj = json.loads(answer)
     out: list[tuple[str, bool, list[str]]] = []
     forced = "{"
@@ -52,7 +55,10 @@ def _segments(answer: str, listed: Sequence[int]) -> list[tuple[str, bool, list[
         forced = '",' + (f'"facing":{json.dumps(entry["facing"])},' if "facing" in entry else "")
         forced += '"with":"'
         out.append((forced, False, []))
-        others = [NONE, *[f"P{j}" for j in ids if j != i]]
+        if partners is None:
+            others = [NONE, *[f"P{j}" for j in ids if j != i]]
+        else:
+            others = [NONE, *[f"P{j}" for j in partners.get(i, ()) if j != i]]
         out.append((entry["with"], True, others))
         forced = '"}'
     forced += ',"rationale":"'
@@ -61,7 +67,13 @@ def _segments(answer: str, listed: Sequence[int]) -> list[tuple[str, bool, list[
     return out
 
 
-def encode_sample(tokenizer: Any, messages: list[dict[str, str]], answer: str, listed) -> Encoded:
+def encode_sample(
+    tokenizer: Any,
+    messages: list[dict[str, str]],
+    answer: str,
+    listed,
+    partners: Mapping[int, Sequence[int]] | None = None,
+) -> Encoded:
     """Tokens of the prompt and the answer as the engine feeds them (see module docstring)."""
     prompt = tokenizer.apply_chat_template(messages, tokenize=False, add_generation_prompt=True)
     ids = tokenizer.encode(prompt, add_special_tokens=False)
@@ -76,7 +88,7 @@ def encode_sample(tokenizer: Any, messages: list[dict[str, str]], answer: str, l
             mask.extend([0] * len(t))
             pending = ""
 
-    for text, free, options in _segments(answer, listed):
+    for text, free, options in _segments(answer, listed, partners):
         if not free:
             pending += text
             continue
@@ -89,7 +101,7 @@ def encode_sample(tokenizer: Any, messages: list[dict[str, str]], answer: str, l
         consumed = ""
         while True:
             cands = [o for o in options if o.startswith(consumed)]
-            if consumed and (len(cands) == 1 or consumed == text):
+            if len(cands) == 1 or consumed == text:  # one option left: the schema forces it
                 pending += text[len(consumed) :]  # the schema forces the rest
                 break
             flush()

@@ -89,6 +89,8 @@ class Prompt:
     cues: tuple[tuple[int, tuple[str, str]], ...] = ()
     version: str = PROMPT_VERSION
     listed: tuple[int, ...] | None = None  # ids the answer covers (None: every visible one)
+    # per answered id, whom its "with" may name (None: any other answered id)
+    partners: tuple[tuple[int, tuple[int, ...]], ...] | None = None
 
     @property
     def prefix_id(self) -> str:
@@ -111,13 +113,18 @@ class Prompt:
         return [*self.prefix_messages(), {"role": "user", "content": self.user}]
 
     def to_dict(self) -> dict[str, object]:
-        return {
+        d: dict[str, object] = {
             "version": self.version,
             "system": self.system,
             "few_shot": [list(x) for x in self.few_shot],
             "user": self.user,
             "cues": [[i, list(c)] for i, c in self.cues],
-        } | ({} if self.listed is None else {"listed": list(self.listed)})
+        }
+        if self.listed is not None:
+            d["listed"] = list(self.listed)
+        if self.partners is not None:
+            d["partners"] = [[i, list(j)] for i, j in self.partners]
+        return d
 
 
 def build_prompt(scene: Scene) -> Prompt:
@@ -251,7 +258,9 @@ def scene_text_and_cues(scene: Scene) -> tuple[str, dict[int, tuple[str, str]]]:
 
 
 # ------------------------------------------------------------ the trained model's prompt
-TRAINED_PROMPT_VERSION = "saatt-llm-trained-prompt-v2"  # v2: the reaction cue; pairs to 4.5 m
+# v2: the reaction cue; pairs to 4.5 m. v3: the reaction's first event, on a course to meet
+# W, within 20 s; "with" names only a partner of a listed pair
+TRAINED_PROMPT_VERSION = "saatt-llm-trained-prompt-v3"
 MAX_LISTED = 4  # the nearest pedestrians described (plus their close neighbours)
 MAX_LISTED_WITH_NEIGHBOURS = 6
 MAX_FACED = 2  # faced pedestrians named per pedestrian
@@ -278,6 +287,19 @@ def listed_pedestrians(scene: Scene, cues: cues_mod.SceneCues | None = None) -> 
         elif pc.b in chosen and pc.a not in chosen:
             chosen.append(pc.a)
     return sorted(chosen)
+
+
+def listed_partners(c: cues_mod.SceneCues, listed: list[int]) -> dict[int, tuple[int, ...]]:
+    """Per listed id, the listed ids it forms a listed pair with (the prompt's "Pairs:"
+    line: closer than ``cues.GROUP_DISTANCE_M`` and with a relation); ascending. The
+    answer may link a pedestrian into a group only with these."""
+    lset = set(listed)
+    out: dict[int, set[int]] = {i: set() for i in listed}
+    for pc in c.pairs:
+        if pc.relation and pc.a in lset and pc.b in lset:
+            out[pc.a].add(pc.b)
+            out[pc.b].add(pc.a)
+    return {i: tuple(sorted(js)) for i, js in out.items()}
 
 
 def _trained_faces(p: cues_mod.PedCue, listed: set[int]) -> list[str]:
@@ -320,8 +342,9 @@ def _trained_ped_line(p: cues_mod.PedCue, listed: set[int]) -> str:
 
 def trained_scene_text(
     scene: Scene,
-) -> tuple[str, dict[int, tuple[str, str | None]], list[int]]:
-    """(scene text, cues of the listed pedestrians, listed ids) for the trained prompt.
+) -> tuple[str, dict[int, tuple[str, str | None]], list[int], dict[int, tuple[int, ...]]]:
+    """(scene text, cues of the listed pedestrians, listed ids, their pair partners
+    (:func:`listed_partners`)) for the trained prompt.
 
     The text grows with the pedestrians that matter (the nearest and their neighbours)
     and the pairs among them closer than ``cues.GROUP_DISTANCE_M``, not with all pairs.
@@ -355,12 +378,12 @@ def trained_scene_text(
     if rest:
         nearest = min(p.dist_w_m for p in rest)
         lines.append(f"{len(rest)} more, {_fmt(nearest)} m or farther.")
-    return "\n".join(lines), out_cues, listed
+    return "\n".join(lines), out_cues, listed, listed_partners(c, listed)
 
 
 def build_trained_prompt(scene: Scene) -> Prompt:
     """The trained model's prompt: its system prompt, no few-shot turns, the scene."""
-    text, cues, listed = trained_scene_text(scene)
+    text, cues, listed, partners = trained_scene_text(scene)
     return Prompt(
         TRAINED_SYSTEM,
         (),
@@ -368,4 +391,5 @@ def build_trained_prompt(scene: Scene) -> Prompt:
         tuple(sorted(cues.items())),
         version=TRAINED_PROMPT_VERSION,
         listed=tuple(listed),
+        partners=tuple(sorted(partners.items())),
     )

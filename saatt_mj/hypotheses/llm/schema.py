@@ -30,18 +30,24 @@ def ped_key(ped_id: int) -> str:
 
 
 def answer_schema(
-    ped_ids: list[int], cues: dict[int, tuple[str, str | None]] | None = None
+    ped_ids: list[int],
+    cues: dict[int, tuple[str, str | None]] | None = None,
+    partners: dict[int, tuple[int, ...]] | None = None,
 ) -> dict[str, Any]:
     """JSON schema of an answer for ``ped_ids`` (fixed key order: ids ascending, rationale).
 
     With ``cues`` (motion, facing whom) per pedestrian, its object carries ``"motion"``
     before the intent and ``"facing"`` before the group link, each fixed to its value (a
-    one-value enum, so the decoder writes it without sampling).
+    one-value enum, so the decoder writes it without sampling). With ``partners``, a
+    pedestrian's ``"with"`` may name only its partners (none: ``"none"`` is forced).
     """
     ids = sorted(int(i) for i in ped_ids)
     props: dict[str, Any] = {}
     for i in ids:
-        others = [ped_key(j) for j in ids if j != i]
+        if partners is None:
+            others = [ped_key(j) for j in ids if j != i]
+        else:
+            others = [ped_key(j) for j in partners.get(i, ()) if j != i and j in ids]
         fields: dict[str, Any] = {}
         cue = (cues or {}).get(i)
         if cue is not None:

@@ -265,7 +265,10 @@ class LLMSource:
         raw: list[dict[str, Any]] = []
         try:
             backend = self.backend()
-            schema = answer_schema(answer_ids, dict(prompt.cues)) if self.constrained else None
+            partners = None if prompt.partners is None else dict(prompt.partners)
+            schema = (
+                answer_schema(answer_ids, dict(prompt.cues), partners) if self.constrained else None
+            )
             samples, stats, _ = generate_answers(
                 backend,
                 prompt.prefix_messages(),
