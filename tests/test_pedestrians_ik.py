@@ -129,6 +129,23 @@ def test_stride_and_cadence_match_walking_speed() -> None:
     assert cycles == pytest.approx(10.0 * gait.cadence_spm(1.3) / 120.0, rel=1e-6)
 
 
+def test_gait_targets_do_not_depend_on_what_the_gait_computed_before() -> None:
+    """Two walkers whose speeds differ by less than the old cache's rounding (1e-4 m of
+    step length): the second one's targets are the same whether or not the first was
+    computed first in the same process (the eval workers pose episode after episode)."""
+    from saatt_mj.pedestrians.gait import GaitState
+
+    def targets(gait: Gait, speed: float) -> np.ndarray:
+        state = GaitState()
+        out = [gait.advance(state, speed, DT).ankle for _ in range(12)]
+        return np.array(out)
+
+    fresh = targets(Gait(), 1.00003)
+    used = Gait()
+    targets(used, 1.00001)
+    assert np.array_equal(targets(used, 1.00003), fresh)
+
+
 @pytest.mark.parametrize("seed", [0, 1])
 def test_conversing_pair_faces_each_other(seed: int) -> None:
     layout = load("B").sample(seed)

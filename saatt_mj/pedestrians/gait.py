@@ -148,7 +148,7 @@ class Gait:
     ) -> None:
         self.geometry = geometry or LegGeometry()
         self.params = params or GaitParams()
-        self._offsets: dict[float, float] = {}
+        self._offsets: dict[tuple, float] = {}
 
     # ------------------------------------------------------------------ speed laws
     def step_length_m(self, speed_mps: float) -> float:
@@ -205,7 +205,9 @@ class Gait:
         """Where the heel strikes relative to the hip (m): the stance placed so that the
         pelvis may be equally high over the leading ankle at heel strike and over the
         trailing one at toe-off (whose heel is up), i.e. as high as possible."""
-        key = round(step_m, 4)
+        # the exact inputs: a rounded key returned whichever nearby step length came first,
+        # so a pose depended on the episodes posed before it in the same process
+        key = (step_m, ankle_hs, ankle_to)
         cached = self._offsets.get(key)
         if cached is not None:
             return cached
