@@ -329,6 +329,18 @@ class TestLateralSteering:
         assert out.lateral
         assert out.waypoint == pytest.approx((5.0 + off, 1.0 + reach))
 
+    def test_steering_point_stays_inside_the_walls(self):
+        """Near a side wall the sideways point is pulled in by the chair's footprint."""
+        room = (10.0, 10.0)
+        lo = P.env.r_wc_m + P.planner.wall_margin_m
+        # the chair 0.9 m from the left wall; the rusher predicted on its right: steer left
+        ped = (9, 0.6, 3.0, 0.3, 0.8, 0.0)
+        out = rule_plan(0.9, 1.0, PI / 2, (0.9, 9.0), [ped], {9: "rush"}, [], True, P, room)
+        assert out.lateral
+        assert out.waypoint[0] == pytest.approx(lo)
+        free = rule_plan(0.9, 1.0, PI / 2, (0.9, 9.0), [ped], {9: "rush"}, [], True, P)
+        assert free.waypoint[0] < lo  # without a room the point lies beyond the wall
+
     def test_no_steering_without_rush_or_when_far_or_disabled(self):
         ped = (9, 4.5, 3.0, 0.3, 0.8, 0.0)
         for intent in ("yield", "constant_velocity"):

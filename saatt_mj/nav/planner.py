@@ -558,9 +558,15 @@ def rule_plan(
             if (near_xy[0] - x) * nx + (near_xy[1] - y) * ny > 0:
                 nx, ny = -nx, -ny  # predicted pedestrian on the left: steer right
             reach = min(pl.waypoint_lookahead_m, norm)
-            waypoint = (
-                x + ux * reach + nx * pl.rush_lateral_offset_m,
-                y + uy * reach + ny * pl.rush_lateral_offset_m,
+            # inside the walls by the chair's footprint: a sideways point beyond them
+            # drove the chair into the wall by the goal, where it wedged (it cannot reverse)
+            waypoint = _clamp_into_room(
+                (
+                    x + ux * reach + nx * pl.rush_lateral_offset_m,
+                    y + uy * reach + ny * pl.rush_lateral_offset_m,
+                ),
+                room,
+                params,
             )
             lateral = True
 
