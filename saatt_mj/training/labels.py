@@ -17,10 +17,10 @@ pedestrian's reaction over the episode, ``reacting[t]`` of
 * a yielder or rusher otherwise: ``constant_velocity`` (until the encounter it walks at
   a constant velocity, and nobody can know more).
 
-Group labels: the layout's true groups, restricted to listed pedestrians (at least two).
-``with`` names the group's lowest other listed id (so the links connect the group); with
-the prompt's pair partners (``partners``: the answer may only link listed pairs), the
-lowest group member among its partners, and the groups are what those links connect.
+Group labels: the layout's true groups, restricted to listed pedestrians. ``with`` names
+the lowest other member of the pedestrian's group among its pair partners (the prompt's
+``Pairs:`` line; the answer may only link described pairs), else ``none``; the groups
+are what those links connect.
 
 The rationale (one sentence, at most ``MAX_RATIONALE_WORDS`` words) is composed from the
 cues of :mod:`saatt_mj.hypotheses.cues` of the listed pedestrians and uses only its
@@ -68,32 +68,22 @@ def intent_label(
 
 
 def group_links(
-    layout: Layout,
-    listed: Sequence[int],
-    partners: Mapping[int, Sequence[int]] | None = None,
+    layout: Layout, listed: Sequence[int], partners: Mapping[int, Sequence[int]]
 ) -> tuple[dict[int, str], list[list[int]]]:
-    """(``with`` per listed id, groups of listed ids) from the layout's true groups."""
+    """(``with`` per listed id, groups of listed ids) from the layout's true groups, linked
+    only along the prompt's pairs (``partners``)."""
     lset = set(listed)
     links = {i: "none" for i in listed}
-    groups = []
     edges: list[tuple[int, int]] = []
     for g in layout.groups:
         members = sorted(i for i in g if i in lset)
-        if len(members) < 2:
-            continue
-        if partners is None:
-            groups.append(members)
-            for i in members:
-                other = members[1] if i == members[0] else members[0]
-                links[i] = f"P{other}"
-            continue
         for i in members:
-            mates = [j for j in members if j != i and j in set(partners.get(i, ()))]
-            if mates:
-                links[i] = f"P{mates[0]}"
-                edges.append((i, mates[0]))
-    if partners is not None:
-        groups = [list(c) for c in connected_groups(sorted(lset), edges) if len(c) >= 2]
+            mates = set(partners.get(i, ()))
+            mate = next((j for j in members if j != i and j in mates), None)
+            if mate is not None:
+                links[i] = f"P{mate}"
+                edges.append((i, mate))
+    groups = [list(c) for c in connected_groups(sorted(lset), edges) if len(c) >= 2]
     return links, groups
 
 

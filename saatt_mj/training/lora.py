@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from saatt_mj.hypotheses.llm.schema import NONE
+from saatt_mj.hypotheses.llm.schema import answer_schema
 
 ADAPTER_FILE = "adapter_model.safetensors"
 MANIFEST_FILE = "manifest.json"
@@ -41,25 +41,24 @@ class Encoded:
 def _segments(
     answer: str, listed: Sequence[int], partners: Mapping[int, Sequence[int]] | None = None
 ) -> list[tuple[str, bool, list[str]]]:
-    """The answer as (text, free, options) pieces: free pieces are field values
-    (``partners``: whom each "with" may name, as in the schema; None: any listed id)."""
+    """The answer as (text, free, options) pieces: free pieces are field values, their
+    options the enums of the decoder's schema (``partners``: as in
+    :func:`~saatt_mj.hypotheses.llm.schema.answer_schema`)."""
     obj = json.loads(answer)
     out: list[tuple[str, bool, list[str]]] = []
     forced = "{"
     ids = sorted(int(i) for i in listed)
+    schema = answer_schema(ids, None, partners)["properties"]
     for n, i in enumerate(ids):
+        fields = schema[f"P{i}"]["properties"]
         entry = obj[f"P{i}"]
         forced += ("," if n else "") + f'"P{i}":{{"motion":{json.dumps(entry["motion"])},"intent":"'
         out.append((forced, False, []))
-        out.append((entry["intent"], True, ["yield", "rush", "constant_velocity"]))
+        out.append((entry["intent"], True, fields["intent"]["enum"]))
         forced = '",' + (f'"facing":{json.dumps(entry["facing"])},' if "facing" in entry else "")
         forced += '"with":"'
         out.append((forced, False, []))
-        if partners is None:
-            others = [NONE, *[f"P{j}" for j in ids if j != i]]
-        else:
-            others = [NONE, *[f"P{j}" for j in partners.get(i, ()) if j != i]]
-        out.append((entry["with"], True, others))
+        out.append((entry["with"], True, fields["with"]["enum"]))
         forced = '"}'
     forced += ',"rationale":"'
     out.append((forced, False, []))
