@@ -174,7 +174,14 @@ class _Call:
                 TokenEnforcer,
             )
 
-            enforcer = TokenEnforcer(info.data, JsonSchemaParser(schema))
+            parser: Any = JsonSchemaParser(schema)
+            select = getattr(shared, "language", None)
+            if shared is not None and select is not None:
+                # the shared field follows a per-row finite language (see .language)
+                from saatt_mj.hypotheses.llm.language import FieldLanguageParser
+
+                parser = FieldLanguageParser(parser, shared.opener, select)
+            enforcer = TokenEnforcer(info.data, parser)
             # After TokenEnforcer set its default config: no whitespace, keys in order.
             enforcer.root_parser.config = CharacterLevelParserConfig(
                 alphabet=info.data.tokenizer_alphabet,

@@ -18,6 +18,7 @@ from saatt_mj.hypotheses.llm.decoding import (
     EngineStats,
     Sample,
     SampleSettings,
+    SharedText,
 )
 from saatt_mj.hypotheses.llm.loader import Backend
 from saatt_mj.hypotheses.llm.rationale import RATIONALE
@@ -105,13 +106,16 @@ def generate_answers(
     settings: SampleSettings,
     seed: int,
     adaptive_threads: bool = False,
+    rationale: SharedText = RATIONALE,
 ) -> tuple[list[Sample], EngineStats, str]:
     """Sample ``settings.k`` answers; returns (distinct samples, stats, prompt text).
 
     ``adaptive_threads``: see :meth:`saatt_mj.hypotheses.llm.decoding.Decoder.decode`.
+    ``rationale``: the rule of the rationale field (free text by default; a
+    :class:`~saatt_mj.hypotheses.llm.grounding.GroundedRationale` limits it to clauses).
     """
     prefix, rest, full_text = prompt_ids(backend.tokenizer, prefix_messages, user_text)
     samples, stats = decoder_for(backend).decode(
-        prefix, rest, schema, settings, seed, RATIONALE, adaptive_threads=adaptive_threads
+        prefix, rest, schema, settings, seed, rationale, adaptive_threads=adaptive_threads
     )
     return samples, stats, full_text

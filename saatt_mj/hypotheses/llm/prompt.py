@@ -18,6 +18,7 @@ import numpy as np
 
 from saatt_mj.hypotheses import cues as cues_mod
 from saatt_mj.hypotheses.base import Scene
+from saatt_mj.hypotheses.llm.grounding import Clause, rationale_clauses
 
 PROMPT_VERSION = "saatt-llm-prompt-v4"
 STILL_MPS = 0.1
@@ -91,6 +92,8 @@ class Prompt:
     listed: tuple[int, ...] | None = None  # ids the answer covers (None: every visible one)
     # per answered id, whom its "with" may name (None: any other answered id)
     partners: tuple[tuple[int, tuple[int, ...]], ...] | None = None
+    # the grounded clauses the rationale may use (None: free text; see .grounding)
+    clauses: tuple[Clause, ...] | None = None
 
     @property
     def prefix_id(self) -> str:
@@ -124,6 +127,8 @@ class Prompt:
             d["listed"] = list(self.listed)
         if self.partners is not None:
             d["partners"] = [[i, list(j)] for i, j in self.partners]
+        if self.clauses is not None:
+            d["clauses"] = [c.to_list() for c in self.clauses]
         return d
 
 
@@ -341,7 +346,7 @@ def _trained_ped_line(p: cues_mod.PedCue, listed: set[int]) -> str:
 
 
 def trained_scene_text(
-    scene: Scene,
+    scene: Scene, c: cues_mod.SceneCues | None = None
 ) -> tuple[str, dict[int, tuple[str, str | None]], list[int], dict[int, tuple[int, ...]]]:
     """(scene text, cues of the listed pedestrians, listed ids, their pair partners
     (:func:`listed_partners`)) for the trained prompt.
@@ -349,7 +354,7 @@ def trained_scene_text(
     The text grows with the pedestrians that matter (the nearest and their neighbours)
     and the pairs among them closer than ``cues.GROUP_DISTANCE_M``, not with all pairs.
     """
-    c = cues_mod.scene_cues(scene)
+    c = c or cues_mod.scene_cues(scene)
     obs = scene.obs
     wc = obs.wheelchair
     goal = obs.goal_xy
@@ -383,7 +388,9 @@ def trained_scene_text(
 
 def build_trained_prompt(scene: Scene) -> Prompt:
     """The trained model's prompt: its system prompt, no few-shot turns, the scene."""
-    text, cues, listed, partners = trained_scene_text(scene)
+    scene_cues = cues_mod.scene_cues(scene)
+    text, cues, listed, partners = trained_scene_text(scene, scene_cues)
+    clauses = rationale_clauses(scene_cues, listed, scene)
     return Prompt(
         TRAINED_SYSTEM,
         (),
@@ -392,4 +399,5 @@ def build_trained_prompt(scene: Scene) -> Prompt:
         version=TRAINED_PROMPT_VERSION,
         listed=tuple(listed),
         partners=tuple(sorted(partners.items())),
+        clauses=clauses,
     )

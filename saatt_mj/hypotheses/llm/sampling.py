@@ -115,6 +115,13 @@ def _forced_walk(parser: Any) -> tuple[str, Any, bool]:
     text = ""
     while True:
         chars = parser.get_allowed_characters()
+        if getattr(parser, "literal_whitespace", False):  # a space is text here
+            allowed = list(chars)
+            if len(allowed) != 1:
+                return text, parser, False
+            text += allowed[0]
+            parser = parser.add_character(allowed[0])
+            continue
         allowed = [c for c in chars if c not in WHITESPACE]
         if not allowed:
             # only whitespace: inside a fixed string it is part of the text, else the end

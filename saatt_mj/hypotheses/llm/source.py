@@ -24,8 +24,10 @@ from saatt_mj.errors import ConfigError, ModelError
 from saatt_mj.hypotheses.base import GenerationResult, Scene, fallback_hypothesis
 from saatt_mj.hypotheses.llm import loader
 from saatt_mj.hypotheses.llm.engine import SampleSettings, generate_answers, numerics_key
+from saatt_mj.hypotheses.llm.grounding import GroundedRationale
 from saatt_mj.hypotheses.llm.loader import Backend
 from saatt_mj.hypotheses.llm.prompt import build_prompt, build_trained_prompt
+from saatt_mj.hypotheses.llm.rationale import RATIONALE
 from saatt_mj.hypotheses.llm.replay import ReplayCache, ReplayRejected, cache_key, checked_record
 from saatt_mj.hypotheses.llm.schema import answer_schema, parse_answer
 from saatt_mj.types import Hypothesis
@@ -112,6 +114,8 @@ class LLMSource:
         adaptive_threads: run small decode steps on the cores other processes leave free
             (faster under CPU contention; not shown bit-identical, so off by default and
             part of the cache key when on; see :mod:`.threads`).
+        trained_prompt: the trained model's prompt, answer and grounded rationale (None:
+            when ``llm_path`` is a LoRA adapter; True with ``backend`` in tests).
     """
 
     name = "llm"
@@ -126,13 +130,18 @@ class LLMSource:
         speculative: int = 5,
         backend: Backend | None = None,
         adaptive_threads: bool = False,
+        trained_prompt: bool | None = None,
     ) -> None:
         if llm_dtype not in ("bfloat16", "float32"):
             raise ConfigError(
                 f"llm_dtype {llm_dtype!r} is not supported; valid: ['bfloat16', 'float32']"
             )
         # a LoRA adapter ("trained" or its directory) reads the trained prompt
-        self.trained = loader.adapter_dir(llm_path) is not None
+        self.trained = (
+            loader.adapter_dir(llm_path) is not None
+            if trained_prompt is None
+            else bool(trained_prompt)
+        )
         if max_rationale_tokens is None:
             max_rationale_tokens = (
                 TRAINED_MAX_RATIONALE_TOKENS if self.trained else DEFAULT_MAX_RATIONALE_TOKENS
@@ -218,6 +227,8 @@ class LLMSource:
         if self.trained:
             record["prompt_version"] = prompt.version
             record["answered"] = answer_ids
+        if prompt.clauses is not None and self.constrained:
+            record["rationale_rule"] = "grounded"  # clauses of the scene's cues only
         if not ped_ids:
             hyp = Hypothesis.make({}, [], "no pedestrians are visible")
             record.update(
@@ -269,6 +280,11 @@ class LLMSource:
             schema = (
                 answer_schema(answer_ids, dict(prompt.cues), partners) if self.constrained else None
             )
+            rationale = (
+                GroundedRationale(prompt.clauses, answer_ids)
+                if prompt.clauses is not None and schema is not None
+                else RATIONALE
+            )
             samples, stats, _ = generate_answers(
                 backend,
                 prompt.prefix_messages(),
@@ -277,6 +293,7 @@ class LLMSource:
                 settings,
                 seed,
                 adaptive_threads=self.adaptive_threads,
+                rationale=rationale,
             )
             record.update(stats.to_dict())
             seen: dict[tuple, int] = {}
