@@ -81,3 +81,21 @@ def test_new_scenarios_have_what_they_promise():
         assert {p.behaviour for p in crowd.pedestrians} <= {"constant_velocity", "yield", "rush"}
         walkers = [p for p in crowd.pedestrians if p.speed_mps > 0]
         assert all(len(p.waypoints) > 10 for p in walkers)  # they keep walking back and forth
+
+
+def test_a_walker_is_seen_walking_from_the_first_observation():
+    """A walker without a start delay covers speed * dt in the first step: at reset it
+    is seen walking (the script's own state at t = 0), not standing; a delayed one stands."""
+    from saatt_mj.world2d import World2D
+
+    walker = PedestrianScript(0, ((1.0, 5.0), (9.0, 5.0)), speed_mps=1.2)
+    delayed = PedestrianScript(1, ((1.0, 7.0), (9.0, 7.0)), speed_mps=1.2, start_delay_s=2.0)
+    assert np.allclose(PedestrianMotion(walker).velocity, (1.2, 0.0))
+    assert np.allclose(PedestrianMotion(delayed).velocity, (0.0, 0.0))
+    layout = load("C").sample(0)
+    obs = World2D().reset(layout)
+    for p, script in zip(obs.pedestrians, layout.pedestrians, strict=True):
+        _, v = script.state_at(0.0)
+        assert (p.vx, p.vy) == pytest.approx(tuple(v))
+        if script.speed_mps > 0 and script.start_delay_s <= 0:
+            assert math.hypot(p.vx, p.vy) == pytest.approx(script.speed_mps)

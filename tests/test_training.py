@@ -188,9 +188,16 @@ def test_targets_tokenise_as_the_engine_feeds_them(tokenizer, samples):
         free = [tokenizer.decode([t]) for t, m in zip(enc.ids, enc.loss_mask, strict=True) if m]
         rationale = json.loads(s.answer)["rationale"]
         assert "".join(free).endswith(rationale)
-        # one free token per intent, one per group link that has a choice; the rest
-        # (a link of someone without a listed pair: "none") is forced
-        assert len(free) - len(tokenizer.encode(rationale)) == 2 * len(s.listed) - lonely(s)
+        # one free token per intent; per group link, one for "none" or "P", and one for
+        # the digit when two or more partners remain; a link of someone without a
+        # partner ("none") is forced
+        links = json.loads(s.answer)
+        expected = len(s.listed) + sum(
+            (1 if s.partners[i] else 0)
+            + (1 if len(s.partners[i]) >= 2 and links[f"P{i}"]["with"] != "none" else 0)
+            for i in s.listed
+        )
+        assert len(free) - len(tokenizer.encode(rationale)) == expected
 
 
 def test_adapter_names_and_errors(tmp_path):
@@ -291,6 +298,29 @@ def test_face_to_face_needs_people_who_stood_throughout_the_memory():
     assert stopped.peds[0].motion == "still" and not stopped.peds[0].settled
     assert stopped.pair(0, 1).relation == ""
     assert stopped.clusters == ()
+
+
+def test_partners_are_the_listed_pairs_that_show_a_groups_relation():
+    from saatt_mj.hypotheses.cues import PairCue, SceneCues
+    from saatt_mj.hypotheses.llm.prompt import listed_partners
+
+    pairs = (
+        PairCue(0, 1, 2.0, "face to face"),
+        PairCue(0, 2, 2.0, "back to back"),
+        PairCue(1, 3, 1.0, "walking together"),
+        PairCue(2, 3, 2.0, "walking toward each other"),
+        PairCue(2, 4, 1.0, "side by side"),
+        PairCue(3, 4, 3.0, ""),
+    )
+    cues = SceneCues(peds={}, pairs=pairs)
+    assert listed_partners(cues, [0, 1, 2, 3, 4]) == {
+        0: (1,),
+        1: (0, 3),
+        2: (),
+        3: (1,),
+        4: (),
+    }
+    assert listed_partners(cues, [0, 2, 3]) == {0: (), 2: (), 3: ()}
 
 
 def test_with_may_name_only_a_partner_of_a_listed_pair():

@@ -37,7 +37,9 @@ class PedestrianMotion:
         self.factor = 1.0
         self.reacting = False
         self.waited_s = 0.0
-        self.position, self.velocity = self._at(0.0, 0.0)
+        # at t = 0 the script's own state: a walker without a start delay is walking
+        # (it covers speed * dt in the first step), so it is seen walking, not standing
+        self.position, self.velocity = script.state_at(0.0)
 
     @property
     def behaviour(self) -> str:

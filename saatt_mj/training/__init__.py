@@ -10,8 +10,10 @@
 """
 
 # v2: reaction cue labels, wider pairs; v2.1: steadier "sped up"; v3: the chair drives on
-# the heuristic reading in odd seeds, reactions on a course to meet W, links only in pairs
-GENERATOR_VERSION = "saatt-train-scenes-v3"
+# the heuristic reading in odd seeds, reactions on a course to meet W, links only in pairs;
+# v4: walkers are seen walking from the first observation (not standing at t = 0), links
+# only in pairs that show a group's relation (face to face, walking together)
+GENERATOR_VERSION = "saatt-train-scenes-v4"
 # Training and held-out seeds: far from the evaluation seeds (tasks/ use 0-29 and up).
 TRAIN_SEED_BASE = 1_000_000
 HELDOUT_SEED_BASE = 2_000_000

@@ -295,13 +295,16 @@ def listed_pedestrians(scene: Scene, cues: cues_mod.SceneCues | None = None) -> 
 
 
 def listed_partners(c: cues_mod.SceneCues, listed: list[int]) -> dict[int, tuple[int, ...]]:
-    """Per listed id, the listed ids it forms a listed pair with (the prompt's "Pairs:"
-    line: closer than ``cues.GROUP_DISTANCE_M`` and with a relation); ascending. The
-    answer may link a pedestrian into a group only with these."""
+    """Per listed id, the listed ids it forms a listed pair with that shows a group's
+    relation (the prompt's "Pairs:" line, ``cues.GROUP_RELATIONS``: face to face, walking
+    together); ascending. The answer may link a pedestrian into a group only with these:
+    a pair seen back to back, side by side or walking toward each other is not linked
+    (no true group of the training scenes shows those, and the evaluation's false links
+    were mostly such pairs; docs/training.md)."""
     lset = set(listed)
     out: dict[int, set[int]] = {i: set() for i in listed}
     for pc in c.pairs:
-        if pc.relation and pc.a in lset and pc.b in lset:
+        if pc.relation in cues_mod.GROUP_RELATIONS and pc.a in lset and pc.b in lset:
             out[pc.a].add(pc.b)
             out[pc.b].add(pc.a)
     return {i: tuple(sorted(js)) for i, js in out.items()}
