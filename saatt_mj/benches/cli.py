@@ -7,7 +7,8 @@ Sections (``--only`` picks some; all run by default) and their fields:
   physics        mujoco_raw_steps_per_s, mujoco_task_steps_per_s, mujoco_overhead_ratio,
                  mujoco_world_step_ratio(_B, _C), mujoco_episode_rtf; _rest_start: raw
                  stepping from rest, the earlier definition (saatt_mj/benches/physics.py)
-  llm            llm_call_p50_s, llm_call_p95_s, llm_tokens_per_s, llm_budget_ratio
+  llm            llm_call_p50_s, llm_call_p95_s, llm_tokens_per_s, llm_budget_ratio (the
+                 suites' trained model; _base: the few-shot base model, same scenes)
   llm_speed      llm_forward_ms (one decode step of 1 row, warm; _hf: the model's own
                  forward, interleaved), llm_call_p95_s_12ped (D_crowd, 12 pedestrians)
   llm_contention llm_contention_ratio: call p95 with one competing CPU-bound process
@@ -42,9 +43,9 @@ def _physics() -> dict[str, Any]:
 
 
 def _llm() -> dict[str, Any]:
-    from saatt_mj.benches.llm import measure
+    from saatt_mj.benches.llm import measure_section
 
-    return measure()
+    return measure_section()
 
 
 def _llm_speed() -> dict[str, Any]:

@@ -3,6 +3,9 @@
 ``measure()`` returns the ``bench`` fields of issue 4: ``llm_call_p50_s``,
 ``llm_call_p95_s``, ``llm_tokens_per_s`` and ``llm_budget_ratio`` (p95 over the
 paper's dt_min = 15 steps = 1.5 s), plus context (model, dtype, threads, calls).
+``measure_section()`` (the bench's ``llm`` section) measures the suites' default model
+(``--llm trained``: its prompt, answer and grounded rationale) and, beside it with the
+suffix ``_base``, the few-shot base model (``--llm base``) on the same scenes.
 Run it as ``python -m saatt_mj.benches.llm``.
 """
 
@@ -92,5 +95,26 @@ def measure(
     }
 
 
+BASE_FIELDS = (
+    "llm_call_p50_s",
+    "llm_call_p95_s",
+    "llm_budget_ratio",
+    "llm_forward_passes_mean",
+    "llm_distinct_hypotheses_mean",
+    "llm_fallbacks",
+    "llm_tokens_per_s",
+    "llm_model",
+)
+DEFAULT_LLM = "trained"  # the suites' model (eval/*.toml: llm = "trained")
+
+
+def measure_section() -> dict[str, Any]:
+    """The default model's figures, and the base model's with the suffix ``_base``."""
+    out = measure(llm_path=DEFAULT_LLM)
+    base = measure(llm_path=None)
+    out.update({f"{k}_base": base[k] for k in BASE_FIELDS})
+    return out
+
+
 if __name__ == "__main__":
-    print(json.dumps(measure(), indent=1))
+    print(json.dumps(measure_section(), indent=1))

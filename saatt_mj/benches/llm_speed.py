@@ -11,7 +11,8 @@ Fields (bench sections ``llm_speed`` and ``llm_contention``):
 * ``llm_call_p95_s_12ped``: p95 latency of full calls (k = 8, temperature 0.7) of the
   trained adapter (the suites' model) on scenario D_crowd scenes with 12 visible
   pedestrians; ``..._12ped_base``: the same for the few-shot base model.
-* ``llm_contention_ratio``: p95 latency of full calls on the B/C bench scenes while one
+* ``llm_contention_ratio``: p95 latency of full calls (the trained model, the suites'
+  default) on the B/C bench scenes while one
   CPU-bound process (started and stopped here) competes for the cores, over the p95
   without it, measured in alternating blocks. ``llm_contention_ratio_adaptive``: the
   same with ``adaptive_threads=True``.
@@ -155,7 +156,10 @@ def measure_speed() -> dict[str, Any]:
 
 
 def contention_ratio(
-    n_calls: int = 6, blocks: int = 2, adaptive: tuple[bool, ...] = (False, True)
+    n_calls: int = 6,
+    blocks: int = 2,
+    adaptive: tuple[bool, ...] = (False, True),
+    llm: str | None = "trained",
 ) -> dict[str, Any]:
     """p95 of calls with one competing CPU-bound process over p95 without (alternating)."""
     from saatt_mj.hypotheses.llm import LLMSource
@@ -164,7 +168,7 @@ def contention_ratio(
     out: dict[str, Any] = {"llm_contention_load_average_1min": [os.getloadavg()[0]]}
     ctx = mp.get_context("spawn")
     for adapt in adaptive:
-        src = LLMSource(adaptive_threads=adapt)
+        src = LLMSource(llm_path=llm, adaptive_threads=adapt)
         src.warm_up(scenes[0])
         lat: dict[bool, list[float]] = {False: [], True: []}
         for block in range(2 * blocks):

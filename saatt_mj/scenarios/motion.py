@@ -10,6 +10,9 @@ place). Behaviours (the pedestrian's true intent, recorded every step):
   it walks on, so that a chair waiting for it does not wait forever).
 * ``rush``: when the wheelchair comes within ``RUSH_CLEARANCE_M`` ahead of it, speeds up
   to ``RUSH_FACTOR`` times its speed to pass first.
+
+At t = 0 a motion is in its script's own state (``PedestrianScript.state_at(0)``): a walker
+without a start delay is already walking, so the first observation shows its velocity.
 """
 
 from __future__ import annotations

@@ -40,6 +40,7 @@ import numpy as np
 from saatt_mj.hypotheses.base import Scene
 from saatt_mj.hypotheses.cues import (
     GROUP_FACING_TOL_DEG,
+    GROUP_RELATIONS,
     MOTION_PHRASES,
     REACTION_PHRASES,
     RELATION_PHRASES,
@@ -168,10 +169,13 @@ def rationale_clauses(cues: SceneCues, listed: Sequence[int], scene: Scene) -> t
                 out.append(
                     Clause(f"{name} heads for W's path and may {intent}", ("intent", i, intent))
                 )
-    # groups: sets the row may name, linked by the described pairs (the schema's partners)
+    # groups: the sets a row may name, linked as the schema's partners are (listed pairs
+    # that show a group's relation; prompt.listed_partners)
     inside = set(lset)
     linked = {
-        frozenset((p.a, p.b)) for p in cues.pairs if p.relation and p.a in inside and p.b in inside
+        frozenset((p.a, p.b))
+        for p in cues.pairs
+        if p.relation in GROUP_RELATIONS and p.a in inside and p.b in inside
     }
     clustered = [tuple(sorted(set(k) & inside)) for k in cues.clusters]
     for cluster in clustered:
