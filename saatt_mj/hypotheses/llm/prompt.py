@@ -357,7 +357,7 @@ def trained_scene_text(
     The text grows with the pedestrians that matter (the nearest and their neighbours)
     and the pairs among them closer than ``cues.GROUP_DISTANCE_M``, not with all pairs.
     """
-    c = c or cues_mod.scene_cues(scene)
+    c = c if c is not None else cues_mod.scene_cues(scene)
     obs = scene.obs
     wc = obs.wheelchair
     goal = obs.goal_xy
