@@ -129,31 +129,11 @@ def test_row_reading_and_the_clauses_a_row_may_use():
 
 
 @pytest.fixture(scope="module")
-def tiny_backend_trained(tokenizer):
-    """The LLM source on a tiny randomly initialised Llama, with the trained prompt."""
-    torch = pytest.importorskip("torch")
-    from transformers import LlamaConfig, LlamaForCausalLM
-
+def tiny_backend_trained(tiny_backend):
+    """The LLM source on the tiny random Llama (conftest), with the trained prompt."""
     from saatt_mj.hypotheses.llm import LLMSource
-    from saatt_mj.hypotheses.llm.loader import Backend
 
-    torch.manual_seed(1)
-    cfg = LlamaConfig(
-        vocab_size=len(tokenizer),
-        hidden_size=32,
-        intermediate_size=64,
-        num_hidden_layers=2,
-        num_attention_heads=4,
-        num_key_value_heads=2,
-        max_position_embeddings=4096,
-        tie_word_embeddings=True,
-        bos_token_id=tokenizer.bos_token_id,
-        eos_token_id=tokenizer.eos_token_id,
-    )
-    backend = Backend(
-        model=LlamaForCausalLM(cfg).eval(), tokenizer=tokenizer, model_id="tiny", source="test"
-    )
-    return LLMSource(backend=backend, trained_prompt=True)
+    return LLMSource(backend=tiny_backend, trained_prompt=True)
 
 
 def _scenes_sample():

@@ -14,30 +14,8 @@ transformers = pytest.importorskip("transformers")
 from saatt_mj.errors import ModelError  # noqa: E402
 from saatt_mj.hypotheses.base import Scene  # noqa: E402
 from saatt_mj.hypotheses.llm import LLMSource, loader  # noqa: E402
-from saatt_mj.hypotheses.llm.loader import Backend  # noqa: E402
 from saatt_mj.hypotheses.llm.schema import parse_answer  # noqa: E402
 from saatt_mj.types import INTENTS, Observation, PedestrianState, WheelchairState  # noqa: E402
-
-
-@pytest.fixture(scope="module")
-def tiny_backend(tokenizer):
-    from transformers import LlamaConfig, LlamaForCausalLM
-
-    torch.manual_seed(0)
-    cfg = LlamaConfig(
-        vocab_size=len(tokenizer),
-        hidden_size=32,
-        intermediate_size=64,
-        num_hidden_layers=2,
-        num_attention_heads=4,
-        num_key_value_heads=2,
-        max_position_embeddings=4096,
-        tie_word_embeddings=True,
-        bos_token_id=tokenizer.bos_token_id,
-        eos_token_id=tokenizer.eos_token_id,
-    )
-    model = LlamaForCausalLM(cfg).eval()
-    return Backend(model=model, tokenizer=tokenizer, model_id="tiny-random-llama", source="test")
 
 
 def _scene(n_peds: int, seed: int = 0, t_s: float = 2.0) -> Scene:

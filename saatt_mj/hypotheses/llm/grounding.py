@@ -31,7 +31,6 @@ sentences of these languages.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -50,7 +49,7 @@ from saatt_mj.hypotheses.cues import (
 )
 from saatt_mj.hypotheses.llm.language import ClauseLanguage
 from saatt_mj.hypotheses.llm.rationale import RATIONALE_KEY, RationaleRule
-from saatt_mj.hypotheses.llm.schema import RATIONALE_MAX_CHARS, _groups_from_links, _pid
+from saatt_mj.hypotheses.llm.schema import RATIONALE_MAX_CHARS, parse_answer
 
 SEPARATOR = ", and "
 MAX_CLAUSES = 2
@@ -221,17 +220,10 @@ def clauses_for_row(
 
 
 def row_reading(answer_prefix: str, ids: Sequence[int]) -> tuple[dict[int, str], list[list[int]]]:
-    """(intents, groups) of a row from its answer text up to the rationale's opening quote."""
-    obj = json.loads(answer_prefix + '"}')
-    idset = {int(i) for i in ids}
-    intents: dict[int, str] = {}
-    links: dict[int, int | None] = {i: None for i in idset}
-    for i in idset:
-        entry = obj.get(f"P{i}")
-        if isinstance(entry, dict):
-            intents[i] = str(entry.get("intent", "constant_velocity"))
-            links[i] = _pid(entry.get("with"), idset)
-    return intents, _groups_from_links(links)
+    """(intents, groups) of a row from its answer text up to the rationale's opening
+    quote, read by the answer parser (the rationale closed empty)."""
+    h = parse_answer(answer_prefix + '"}', list(ids))
+    return dict(h.intents), [list(g) for g in h.groups]
 
 
 class GroundedRationale(RationaleRule):
@@ -249,7 +241,7 @@ class GroundedRationale(RationaleRule):
             return None
         try:
             intents, groups = row_reading(answer_prefix, self.ids)
-        except (ValueError, AttributeError):
+        except ValueError:
             return None
         texts = clauses_for_row(self.clauses, intents, groups)
         if not texts:

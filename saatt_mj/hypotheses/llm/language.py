@@ -144,10 +144,8 @@ class FieldLanguageParser:
     def in_field(self) -> bool:
         return self.state is not None
 
-    @property
-    def literal_whitespace(self) -> bool:
-        """Inside the field a space is text, never structural whitespace to skip."""
-        return self.state is not None
+    # inside the field a space is text, never structural whitespace to skip (_forced_walk)
+    literal_whitespace = in_field
 
     @property
     def config(self) -> Any:
@@ -158,18 +156,10 @@ class FieldLanguageParser:
         self.inner.config = new_config
 
     def _with(self, **changes: Any) -> FieldLanguageParser:
-        fields = {
-            "inner": self.inner,
-            "opener": self.opener,
-            "select": self.select,
-            "text": self.text,
-            "language": self.language,
-            "state": self.state,
-            "body": self.body,
-            "closed": self.closed,
-        }
-        fields.update(changes)
-        return FieldLanguageParser(**fields)
+        """A copy with ``changes`` (the parser is immutable; this runs per character)."""
+        new = object.__new__(FieldLanguageParser)
+        new.__dict__ = {**self.__dict__, **changes}
+        return new
 
     def add_character(self, new_character: str) -> FieldLanguageParser:
         lang, state = self.language, self.state
