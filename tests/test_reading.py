@@ -125,6 +125,12 @@ def test_coverage_and_distinct_hypotheses_per_call():
     figs = call_figures(rows, truth)
     assert figs["hypothesis_coverage"] == 0.5
     assert figs["distinct_hypotheses"] == 2.0  # {rush, yield}; {yield, yield+group}
+    assert math.isnan(figs["hypothesis_coverage_seen"])  # no reaction data
+    # the rusher reacts from step 2: the call at 0 may read it either way
+    seen = call_figures(rows, truth, {0: 2})
+    assert seen["hypothesis_coverage_seen"] == 0.5  # at 2, no hypothesis says rush
+    assert call_figures(rows, truth, {0: 5})["hypothesis_coverage_seen"] == 1.0
+    assert call_figures(rows, truth, {})["hypothesis_coverage_seen"] == 1.0  # never reacted
     nan = call_figures([_dec(0, {})], truth)
     assert math.isnan(nan["hypothesis_coverage"]) and math.isnan(nan["distinct_hypotheses"])
 
@@ -163,6 +169,7 @@ def test_worlds_expose_who_reacts_and_the_episode_scores_it():
     ex = result.extras
     assert ex["intent_accuracy_reacting"] == 1.0  # the oracle knows the yielder
     assert ex["hypothesis_coverage"] == 1.0 and ex["distinct_hypotheses"] == 1.0
+    assert ex["hypothesis_coverage_seen"] == 1.0
     assert ex["rationale_faithful"] == 1.0  # "oracle" states nothing false
     method = make_method("saatt", params, make_source("heuristic"))
     result = run_episode(World2D(params.env), method, layout, params)
@@ -186,7 +193,8 @@ def test_report_reading_section_has_every_new_figure():
     ):
         assert col in COLUMNS
     assert "source: oracle" in md and "after reaction" in md and "faithful" in md
-    assert "| C_yield | 0.50 | 0.50 | 0.50 | 0.25 |" in md  # calls, coverage, distinct, faithful
+    # calls, coverage, seen, distinct, faithful
+    assert "| C_yield | 0.50 | 0.50 | 0.50 | 0.50 | 0.25 |" in md
     assert "| C_yield | 3 | 0.50 | – |" in md  # undefined after-reaction accuracy shows as –
 
 

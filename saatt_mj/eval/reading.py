@@ -4,7 +4,7 @@ Per scenario, over the SAATT episodes of a run: the episode columns ``intent_acc
 ``intent_accuracy_reacting``, ``intent_accuracy_reacting_calls``, ``group_precision``,
 ``group_recall``, ``needless_detours``,
 ``detour_steps``, ``llm_fallbacks``, ``source_calls``, ``hypothesis_coverage``,
-``distinct_hypotheses`` and ``rationale_faithful`` (means over the episodes where they
+``hypothesis_coverage_seen``, ``distinct_hypotheses`` and ``rationale_faithful`` (means over the episodes where they
 are defined; see :mod:`saatt_mj.metrics.reading`), and the hypothesis-quality figures of
 :mod:`saatt_mj.metrics.hypothesis_quality` from the decision logs (how often a call
 names the scenario's pair as a group, how often the chosen hypothesis has a group, the
@@ -35,6 +35,7 @@ COLUMNS = (
     "llm_fallbacks",
     "source_calls",
     "hypothesis_coverage",
+    "hypothesis_coverage_seen",
     "distinct_hypotheses",
     "rationale_faithful",
 )
@@ -123,21 +124,22 @@ def reading_md(summary: dict[str, Any], source: str) -> list[str]:
     lines += [
         "",
         "Per hypothesis-source call. calls: per episode; coverage: share of calls with the "
-        "true intents among the k hypotheses; distinct: distinct hypotheses per call; "
+        "true intents among the k hypotheses; seen: the same with only the intents that can "
+        "be seen by then (a yielder or rusher not yet reacting left out); distinct: distinct hypotheses per call; "
         "faithful: share of calls whose chosen rationale names only visible pedestrians and "
         "states only what the observation shows (docs/reading.md); fallbacks: unusable "
         "samples per episode; naming the pair: share of calls grouping the scenario's pair; "
         "chosen has a group: share of decisions.",
         "",
-        "| scenario | calls | coverage | distinct | faithful | fallbacks | calls naming the pair "
-        "| chosen has a group |",
-        "|---|---|---|---|---|---|---|---|",
+        "| scenario | calls | coverage | seen | distinct | faithful | fallbacks "
+        "| calls naming the pair | chosen has a group |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for scenario, e in summary.items():
         q = e["quality"]
         lines.append(
             f"| {scenario} | {_fmt(e['source_calls'])} | {_fmt(e['hypothesis_coverage'])} "
-            f"| {_fmt(e['distinct_hypotheses'])} | {_fmt(e['rationale_faithful'])} "
+            f"| {_fmt(e['hypothesis_coverage_seen'])} | {_fmt(e['distinct_hypotheses'])} | {_fmt(e['rationale_faithful'])} "
             f"| {_fmt(e['llm_fallbacks'])} | {_fmt(q.get('pair_named_call_rate'))} "
             f"| {_fmt(q.get('chosen_group_rate'))} |"
         )
@@ -153,6 +155,7 @@ COMPARE_COLUMNS: tuple[tuple[str, str], ...] = (
     ("group_recall", "group rec."),
     ("needless_detours", "needless detours"),
     ("hypothesis_coverage", "coverage"),
+    ("hypothesis_coverage_seen", "coverage (seen)"),
     ("distinct_hypotheses", "distinct"),
     ("rationale_faithful", "faithful"),
     ("llm_fallbacks", "fallbacks"),

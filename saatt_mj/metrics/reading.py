@@ -13,7 +13,8 @@ decision logs can be scored too.
   from a call made at or after that moment (``by_call=True``): a reading that could have
   seen the reaction. The decisions in between (at most the trigger's ``dt_min`` steps per
   reaction) still act on a call made before it, when no reader could know.
-* ``hypothesis_coverage``, ``distinct_hypotheses`` (per source call) and
+* ``hypothesis_coverage``, ``hypothesis_coverage_seen`` (the intents a reader can know
+  by then), ``distinct_hypotheses`` (per source call) and
   ``rationale_faithful`` (share of calls whose chosen rationale is faithful to the
   scene, :mod:`saatt_mj.metrics.faithful`): see :func:`episode_reading`.
 NaN where undefined (no decisions, no named groups, no true groups, no reaction, no calls).
@@ -151,20 +152,39 @@ def _call_hypotheses(d: Mapping[str, Any]) -> list[Mapping[str, Any]]:
     return [h for h in hyps if isinstance(h, Mapping)]
 
 
+def _seen_truth(
+    true_intents: Mapping[int, str], onsets: Mapping[int, int], step: int
+) -> dict[int, str]:
+    """The true intents a reader can know at control ``step``: every constant-velocity
+    pedestrian's, and a yielder's or rusher's once its reaction has started (``onsets``)."""
+    return {
+        pid: truth
+        for pid, truth in true_intents.items()
+        if truth == "constant_velocity" or onsets.get(pid, math.inf) <= step
+    }
+
+
 def call_figures(
-    decisions: Iterable[Mapping[str, Any]], true_intents: Mapping[int, str]
+    decisions: Iterable[Mapping[str, Any]],
+    true_intents: Mapping[int, str],
+    onsets: Mapping[int, int] | None = None,
 ) -> dict[str, float]:
     """``hypothesis_coverage``: share of source calls with at least one hypothesis giving
-    every pedestrian it names its true intent; ``distinct_hypotheses``: mean number of
-    distinct (intents, groups) among a call's hypotheses. NaN without calls."""
-    n = covered = distinct = 0
+    every pedestrian it names its true intent; ``hypothesis_coverage_seen``: the same
+    with only the intents that can be seen at the call (:func:`_seen_truth`: a yielder or
+    rusher that has not started reacting is left out, as in
+    :func:`reacting_accuracy`), NaN when ``onsets`` is None; ``distinct_hypotheses``:
+    mean number of distinct (intents, groups) among a call's hypotheses. NaN without
+    calls."""
+    n = covered = covered_seen = distinct = 0
     for d in _calls(decisions):
         hyps = _call_hypotheses(d)
         if not hyps:
             continue
         n += 1
+        seen = _seen_truth(true_intents, onsets or {}, int(d.get("step", -1)))
         keys = set()
-        hit = False
+        hit = hit_seen = False
         for h in hyps:
             intents = {int(k): str(v) for k, v in (h.get("intents") or {}).items()}
             groups = tuple(sorted(tuple(sorted(int(i) for i in g)) for g in h.get("groups") or []))
@@ -172,10 +192,17 @@ def call_figures(
             hit = hit or all(
                 v == true_intents.get(pid, "constant_velocity") for pid, v in intents.items()
             )
+            hit_seen = hit_seen or all(
+                v == seen[pid] for pid, v in intents.items() if pid in seen
+            )
         covered += hit
+        covered_seen += hit_seen
         distinct += len(keys)
     return {
         "hypothesis_coverage": covered / n if n else math.nan,
+        "hypothesis_coverage_seen": (
+            covered_seen / n if n and onsets is not None else math.nan
+        ),
         "distinct_hypotheses": distinct / n if n else math.nan,
     }
 
@@ -234,6 +261,6 @@ def episode_reading(
     out["intent_accuracy_reacting_calls"] = reacting_accuracy(
         decisions, truth, onsets, by_call=True
     )
-    out.update(call_figures(decisions, truth))
+    out.update(call_figures(decisions, truth, onsets))
     out["rationale_faithful"] = faithful_share(decisions, observations, dt_s)
     return out
