@@ -51,6 +51,31 @@ def _neighbours(rows: int, cols: int) -> tuple[tuple[tuple[int, float, float], .
 
 
 @functools.lru_cache(maxsize=8)
+def _free_neighbours(
+    rows: int, cols: int
+) -> tuple[tuple[tuple[int, ...], ...], tuple[tuple[int, ...], ...]]:
+    """Per flat cell: its in-grid straight neighbours and its diagonal ones, each in
+    ``_MOVES`` order (straight moves come first there), for cells with no blocked
+    neighbour."""
+    straight, diagonal = [], []
+    for out in _neighbours(rows, cols):
+        straight.append(tuple(nxt for nxt, step, _ in out if step == 1.0))
+        diagonal.append(tuple(nxt for nxt, step, _ in out if step != 1.0))
+    return tuple(straight), tuple(diagonal)
+
+
+def _near_blocked(blocked: np.ndarray) -> bytes:
+    """One byte per cell: 1 where the cell or one of its 8 neighbours is blocked."""
+    rows_or = blocked.copy()
+    rows_or[1:] |= blocked[:-1]
+    rows_or[:-1] |= blocked[1:]
+    near = rows_or.copy()
+    near[:, 1:] |= rows_or[:, :-1]
+    near[:, :-1] |= rows_or[:, 1:]
+    return near.tobytes()
+
+
+@functools.lru_cache(maxsize=8)
 def _octile_to(rows: int, cols: int, gr: int, gc: int) -> tuple[float, ...]:
     """Per flat cell: the octile-distance heuristic to the goal cell (built once per goal)."""
     out = []
@@ -70,11 +95,24 @@ def astar_grid(
     Free cells cost their step length (1 or sqrt 2); blocked cells cost that times
     ``BLOCKED_COST``. The octile-distance heuristic is admissible, so the path is optimal.
     """
+    return _search(blocked, start, goal)[0]
+
+
+def _search(
+    blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int]
+) -> tuple[list[tuple[int, int]], list[float]]:
+    """:func:`astar_grid`'s path, and its per-cell ``g_cost`` list at the end of the search.
+
+    ``g_cost`` is ``inf`` exactly at the cells whose blocked flag the search never read
+    (every read is followed by a relaxation test that leaves the cell finite or closed).
+    """
     rows, cols = blocked.shape
     n = rows * cols
+    blocked = np.ascontiguousarray(blocked, dtype=bool)
     # One byte per cell (0 free, 1 blocked): indexing bytes is as fast as a list, and
     # building it is a copy instead of n Python objects.
-    block = np.ascontiguousarray(blocked, dtype=bool).tobytes()
+    block = blocked.tobytes()
+    near = _near_blocked(blocked)
     s = start[0] * cols + start[1]
     g_idx = goal[0] * cols + goal[1]
     # Flat lists instead of dicts and a set; the neighbours, their step costs and the
@@ -82,47 +120,69 @@ def astar_grid(
     # arithmetic. The heap entries and the update rule are unchanged, so the pop order
     # and the path are the same.
     nbrs = _neighbours(rows, cols)
+    straight, diagonal = _free_neighbours(rows, cols)
     hcost = _octile_to(rows, cols, int(goal[0]), int(goal[1]))
+    # g_cost holds the best cost found so far, and -inf once a cell is closed: the
+    # relaxation test ``ng < g_cost[nxt]`` then also skips closed cells, and a popped
+    # entry is live exactly when its g is its cell's g_cost (a stale entry has a larger
+    # g, and pops after the live one by the (f, g, cell) order). Same pops and path as
+    # a closed set.
     g_cost = [math.inf] * n
     g_cost[s] = 0.0
     parent = [-2] * n  # -2: not reached, -1: the start
     parent[s] = -1
-    closed = bytearray(n)
     heap = [(0.0, 0.0, s)]
     pop, push = heapq.heappop, heapq.heappush
+    closed = -math.inf
     while heap:
         _, g, cur = pop(heap)
-        if closed[cur]:
+        if g != g_cost[cur]:
             continue
         if cur == g_idx:
             break
-        closed[cur] = 1
-        for nxt, step, step_blocked in nbrs[cur]:
-            if closed[nxt]:
-                continue
-            ng = g + (step_blocked if block[nxt] else step)
-            if ng < g_cost[nxt]:
-                g_cost[nxt] = ng
-                parent[nxt] = cur
-                push(heap, (ng + hcost[nxt], ng, nxt))
+        g_cost[cur] = closed
+        if near[cur]:
+            for nxt, step, step_blocked in nbrs[cur]:
+                ng = g + (step_blocked if block[nxt] else step)
+                if ng < g_cost[nxt]:
+                    g_cost[nxt] = ng
+                    parent[nxt] = cur
+                    push(heap, (ng + hcost[nxt], ng, nxt))
+        else:
+            # No blocked neighbour: every step costs its length; the same neighbours in
+            # the same order (straight, then diagonal), two additions instead of eight.
+            ng = g + 1.0
+            for nxt in straight[cur]:
+                if ng < g_cost[nxt]:
+                    g_cost[nxt] = ng
+                    parent[nxt] = cur
+                    push(heap, (ng + hcost[nxt], ng, nxt))
+            ng = g + _SQRT2
+            for nxt in diagonal[cur]:
+                if ng < g_cost[nxt]:
+                    g_cost[nxt] = ng
+                    parent[nxt] = cur
+                    push(heap, (ng + hcost[nxt], ng, nxt))
     if parent[g_idx] == -2:
-        return [start]
+        return [start], g_cost
     path = []
     cur = g_idx
     while cur != -1:
         path.append(divmod(cur, cols))
         cur = parent[cur]
-    return path[::-1]
+    return path[::-1], g_cost
 
 
 def lookahead_point(path_xy: np.ndarray, position: np.ndarray, lookahead_m: float) -> np.ndarray:
     """The point ``lookahead_m`` along the path from its vertex nearest ``position``."""
     if len(path_xy) == 1:
         return path_xy[0]
-    nearest = int(np.argmin(np.linalg.norm(path_xy - position, axis=1)))
+    # np.linalg.norm(d, axis=1) is sqrt(add.reduce(d * d, axis=1)): the same numbers.
+    d = path_xy - position
+    nearest = int(np.argmin(np.sqrt(np.add.reduce(d * d, axis=1))))
+    segs = path_xy[nearest + 1 :] - path_xy[nearest:-1]  # the same rows as one by one
     remaining = lookahead_m
-    for k in range(nearest, len(path_xy) - 1):
-        seg = path_xy[k + 1] - path_xy[k]
+    for k, seg in enumerate(segs, nearest):
         # np.linalg.norm of a 1-D float vector is sqrt(x.dot(x)): the same number.
         length = math.sqrt(seg.dot(seg))
         if length >= remaining:
@@ -141,12 +201,15 @@ class AStarMethod:
         self._static: np.ndarray | None = None
         self._centres: np.ndarray | None = None
         self._layout: Layout | None = None
+        # The last search: (blocked, start, goal, path cells, g_cost), see plan().
+        self._last: tuple | None = None
         # Off by default: the paper's A* has no recovery (params.recovery.astar).
         self.recovery = BackOff(params, params.recovery.astar)
 
     def reset(self, layout: Layout, rng: np.random.Generator) -> None:
         del rng  # deterministic method
         self._layout = layout
+        self._last = None
         self.recovery.reset()
         res = self.params.astar.resolution_m
         cols = int(round(layout.room_width_m / res))
@@ -199,12 +262,38 @@ class AStarMethod:
     def plan(self, obs: Observation) -> np.ndarray:
         """The current A* path as (n, 2) world points from the wheelchair to the goal."""
         blocked = self.occupancy(obs)
-        cells = astar_grid(blocked, self._cell(obs.wheelchair.xy), self._cell(obs.goal_xy))
+        start, goal = self._cell(obs.wheelchair.xy), self._cell(obs.goal_xy)
+        cells = self._unchanged_search(blocked, start, goal)
+        if cells is None:
+            cells, g_cost = _search(blocked, start, goal)
+        else:
+            g_cost = self._last[4]  # type: ignore[index]
+        self._last = (blocked, start, goal, cells, g_cost)
         res = self.params.astar.resolution_m
         path = (np.array(cells, float)[:, ::-1] + 0.5) * res
         path[0] = obs.wheelchair.xy
         path[-1] = obs.goal_xy
         return path
+
+    def _unchanged_search(
+        self, blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int]
+    ) -> list[tuple[int, int]] | None:
+        """The last search's path if this one would repeat it, else None.
+
+        A search is a function of its start, its goal and the blocked flags it reads;
+        it read exactly the cells its g_cost left finite or closed (not ``inf``). With
+        the same start and goal cells and no flag changed at those cells, it would make
+        the same pops and return the same path.
+        """
+        if self._last is None:
+            return None
+        last_blocked, last_start, last_goal, cells, g_cost = self._last
+        if start != last_start or goal != last_goal or blocked.shape != last_blocked.shape:
+            return None
+        changed = np.flatnonzero(blocked != last_blocked)
+        if any(g_cost[i] != math.inf for i in changed.tolist()):
+            return None
+        return cells
 
     def act(self, obs: Observation) -> tuple[Command, Decision]:
         backing = self.recovery.step(obs)
