@@ -239,7 +239,7 @@ def test_search_reads_only_cells_it_leaves_finite():
     for flat in rng.choice(unread, 40, replace=False):
         flipped = blocked.copy()
         flipped.flat[flat] = not flipped.flat[flat]
-        assert astar_grid(flipped, (2, 13), (27, 13)) == path
+        assert _search(flipped, (2, 13), (27, 13))[0] == path
 
 
 def test_plan_reuses_only_an_unchanged_search(monkeypatch):

@@ -65,13 +65,20 @@ def _free_neighbours(
 
 
 def _near_blocked(blocked: np.ndarray) -> bytes:
-    """One byte per cell: 1 where the cell or one of its 8 neighbours is blocked."""
-    rows_or = blocked.copy()
-    rows_or[1:] |= blocked[:-1]
-    rows_or[:-1] |= blocked[1:]
-    near = rows_or.copy()
-    near[:, 1:] |= rows_or[:, :-1]
-    near[:, :-1] |= rows_or[:, 1:]
+    """One byte per flat cell: 1 where the cell or one of its 8 neighbours is blocked.
+
+    Shifts of the flat array by one cell and by one row; at the row ends the first shift
+    also marks cells next to the neighbouring row's end, which is harmless (a marked cell
+    only takes the general loop, exact for every cell).
+    """
+    cols = blocked.shape[1]
+    flat = blocked.ravel()
+    across = flat.copy()
+    across[1:] |= flat[:-1]
+    across[:-1] |= flat[1:]
+    near = across.copy()
+    near[cols:] |= across[:-cols]
+    near[:-cols] |= across[cols:]
     return near.tobytes()
 
 
@@ -95,13 +102,15 @@ def astar_grid(
     Free cells cost their step length (1 or sqrt 2); blocked cells cost that times
     ``BLOCKED_COST``. The octile-distance heuristic is admissible, so the path is optimal.
     """
-    return _search(blocked, start, goal)[0]
+    cols = blocked.shape[1]
+    return [divmod(cell, cols) for cell in _search(blocked, start, goal)[0]]
 
 
 def _search(
     blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int]
-) -> tuple[list[tuple[int, int]], list[float]]:
-    """:func:`astar_grid`'s path, and its per-cell ``g_cost`` list at the end of the search.
+) -> tuple[list[int], list[float]]:
+    """:func:`astar_grid`'s path as flat cells (row * cols + col), and its per-cell
+    ``g_cost`` list at the end of the search.
 
     ``g_cost`` is ``inf`` exactly at the cells whose blocked flag the search never read
     (every read is followed by a relaxation test that leaves the cell finite or closed).
@@ -164,11 +173,11 @@ def _search(
                     parent[nxt] = cur
                     push(heap, (ng + hcost[nxt], ng, nxt))
     if parent[g_idx] == -2:
-        return [start], g_cost
+        return [s], g_cost
     path = []
     cur = g_idx
     while cur != -1:
-        path.append(divmod(cur, cols))
+        path.append(cur)
         cur = parent[cur]
     return path[::-1], g_cost
 
@@ -270,15 +279,16 @@ class AStarMethod:
             g_cost = self._last[4]  # type: ignore[index]
         self._last = (blocked, start, goal, cells, g_cost)
         res = self.params.astar.resolution_m
-        path = (np.array(cells, float)[:, ::-1] + 0.5) * res
+        rows, cols = divmod(np.array(cells), blocked.shape[1])
+        path = (np.stack((cols, rows), axis=1) + 0.5) * res  # cell centres as (x, y)
         path[0] = obs.wheelchair.xy
         path[-1] = obs.goal_xy
         return path
 
     def _unchanged_search(
         self, blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int]
-    ) -> list[tuple[int, int]] | None:
-        """The last search's path if this one would repeat it, else None.
+    ) -> list[int] | None:
+        """The last search's path (flat cells) if this one would repeat it, else None.
 
         A search is a function of its start, its goal and the blocked flags it reads;
         it read exactly the cells its g_cost left finite or closed (not ``inf``). With
