@@ -267,3 +267,18 @@ def test_plan_reuses_only_an_unchanged_search(monkeypatch):
     # another start cell: searched again (the fresh method's search was the third)
     m.plan(_obs((5.5, 1.5), (5.0, 9.0), peds=[(5.3, 5.0)]))
     assert len(calls) == 4
+
+
+@pytest.mark.parametrize(
+    ("rows", "cols", "gr", "gc"), [(100, 100, 87, 50), (7, 3, 0, 2), (1, 1, 0, 0)]
+)
+def test_octile_table_equals_the_cell_loop(rows, cols, gr, gc):
+    from saatt_mj.nav.astar import _octile_to
+
+    loop = []
+    for r in range(rows):
+        for c in range(cols):
+            ar, ac = abs(r - gr), abs(c - gc)
+            loop.append((ar + ac) + (SQ2 - 2.0) * min(ar, ac))
+    table = _octile_to.__wrapped__(rows, cols, gr, gc)
+    assert table == tuple(loop) and all(type(h) is float for h in table)

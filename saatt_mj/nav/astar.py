@@ -84,14 +84,16 @@ def _near_blocked(blocked: np.ndarray) -> bytes:
 
 @functools.lru_cache(maxsize=8)
 def _octile_to(rows: int, cols: int, gr: int, gc: int) -> tuple[float, ...]:
-    """Per flat cell: the octile-distance heuristic to the goal cell (built once per goal)."""
-    out = []
-    for r in range(rows):
-        ar = abs(r - gr)
-        for c in range(cols):
-            ac = abs(c - gc)
-            out.append((ar + ac) + (_SQRT2 - 2.0) * min(ar, ac))
-    return tuple(out)
+    """Per flat cell: the octile-distance heuristic to the goal cell (built once per goal).
+
+    ``(ar + ac) + (sqrt 2 - 2) * min(ar, ac)`` with ``ar``/``ac`` the row/column
+    distances: numpy's float64 additions and products round like Python's, so the values
+    are the ones a loop over the cells gives.
+    """
+    ar = np.abs(np.arange(rows) - gr)[:, None]
+    ac = np.abs(np.arange(cols) - gc)[None, :]
+    h = (ar + ac).astype(float) + (_SQRT2 - 2.0) * np.minimum(ar, ac).astype(float)
+    return tuple(h.ravel().tolist())
 
 
 def astar_grid(
