@@ -173,59 +173,6 @@ def test_method_occupancy_and_plan_around_pedestrian():
     assert math.dist(dec.waypoint, (5.0, 1.0)) == pytest.approx(params.astar.lookahead_m, abs=0.1)
 
 
-def plain_astar(blocked, start, goal):
-    """The search as first written: a closed set, each neighbour's cost from its flag. The
-    fast search must return exactly its path (same pops, same tie-breaking)."""
-    rows, cols = blocked.shape
-    moves = [(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1)]
-    g_cost = {start: 0.0}
-    parent = {start: None}
-    closed = set()
-    heap = [(0.0, 0.0, start[0] * cols + start[1])]
-    while heap:
-        _, g, flat = heapq.heappop(heap)
-        cur = divmod(flat, cols)
-        if cur in closed:
-            continue
-        if cur == goal:
-            break
-        closed.add(cur)
-        for dr, dc in moves:
-            nxt = (cur[0] + dr, cur[1] + dc)
-            if not (0 <= nxt[0] < rows and 0 <= nxt[1] < cols) or nxt in closed:
-                continue
-            step = SQ2 if dr and dc else 1.0
-            ng = g + (step * BLOCKED_COST if blocked[nxt] else step)
-            if ng < g_cost.get(nxt, math.inf):
-                g_cost[nxt] = ng
-                parent[nxt] = cur
-                ar, ac = abs(nxt[0] - goal[0]), abs(nxt[1] - goal[1])
-                h = (ar + ac) + (SQ2 - 2.0) * min(ar, ac)
-                heapq.heappush(heap, (ng + h, ng, nxt[0] * cols + nxt[1]))
-    if goal not in parent:
-        return [start]
-    path, cur = [], goal
-    while cur is not None:
-        path.append(cur)
-        cur = parent[cur]
-    return path[::-1]
-
-
-@pytest.mark.parametrize("seed", range(40))
-def test_same_path_as_plain_search(seed):
-    # Open rooms with a few discs: long ties between equal-cost paths, fast and slow cells.
-    rng = np.random.default_rng(seed)
-    rows, cols = int(rng.integers(3, 40)), int(rng.integers(3, 40))
-    rr, cc = np.mgrid[0:rows, 0:cols]
-    blocked = rng.random((rows, cols)) < 0.03 * int(rng.integers(0, 4))
-    for _ in range(int(rng.integers(0, 4))):
-        r0, c0, rad = rng.uniform(0, rows), rng.uniform(0, cols), rng.uniform(1, 6)
-        blocked |= (rr - r0) ** 2 + (cc - c0) ** 2 < rad**2
-    start = (int(rng.integers(rows)), int(rng.integers(cols)))
-    goal = (int(rng.integers(rows)), int(rng.integers(cols)))
-    assert astar_grid(blocked, start, goal) == plain_astar(blocked, start, goal)
-
-
 def test_search_reads_only_cells_it_leaves_finite():
     # Flipping any flag where g_cost is inf leaves the path unchanged (plan() relies on it).
     from saatt_mj.nav.astar import _search

@@ -1,7 +1,8 @@
 """The fast paths of the worlds give exactly the numbers of the plain code they replace.
 
-* ``astar_grid`` (neighbour and heuristic tables, a byte grid) against the plain search it
-  replaced (the 6dea871 version, kept here), on random grids: the same paths.
+* ``astar_grid`` (neighbour and heuristic tables, a byte grid, closed cells as g_cost
+  -inf, the two-addition loop for cells with no blocked neighbour) against the plain
+  search it replaced (the 6dea871 version, kept here), on random grids: the same paths.
 * ``AStarMethod.occupancy`` (each pedestrian's disc tested on a window around it)
   against the test on the whole grid, pedestrians inside, at and beyond the walls.
 * ``DiffDriveAdapter`` (scalar min/max) against the np.clip formulation.
