@@ -114,8 +114,9 @@ def _search(
     """:func:`astar_grid`'s path as flat cells (row * cols + col), and its per-cell
     ``g_cost`` list at the end of the search.
 
-    ``g_cost`` is ``inf`` exactly at the cells whose blocked flag the search never read
-    (every read is followed by a relaxation test that leaves the cell finite or closed).
+    Every cell whose blocked flag the search read ends with a ``g_cost`` other than
+    ``inf`` (each read is followed by a relaxation test that leaves the cell finite or
+    closed), so a flag changed only at ``inf`` cells cannot change the search.
     """
     rows, cols = blocked.shape
     n = rows * cols
@@ -292,10 +293,10 @@ class AStarMethod:
     ) -> list[int] | None:
         """The last search's path (flat cells) if this one would repeat it, else None.
 
-        A search is a function of its start, its goal and the blocked flags it reads;
-        it read exactly the cells its g_cost left finite or closed (not ``inf``). With
-        the same start and goal cells and no flag changed at those cells, it would make
-        the same pops and return the same path.
+        A search is a function of the grid shape, its start, its goal and the blocked
+        flags it reads, and it reads only cells its g_cost leaves other than ``inf``
+        (see :func:`_search`). With the same shape, start and goal cells and no flag
+        changed at those cells, it would make the same pops and return the same path.
         """
         if self._last is None:
             return None
