@@ -275,11 +275,8 @@ class AStarMethod:
         """The current A* path as (n, 2) world points from the wheelchair to the goal."""
         blocked = self.occupancy(obs)
         start, goal = self._cell(obs.wheelchair.xy), self._cell(obs.goal_xy)
-        cells = self._unchanged_search(blocked, start, goal)
-        if cells is None:
-            cells, g_cost = _search(blocked, start, goal)
-        else:
-            g_cost = self._last[4]  # type: ignore[index]
+        last = self._unchanged_search(blocked, start, goal)
+        cells, g_cost = last if last is not None else _search(blocked, start, goal)
         self._last = (blocked, start, goal, cells, g_cost)
         res = self.params.astar.resolution_m
         rows, cols = divmod(np.array(cells), blocked.shape[1])
@@ -290,8 +287,9 @@ class AStarMethod:
 
     def _unchanged_search(
         self, blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int]
-    ) -> list[int] | None:
-        """The last search's path (flat cells) if this one would repeat it, else None.
+    ) -> tuple[list[int], list[float]] | None:
+        """The last search's path (flat cells) and g_cost if this one would repeat it,
+        else None.
 
         A search is a function of the grid shape, its start, its goal and the blocked
         flags it reads, and it reads only cells its g_cost leaves other than ``inf``
@@ -306,7 +304,7 @@ class AStarMethod:
         changed = np.flatnonzero(blocked != last_blocked)
         if any(g_cost[i] != math.inf for i in changed.tolist()):
             return None
-        return cells
+        return cells, g_cost
 
     def act(self, obs: Observation) -> tuple[Command, Decision]:
         backing = self.recovery.step(obs)
