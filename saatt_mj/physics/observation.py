@@ -92,6 +92,11 @@ class PlainUpdater(updater.Updater):
             self._values = self._dict_type((n, e.buffer.read(0)) for n, e in structure.items())
             self._handed_out = False
 
+    @property
+    def fast(self) -> bool:
+        """The fast path is on (decided at every reset)."""
+        return self._fast
+
     def prepare_for_next_control_step(self) -> None:
         if not self._fast:
             super().prepare_for_next_control_step()

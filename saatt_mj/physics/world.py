@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import logging
+
+import dm_env
+import mujoco
 import numpy as np
 from dm_control import composer
+from dm_control.rl.control import PhysicsError
 
 from saatt_mj.errors import SimulationError
 from saatt_mj.geometry import quat_matrix, quat_yaw
@@ -12,7 +17,7 @@ from saatt_mj.params import Params
 from saatt_mj.pedestrians.facing import observed_pedestrians
 from saatt_mj.physics import constants as C
 from saatt_mj.physics.adapter import DiffDriveAdapter
-from saatt_mj.physics.entities import STATE_SLICES
+from saatt_mj.physics.entities import STATE_SENSORS, STATE_SLICES
 from saatt_mj.physics.observation import PlainUpdater
 from saatt_mj.physics.options import PhysicsOptions
 from saatt_mj.physics.scene import build_scene
@@ -20,6 +25,11 @@ from saatt_mj.physics.task import SocialNavTask, layout_structure
 from saatt_mj.scenarios.motion import PedestrianMotion
 from saatt_mj.seeding import stream_seed32
 from saatt_mj.types import Command, Layout, Observation, WheelchairState, WorldScene
+
+try:  # the message of dm_control's own warning check (advance() raises the same)
+    from dm_control.mujoco.engine import _INVALID_PHYSICS_STATE
+except ImportError:  # moved: composer's step is used
+    _INVALID_PHYSICS_STATE = None
 
 _STATE_KEY = "wheelchair/state"
 _POS, _QUAT, _VEL, _GYRO, _ACCEL = (
@@ -29,7 +39,10 @@ _POS, _QUAT, _VEL, _GYRO, _ACCEL = (
 
 
 class _Environment(composer.Environment):
-    """composer's environment with :class:`PlainUpdater` (same observations, less Python)."""
+    """composer's environment with :class:`PlainUpdater` (same observations, less Python)
+    and a lean ``step`` (see :meth:`advance`) where composer's own is the same work."""
+
+    _lean = False  # set at every reset: whether advance() may replace composer's loop
 
     def _make_observation_updater(self):
         pad_with_initial_value = (
@@ -41,6 +54,98 @@ class _Environment(composer.Environment):
             self._strip_singleton_obs_buffer_dim,
             pad_with_initial_value,
         )
+
+    def reset(self):
+        timestep = super().reset()
+        self._lean = _lean_stepping(self)
+        physics = self._physics
+        self._model_ptr, self._data_ptr = physics.model.ptr, physics.data.ptr
+        self._warnings = np.asarray(physics.data.warning.number)  # a live view
+        return timestep
+
+    @property
+    def lean(self) -> bool:
+        """``advance`` and ``step`` skip composer's loop (one fused legacy substep, no
+        substep hooks, physics errors raised): the same work in fewer Python calls."""
+        return self._lean
+
+    def advance(self, action) -> None:
+        """One control step without an observation: the step hooks around composer's single
+        (fused) substep, whose legacy ``Physics.step`` is run here as ``mj_step2`` +
+        ``mj_step1`` with the same warning check (``PhysicsError`` on a new warning).
+
+        Only after a reset that found the environment lean (:attr:`lean`)."""
+        proxy, random_state = self._physics_proxy, self._random_state
+        self._hooks.before_step(proxy, action, random_state)
+        warnings = self._warnings
+        before = warnings.tolist()
+        mujoco.mj_step2(self._model_ptr, self._data_ptr)
+        mujoco.mj_step1(self._model_ptr, self._data_ptr)
+        if warnings.tolist() != before:
+            _raise_new_warnings(self._physics, before, warnings.tolist())
+        self._hooks.after_step(proxy, random_state)
+
+    def step(self, action):
+        """composer's ``Environment.step``; the same steps through :meth:`advance` when lean."""
+        if not self._lean or self._reset_next_step:
+            return super().step(action)
+        self.advance(action)
+        updater, task, proxy = self._observation_updater, self._task, self._physics_proxy
+        updater.update()
+        reward = task.get_reward(proxy)
+        discount = task.get_discount(proxy)
+        terminating = (
+            task.should_terminate_episode(proxy) or self._physics.time() >= self._time_limit
+        )
+        obs = updater.get_observation()
+        if not terminating:
+            return dm_env.TimeStep(dm_env.StepType.MID, reward, discount, obs)
+        self._reset_next_step = True
+        return dm_env.TimeStep(dm_env.StepType.LAST, reward, discount, obs)
+
+
+def _trivial_hook(obj, name: str, base: type) -> bool:
+    """``obj``'s hook ``name`` is the base class's no-op."""
+    return getattr(type(obj), name, None) is getattr(base, name)
+
+
+def _lean_stepping(env: _Environment) -> bool:
+    """Whether composer's step of ``env`` is exactly: step hooks, one legacy physics step
+    (``mj_step2`` + ``mj_step1``) with warnings raised, nothing per substep, and a fast
+    observation updater. Anything else (or dm_control internals moved) keeps composer's."""
+    try:
+        physics, task, hooks = env._physics, env._task, env._hooks
+        substep_hooks = ("before_substep", "after_substep")
+        return (
+            _INVALID_PHYSICS_STATE is not None
+            and env._n_sub_steps == 1
+            and env._raise_exception_on_physics_error
+            and physics.legacy_step
+            and physics.model.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4
+            and isinstance(env._observation_updater, PlainUpdater)
+            and env._observation_updater.fast
+            and all(_trivial_hook(task, n, composer.Task) for n in substep_hooks)
+            and all(
+                _trivial_hook(e, n, composer.Entity)
+                for e in task.root_entity.iter_entities()
+                for n in substep_hooks
+            )
+            and not any(getattr(hooks, "_" + n).extra_hooks for n in substep_hooks)
+        )
+    except AttributeError:
+        return False
+
+
+def _raise_new_warnings(physics, before: list[int], after: list[int]) -> None:
+    """What dm_control's ``Physics.check_invalid_state`` does at the end of a step."""
+    new = [a > b for a, b in zip(after, before, strict=True)]
+    if not any(new):
+        return
+    names = [n for n, f in zip(mujoco.mjtWarning.__members__, new, strict=False) if f]
+    message = _INVALID_PHYSICS_STATE.format(warning_names=", ".join(names))
+    if physics._warnings_cause_exception:
+        raise PhysicsError(message)
+    logging.warning(message)
 
 
 def make_environment(
@@ -95,6 +200,9 @@ class MujocoWorld:
         self._scene_ids = np.zeros(0, int)
         self._scene_data = None
         self._gravity = np.zeros(3)
+        self._lean = False  # step through env.advance (see _cache_state_reader)
+        self._sensordata = np.zeros(0)
+        self._state_index = np.zeros(0, dtype=np.intp)
         self._reset_accumulators()
 
     # ------------------------------------------------------------------ access
@@ -137,12 +245,13 @@ class MujocoWorld:
             return obs
         self._adapter.reset()
         self._gravity = np.array(env.physics.model.ptr.opt.gravity, dtype=float)
+        self._cache_state_reader(env)
         invalid = self.task.invalid_state(env.physics)
         if invalid:  # recorded; the first step raises it, the trajectory stays clean
             self._fail(f"at reset: {invalid}")
             obs = self._fallback_observation()
         else:
-            obs = self._observe(timestep.observation)
+            obs = self._observe(np.asarray(timestep.observation[_STATE_KEY], dtype=float))
             tipped = self.task.tipped_over(env.physics)
             if tipped:
                 self._fail(f"at reset: {tipped}")
@@ -157,7 +266,11 @@ class MujocoWorld:
         wheels = self._adapter(command)
         env = self._env
         try:
-            timestep = env.step(wheels)
+            if self._lean:  # the same control step, no observation updater or TimeStep
+                env.advance(wheels)
+                state = None
+            else:
+                state = np.asarray(env.step(wheels).observation[_STATE_KEY], dtype=float)
         except Exception as exc:  # noqa: BLE001 - PhysicsError, mujoco.FatalError, ...
             self._fail(f"physics step {self._step + 1} failed: {type(exc).__name__}: {exc}")
             raise SimulationError(self._failure) from exc
@@ -168,7 +281,8 @@ class MujocoWorld:
         if invalid:  # nothing measured in this step is usable: do not return it
             self._fail(invalid)
             raise SimulationError(invalid)
-        obs = self._observe(timestep.observation)
+        # The state observable's value, read straight from MuJoCo when lean.
+        obs = self._observe(self._sensordata[self._state_index] if state is None else state)
         self._record_step(obs)
         tipped = task.tipped_over(physics)
         if tipped:  # a valid last observation; the episode ends here
@@ -291,9 +405,23 @@ class MujocoWorld:
         self._cmd.append((self._adapter.v_cmd, self._adapter.omega_cmd))
         self._ach.append((obs.wheelchair.v, obs.wheelchair.omega))
 
-    def _observe(self, observation: dict[str, np.ndarray]) -> Observation:
+    def _cache_state_reader(self, env) -> None:
+        """Where the ``wheelchair/state`` observable reads ``data.sensordata`` (after reset):
+        the lean step reads it there itself (the same values, no updater)."""
+        self._lean = isinstance(env, _Environment) and env.lean
+        physics = env.physics
+        model = physics.model.ptr
+        wc = env.task.wheelchair
+        ids = [int(physics.bind(wc.sensor(n)).element_id) for n in STATE_SENSORS]
+        self._state_index = np.concatenate(
+            [np.arange(model.sensor_dim[i]) + model.sensor_adr[i] for i in ids]
+        ).astype(np.intp)
+        self._sensordata = physics.data.ptr.sensordata  # a live view of MuJoCo's array
+
+    def _observe(self, state: np.ndarray) -> Observation:
+        """The observation from the state observable's value ``state`` (float64, see
+        :data:`STATE_SLICES`) and the task's pedestrians."""
         layout = self._layout
-        state = np.asarray(observation[_STATE_KEY], dtype=float)
         values = state.tolist()  # Python floats: the same numbers, cheaper to pick apart
         pos = values[_POS]
         quat = values[_QUAT]
