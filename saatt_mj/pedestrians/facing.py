@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from saatt_mj.errors import ConfigError
+from saatt_mj.scenarios.motion import PedestrianMotion
 from saatt_mj.types import PedestrianState
 
 STILL_SPEED_MPS = 0.05
@@ -86,41 +87,73 @@ def _toward(frm: np.ndarray, to: np.ndarray, default: float) -> float:
     return math.atan2(d[1], d[0])
 
 
-def facing_targets(
-    peds: Iterable[Any],
-    groups: Sequence[Sequence[int]] = (),
-    still_speed_mps: float = STILL_SPEED_MPS,
-) -> dict[int, Facing]:
-    """Target body and head yaw of every pedestrian, by id (see the module docstring)."""
-    samples = [as_sample(p) for p in peds]
-    by_id = {s.id: s for s in samples}
-    out: dict[int, Facing] = {}
+def _row(ped: Any) -> tuple[int, float, float, float, float, float]:
+    """(id, x, y, vx, vy, yaw) of :func:`as_sample` as Python floats (the same numbers)."""
+    if isinstance(ped, PedestrianMotion):  # as_sample's motion branch, without the arrays
+        p, v = ped.position, ped.velocity
+        return (
+            int(ped.script.id), float(p[0]), float(p[1]), float(v[0]), float(v[1]),
+            float(ped.yaw()),
+        )  # fmt: skip
+    s = as_sample(ped)
+    return (
+        s.id, float(s.xy[0]), float(s.xy[1]), float(s.velocity[0]), float(s.velocity[1]),
+        s.yaw,
+    )  # fmt: skip
+
+
+def _facings(
+    rows: list[tuple[int, float, float, float, float, float]],
+    groups: Sequence[Sequence[int]],
+    still_speed_mps: float,
+) -> dict[int, tuple[float, float, bool]]:
+    """``{id: (body_yaw, head_yaw, in_group)}`` of :func:`_row` rows (module docstring).
+
+    Plain floats, the same IEEE operations as on the samples' arrays: the group centre
+    is the members' sum in order (from the first) over their count, as
+    ``np.mean(..., axis=0)`` adds them."""
+    by_id = {r[0]: r for r in rows}
     member_of: dict[int, tuple[int, ...]] = {}
     for group in groups:
         present = tuple(int(i) for i in group if int(i) in by_id)
         if len(present) >= 2:
             for i in present:
                 member_of.setdefault(i, present)
-    for s in samples:
-        if s.speed >= still_speed_mps:
-            yaw = math.atan2(s.velocity[1], s.velocity[0])
-            out[s.id] = Facing(yaw, yaw, s.id in member_of)
+    out: dict[int, tuple[float, float, bool]] = {}
+    for pid, x, y, vx, vy, yaw in rows:
+        if math.hypot(vx, vy) >= still_speed_mps:
+            walk = math.atan2(vy, vx)
+            out[pid] = (walk, walk, pid in member_of)
             continue
-        group = member_of.get(s.id)
+        group = member_of.get(pid)
         if group is None:
-            out[s.id] = Facing(s.yaw, s.yaw, False)
+            out[pid] = (yaw, yaw, False)
             continue
-        centre = np.mean([by_id[i].xy for i in group], axis=0)
-        yaw = _toward(s.xy, centre, s.yaw)
-        out[s.id] = Facing(yaw, yaw, True)
+        cx, cy = by_id[group[0]][1:3]
+        for i in group[1:]:
+            cx += by_id[i][1]
+            cy += by_id[i][2]
+        dx, dy = cx / len(group) - x, cy / len(group) - y
+        toward = yaw if math.hypot(dx, dy) < 1e-6 else math.atan2(dy, dx)
+        out[pid] = (toward, toward, True)
     return out
+
+
+def facing_targets(
+    peds: Iterable[Any],
+    groups: Sequence[Sequence[int]] = (),
+    still_speed_mps: float = STILL_SPEED_MPS,
+) -> dict[int, Facing]:
+    """Target body and head yaw of every pedestrian, by id (see the module docstring)."""
+    facings = _facings([_row(p) for p in peds], groups, still_speed_mps)
+    return {i: Facing(*f) for i, f in facings.items()}
 
 
 def facing_of(
     peds: Iterable[Any], groups: Sequence[Sequence[int]] = ()
 ) -> dict[int, tuple[float, float]]:
     """``{id: (body_yaw, head_yaw)}``: what the 2D world can put in ``PedestrianState``."""
-    return {i: (f.body_yaw, f.head_yaw) for i, f in facing_targets(peds, groups).items()}
+    return {i: f[:2] for i, f in _facings([_row(p) for p in peds], groups, STILL_SPEED_MPS).items()}
 
 
 def observed_pedestrians(
@@ -131,14 +164,14 @@ def observed_pedestrians(
     """What a world observes of its pedestrians: each motion's position and velocity
     (or, by index, a ``measured`` (x, y, vx, vy) for a body pushed off its path), its
     radius, and the body and head yaw of :func:`facing_of`."""
-    facing = facing_of(motions, groups)
+    rows = [_row(m) for m in motions]
+    facing = _facings(rows, groups, STILL_SPEED_MPS)
     out = []
     for j, m in enumerate(motions):
-        if measured is not None and j in measured:
+        if measured and j in measured:
             x, y, vx, vy = measured[j]
         else:
-            x, y = float(m.position[0]), float(m.position[1])
-            vx, vy = float(m.velocity[0]), float(m.velocity[1])
-        body, head = facing[m.script.id]
+            _, x, y, vx, vy, _ = rows[j]
+        body, head, _ = facing[m.script.id]
         out.append(PedestrianState(m.script.id, x, y, vx, vy, m.script.radius_m, body, head))
     return tuple(out)

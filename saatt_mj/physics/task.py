@@ -134,12 +134,13 @@ class SocialNavTask(composer.Task):
         self._wheelchair_radius_m = float(wheelchair_radius_m)
         self._tip_cos = math.cos(math.radians(self._options.tip_limit_deg))
         self._motions: list[PedestrianMotion] = []
-        self._poses_now = np.zeros((0, 3))  # the motions' (x, y, yaw) now
+        self._pose_rows: list[list[float]] = []  # the motions' [x, y, yaw] now (m, rad)
         self._wc_ctrl_idx = np.zeros(2, dtype=int)
         self._ped_ctrl_idx = np.zeros((0, 2), dtype=int)
         n_ped = len(self._pedestrians)
-        self._ped_touched = np.zeros(n_ped, dtype=bool)  # contact during this control step
-        self._on_script = np.ones(n_ped, dtype=bool)  # exactly on the script (kinematic)
+        self._ped_touched = [False] * n_ped  # contact during this control step
+        self._on_script = [True] * n_ped  # exactly on the script (kinematic)
+        self._off_script: tuple[int, ...] = ()  # the indices not on it
         self._bumper_id = -1
         self._ped_geom_ids = np.zeros(0, dtype=int)
         self._wall_geom_ids = np.zeros(0, dtype=int)
@@ -300,8 +301,9 @@ class SocialNavTask(composer.Task):
         ]
         if self._poser is not None:
             self._poser.reset()
-        self._poses_now = self.pedestrian_poses()
-        for ped, pose in zip(self._pedestrians, self._poses_now, strict=True):
+        poses = self.pedestrian_poses()
+        self._pose_rows = poses.tolist()
+        for ped, pose in zip(self._pedestrians, poses, strict=True):
             ped.set_state(physics, pose, np.zeros(3))
         n_settle = int(round(opts.settle_s / physics.model.opt.timestep))
         if n_settle > 0:
@@ -327,8 +329,9 @@ class SocialNavTask(composer.Task):
             physics.data.ptr.history[:] = 0.0
         self._raw_data(physics)
         self._control_step = 0
-        self._ped_touched[:] = False
-        self._on_script[:] = True
+        self._ped_touched = [False] * len(self._pedestrians)
+        self._on_script = [True] * len(self._pedestrians)
+        self._off_script = ()
         self.step_ped_contact = False
         self.step_wall_contact = False
         self.step_peak_force_n = 0.0
@@ -352,32 +355,38 @@ class SocialNavTask(composer.Task):
 
     def after_step(self, physics, random_state) -> None:
         self._control_step += 1
-        self.step_ped_contact = False
         self.step_wall_contact = False
-        self.step_peak_force_n = 0.0
-        self._ped_touched[:] = False
         data = self._data
         history = data.history
-        # One gather for every sensor's "found" samples; the sensors touched are read below.
-        touched = history[self._found_idx].max(axis=1) > 0.0 if self._contact_hist else ()
-        for j, (start, n) in enumerate(self._contact_hist):
-            if touched[j]:
-                samples = history[start : start + 4 * n]
-                found = samples[0::4]
-                self._ped_touched[j] = True
-                self.step_ped_contact = True
-                block = samples.reshape(n, 4)
-                force = np.sqrt(np.einsum("ij,ij->i", block[:, 1:], block[:, 1:]))
-                peak = float(force[found > 0.0].max())
-                self.step_peak_force_n = max(self.step_peak_force_n, peak)
+        touched = [False] * len(self._pedestrians)
+        peak_n = 0.0
+        if self._contact_hist:
+            # One gather for every sensor's "found" samples; the sensors touched are read below.
+            hit = (history[self._found_idx].max(axis=1) > 0.0).tolist()
+            for j, (start, n) in enumerate(self._contact_hist):
+                if hit[j]:
+                    samples = history[start : start + 4 * n]
+                    found = samples[0::4]
+                    touched[j] = True
+                    block = samples.reshape(n, 4)
+                    force = np.sqrt(np.einsum("ij,ij->i", block[:, 1:], block[:, 1:]))
+                    peak = float(force[found > 0.0].max())
+                    peak_n = max(peak_n, peak)
+        self._ped_touched = touched
+        self.step_ped_contact = True in touched
+        self.step_peak_force_n = peak_n
         self._scan_wall_contacts(physics)
         if self._pedestrians:
-            target = self._poses_now.tolist()
+            target = self._pose_rows
             qpos, snap = data.qpos, self._options.pedestrian_snap_m
+            on_script = self._on_script
             for j, index in enumerate(self._ped_index):
                 ix, iy = index[0], index[1]
                 err = math.hypot(qpos[ix] - target[j][0], qpos[iy] - target[j][1])
-                self._on_script[j] = (not self._ped_touched[j]) and err < snap
+                on_script[j] = (not touched[j]) and err < snap
+            self._off_script = (
+                () if False not in on_script else tuple(j for j, on in enumerate(on_script) if not on)
+            )
 
     def measured_pedestrian(self, physics, index: int) -> tuple[float, float, float, float]:
         """Physical (x, y, vx, vy) of pedestrian ``index`` (m, m/s)."""
@@ -395,12 +404,12 @@ class SocialNavTask(composer.Task):
     @property
     def on_script(self) -> np.ndarray:
         """Per pedestrian: exactly on its script now (True) or pushed off it (False)."""
-        return self._on_script.copy()
+        return np.array(self._on_script, dtype=bool)
 
     @property
-    def on_script_now(self) -> np.ndarray:
-        """``on_script`` without the copy (read-only use; changes at the next step)."""
-        return self._on_script
+    def off_script(self) -> tuple[int, ...]:
+        """Indices of the pedestrians pushed off their scripts now (ascending)."""
+        return self._off_script
 
     def get_reward(self, physics) -> float:
         return 1.0 if self.distance_to_goal(physics) < self._goal_tolerance_m else 0.0
@@ -445,7 +454,7 @@ class SocialNavTask(composer.Task):
         if not self._pedestrians:
             return
         dt = self.control_timestep
-        pose0 = self._poses_now
+        rows0 = self._pose_rows
         # Exactly the 2D world's order: each motion reacts to the wheelchair where it
         # is at the start of the step.
         data = self._data
@@ -458,14 +467,16 @@ class SocialNavTask(composer.Task):
         )
         for motion in self._motions:
             motion.step(t_s, dt, chair_xy)
-        pose1 = self._poses_now = self.pedestrian_poses()
+        # float(): the values np.array(..., dtype=float).tolist() gives (pedestrian_poses)
+        rows1 = self._pose_rows = [
+            [float(m.position[0]), float(m.position[1]), float(m.yaw())] for m in self._motions
+        ]
         qpos, qvel, ctrl = data.qpos, data.qvel, data.ctrl
         return_s = self._options.pedestrian_return_s
         limit = self._options.pedestrian_return_speed_mps
         changed = False
         # Python floats and ints throughout (the same IEEE operations as on numpy scalars).
-        rows0, rows1 = pose0.tolist(), pose1.tolist()
-        on_script, touched = self._on_script.tolist(), self._ped_touched.tolist()
+        on_script, touched = self._on_script, self._ped_touched
         for j, (ix, iy, iyaw, vx_i, vy_i, vyaw_i, cx, cy) in enumerate(self._ped_index):
             x0, y0, yaw0 = rows0[j]
             vx, vy = (rows1[j][0] - x0) / dt, (rows1[j][1] - y0) / dt

@@ -437,14 +437,8 @@ class MujocoWorld:
         self._seat_acc.append(quat_matrix(quat) @ specific + gravity)
         t_s = self._step * self.params.env.dt_s
         # On the script: exactly the 2D world's pedestrian; pushed off it: the measured body.
-        on_script = task.on_script_now
-        pushed = (
-            {}
-            if on_script.all()
-            else {
-                j: task.measured_pedestrian(physics, j) for j, on in enumerate(on_script) if not on
-            }
-        )
+        off_script = task.off_script
+        pushed = {j: task.measured_pedestrian(physics, j) for j in off_script} if off_script else {}
         peds = observed_pedestrians(task.motions, layout.groups, pushed)
         return Observation(
             step=self._step,

@@ -43,6 +43,8 @@ class PedestrianMotion:
         # at t = 0 the script's own state: a walker without a start delay is walking
         # (it covers speed * dt in the first step), so it is seen walking, not standing
         self.position, self.velocity = script.state_at(0.0)
+        self._yaw_of: np.ndarray | None = None  # the velocity array _yaw was computed for
+        self._yaw = 0.0
 
     @property
     def behaviour(self) -> str:
@@ -82,7 +84,15 @@ class PedestrianMotion:
         return v
 
     def yaw(self) -> float:
-        """Body yaw (rad): walking direction, else the script's facing."""
+        """Body yaw (rad): walking direction, else the script's facing.
+
+        Kept until ``step`` replaces the velocity (both worlds ask several times a step)."""
+        velocity = self.velocity
+        if velocity is not self._yaw_of:
+            self._yaw, self._yaw_of = self._yaw_now(), velocity
+        return self._yaw
+
+    def _yaw_now(self) -> float:
         if np.linalg.norm(self.velocity) > 1e-6:
             return math.atan2(self.velocity[1], self.velocity[0])
         if self.script.facing_rad is not None:
