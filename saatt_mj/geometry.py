@@ -38,7 +38,7 @@ def quat_yaw(quat: np.ndarray) -> float:
 
 def quat_matrix(quat: np.ndarray) -> np.ndarray:
     """3x3 rotation matrix of a unit (w, x, y, z) quaternion."""
-    w, x, y, z = (float(q) for q in quat)
+    w, x, y, z = map(float, quat)
     return np.array(
         [
             [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],

@@ -6,6 +6,7 @@ yaw, counter-clockwise from +x. Pedestrian ids are small integers, stable per la
 
 from __future__ import annotations
 
+import bisect
 import functools
 import math
 from dataclasses import dataclass, field
@@ -40,20 +41,30 @@ class PedestrianScript:
         lengths = np.linalg.norm(np.diff(pts, axis=0), axis=1)
         return pts, lengths, np.concatenate([[0.0], np.cumsum(lengths)])
 
+    @functools.cached_property
+    def _segments(self) -> tuple[list[float], list[float], list[np.ndarray]]:
+        """``_path``'s lengths and cumulative arc length as Python floats, and every
+        segment's unit direction (what ``point_at`` used to compute at each call)."""
+        pts, lengths, cum = self._path
+        directions = [(pts[k + 1] - pts[k]) / max(lengths[k], 1e-12) for k in range(len(lengths))]
+        return lengths.tolist(), cum.tolist(), directions
+
     def point_at(self, s_m: float) -> tuple[np.ndarray, np.ndarray]:
         """Position (2,) after ``s_m`` metres along the path and the unit walking
         direction there (zero at the end of the path or for a single waypoint)."""
-        pts, lengths, cum = self._path
+        pts = self._path[0]
+        lengths, cum, directions = self._segments
         if len(pts) == 1 or cum[-1] <= 0.0:
             return pts[0].copy(), np.zeros(2)
         if s_m >= cum[-1]:
             return pts[-1].copy(), np.zeros(2)
-        k = int(np.searchsorted(cum, s_m, side="right") - 1)
+        # bisect_right: np.searchsorted(cum, s_m, side="right") on the same floats
+        k = bisect.bisect_right(cum, s_m) - 1
         k = min(max(k, 0), len(lengths) - 1)
         while lengths[k] <= 0.0 and k < len(lengths) - 1:  # skip repeated waypoints
             k += 1
-        direction = (pts[k + 1] - pts[k]) / max(lengths[k], 1e-12)
-        return pts[k] + direction * (s_m - cum[k]), direction
+        direction = directions[k]
+        return pts[k] + direction * (s_m - cum[k]), direction.copy()
 
     def state_at(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         """Position (2,) and velocity (2,) at time ``t_s`` of the unreacting script."""

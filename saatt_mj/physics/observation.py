@@ -48,6 +48,8 @@ def _reader(enabled, physics):
     try:
         binding = physics.bind(obs._mjcf_element)
         array, index = binding._get_cached_array_and_index(obs._kind)
+        if isinstance(index, list) and all(type(i) is int for i in index):
+            index = np.array(index, dtype=np.intp)  # the same fancy index, converted once
         direct = lambda: array[index]  # noqa: E731
         expected, got = np.array(call()), direct()
         if not (
@@ -108,7 +110,7 @@ class PlainUpdater(updater.Updater):
         self._step_counter += 1
         # Fresh arrays (the buffer's copy of the value; a binding may return a live view).
         self._values = self._dict_type(
-            (n, f()) for n, f in zip(self._names, self._callables, strict=True)
+            zip(self._names, [f() for f in self._callables], strict=True)
         )
         self._handed_out = False
 

@@ -147,6 +147,8 @@ class SocialNavTask(composer.Task):
         # Per-step caches (after_compile): plain-int indices and the raw MjData, so the
         # hooks run on Python ints and MuJoCo's own arrays, not dm_control wrappers.
         self._data = None
+        self._model = None
+        self._wc_ctrl_at: slice | np.ndarray = self._wc_ctrl_idx  # a slice when contiguous
         self._warning_counts = np.zeros(0, dtype=int)
         self._ped_index: list[tuple[int, ...]] = []  # qpos x/y/yaw, qvel x/y/yaw, ctrl x/y
         self._found_idx = np.zeros((0, 0), dtype=int)  # contact "found" samples per sensor
@@ -236,6 +238,9 @@ class SocialNavTask(composer.Task):
         self._wc_ctrl_idx = np.array(
             np.ravel(physics.bind(self._wheelchair.actuators).element_id), dtype=int
         )
+        first, n_wc = int(self._wc_ctrl_idx[0]), self._wc_ctrl_idx.size
+        contiguous = np.array_equal(self._wc_ctrl_idx, first + np.arange(n_wc))
+        self._wc_ctrl_at = slice(first, first + n_wc) if contiguous else self._wc_ctrl_idx
         self._ped_ctrl_idx = np.array(
             [np.ravel(physics.bind(p.actuators).element_id) for p in self._pedestrians], dtype=int
         ).reshape(-1, 2)
@@ -285,6 +290,7 @@ class SocialNavTask(composer.Task):
         and the warning counters as a live view (dm_control's own, as its step checks)."""
         data = physics.data.ptr
         self._data = data
+        self._model = physics.model.ptr
         self._warning_counts = np.asarray(physics.data.warning.number)
         return data
 
@@ -338,7 +344,7 @@ class SocialNavTask(composer.Task):
 
     def before_step(self, physics, action, random_state) -> None:
         data = self._data
-        data.ctrl[self._wc_ctrl_idx] = action
+        data.ctrl[self._wc_ctrl_at] = action
         self._set_pedestrians(physics)
         if self.physics_start_hook is not None:
             self.physics_start_hook(data)
@@ -347,7 +353,7 @@ class SocialNavTask(composer.Task):
             # dm_control's (legacy) Physics.step: mj_step1 has run on the current state,
             # so finish it with mj_step2, take full steps, end with mj_step1. New MuJoCo
             # warnings are caught by failure_reason() after the control step.
-            model = physics.model.ptr
+            model = self._model
             mujoco.mj_step2(model, data)
             if self._n_sub > 2:
                 mujoco.mj_step(model, data, self._n_sub - 2)
@@ -362,7 +368,7 @@ class SocialNavTask(composer.Task):
         peak_n = 0.0
         if self._contact_hist:
             # One gather for every sensor's "found" samples; the sensors touched are read below.
-            hit = (history[self._found_idx].max(axis=1) > 0.0).tolist()
+            hit = (np.maximum.reduce(history[self._found_idx], axis=1) > 0.0).tolist()
             for j, (start, n) in enumerate(self._contact_hist):
                 if hit[j]:
                     samples = history[start : start + 4 * n]
@@ -384,9 +390,8 @@ class SocialNavTask(composer.Task):
                 ix, iy = index[0], index[1]
                 err = math.hypot(qpos[ix] - target[j][0], qpos[iy] - target[j][1])
                 on_script[j] = (not touched[j]) and err < snap
-            self._off_script = (
-                () if False not in on_script else tuple(j for j, on in enumerate(on_script) if not on)
-            )
+            off = () if False not in on_script else enumerate(on_script)
+            self._off_script = tuple(j for j, on in off if not on)
 
     def measured_pedestrian(self, physics, index: int) -> tuple[float, float, float, float]:
         """Physical (x, y, vx, vy) of pedestrian ``index`` (m, m/s)."""
@@ -509,7 +514,7 @@ class SocialNavTask(composer.Task):
                 ped.apply(physics, pose, root_xy=False)  # posture; x, y stay with the loop
             changed = True
         if changed:  # position/velocity-dependent quantities must see the new state
-            mujoco.mj_step1(physics.model.ptr, data)
+            mujoco.mj_step1(self._model, data)
 
     def _scan_wall_contacts(self, physics) -> None:
         """Flag a bumper-wall contact at the end of the control step."""
@@ -535,15 +540,16 @@ class SocialNavTask(composer.Task):
         nothing measured in that step is usable.
         """
         data = self._data
-        if not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()):
+        qvel, all_of = data.qvel, np.logical_and.reduce  # what ndarray.all() reduces with
+        if not (all_of(np.isfinite(data.qpos)) and all_of(np.isfinite(qvel))):
             return f"physics diverged: non-finite state at t = {data.time:.3f} s"
         counts = self._warning_counts
-        if counts.any():
+        if any(counts.tolist()):
             names = [
                 n for n, c in zip(mujoco.mjtWarning.__members__, counts, strict=False) if c > 0
             ]
             return f"MuJoCo warning(s) {names} at t = {data.time:.3f} s"
-        lin = data.qvel[self._free_dof_adr : self._free_dof_adr + 3]
+        lin = qvel[self._free_dof_adr : self._free_dof_adr + 3]
         speed = math.sqrt(float(lin @ lin))
         if speed > 20.0:
             return f"physics diverged: chassis speed {speed:.1f} m/s at t = {data.time:.3f} s"
