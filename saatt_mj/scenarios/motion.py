@@ -30,6 +30,14 @@ YIELD_PATIENCE_S = 2.5
 SPEED_RESPONSE = 0.3  # fraction of the speed-factor error closed per 0.1 s step
 
 
+def _norm(v: np.ndarray) -> float:
+    """``np.linalg.norm(v)`` of a float64 vector as that computes it (``sqrt(v.dot(v))``),
+    without its Python bookkeeping; anything else goes to ``np.linalg.norm``."""
+    if type(v) is np.ndarray and v.ndim == 1 and v.dtype == np.float64:
+        return math.sqrt(v.dot(v))
+    return float(np.linalg.norm(v))
+
+
 class PedestrianMotion:
     """One pedestrian's progress along its script (arc length s, m) with its behaviour."""
 
@@ -61,9 +69,9 @@ class PedestrianMotion:
         target = 1.0
         self.reacting = False
         if walking and script.behaviour != "constant_velocity":
-            heading = self.velocity if np.linalg.norm(self.velocity) > 1e-9 else self._direction()
+            heading = self.velocity if _norm(self.velocity) > 1e-9 else self._direction()
             rel = np.asarray(wheelchair_xy, float) - self.position
-            dist = float(np.linalg.norm(rel))
+            dist = _norm(rel)
             clearance = dist - self.r_wc - script.radius_m
             ahead = dist > 1e-9 and float(np.dot(rel, heading)) > 0.0
             if script.behaviour == "yield" and ahead and clearance < YIELD_CLEARANCE_M:
@@ -93,9 +101,9 @@ class PedestrianMotion:
         return self._yaw
 
     def _yaw_now(self) -> float:
-        if np.linalg.norm(self.velocity) > 1e-6:
+        if _norm(self.velocity) > 1e-6:
             return math.atan2(self.velocity[1], self.velocity[0])
         if self.script.facing_rad is not None:
             return self.script.facing_rad
         d = self._direction()
-        return math.atan2(d[1], d[0]) if np.linalg.norm(d) > 0 else 0.0
+        return math.atan2(d[1], d[0]) if _norm(d) > 0 else 0.0
