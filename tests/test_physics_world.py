@@ -196,3 +196,24 @@ def test_bad_options_give_clear_errors() -> None:
         PhysicsOptions(integrator="leapfrog")
     with pytest.raises(ConfigError, match="timestep"):
         MujocoWorld(PARAMS, PhysicsOptions(timestep_s=0.03)).reset(load("A").sample(0))
+
+
+def test_lean_step_gives_composer_steps_episode(monkeypatch) -> None:
+    """MujocoWorld.step through env.advance (lean) and through composer's Environment.step
+    (forced off), and composer's plain substep loop: the same episode, bit for bit."""
+    import saatt_mj.physics.world as world_module
+
+    layout = load("C").sample(0)  # the walker is pushed: contact, off-script body
+    lean_world = MujocoWorld(PARAMS)
+    lean = _episode(lean_world, layout)
+    assert lean_world.env.lean and lean.extras["contact_steps"] > 0
+    others = [_episode(MujocoWorld(PARAMS, PhysicsOptions(fused_substeps=False)), layout)]
+    monkeypatch.setattr(world_module, "_lean_stepping", lambda env: False)
+    plain_world = MujocoWorld(PARAMS)
+    others.append(_episode(plain_world, layout))
+    assert not plain_world.env.lean
+    for other in others:
+        for key, value in lean.trajectory.arrays().items():
+            np.testing.assert_array_equal(value, other.trajectory.arrays()[key], err_msg=key)
+        assert lean.extras == other.extras
+        assert lean.failure_reason == other.failure_reason
