@@ -73,7 +73,11 @@ def test_intent_label_reveals_a_reaction_nearby_in_time_or_seen_in_the_scene():
     reacting[50:60] = [True] * 10
     assert intent_label("constant_velocity", reacting, 55, 0.1, "gave way") == ("constant_velocity")
     assert intent_label("yield", reacting, 55, 0.1) == "yield"
-    assert intent_label("yield", reacting, 35, 0.1) == "yield"  # 1.5 s before
+    assert intent_label("yield", reacting, 50, 0.1) == "yield"  # from its start
+    assert intent_label("yield", reacting, 65, 0.1) == "yield"  # 0.5 s after its end
+    # before the reaction starts, a reactive walker looks like any other
+    assert intent_label("yield", reacting, 49, 0.1) == "constant_velocity"
+    assert intent_label("yield", reacting, 35, 0.1) == "constant_velocity"
     assert intent_label("rush", reacting, 20, 0.1) == "constant_velocity"
     # after the reaction: known only while the scene shows it (its reaction cue)
     assert intent_label("rush", reacting, 80, 0.1) == "constant_velocity"
@@ -234,14 +238,15 @@ def test_target_rationales_pass_the_rationale_checker():
     assert n > 50
 
 
-def _walker_scene(speeds, y=3.0):
-    """A pedestrian walking toward -x at the given speeds (one per 0.1 s step), 2 m in
-    front of the wheelchair W (at y = 3, driving +x), which it faces."""
+def _walker_scene(speeds, y=3.0, x=7.0):
+    """A pedestrian walking toward -x at the given speeds (one per 0.1 s step), at
+    (``x``, ``y``): by default 2 m in front of the wheelchair W (at (5, 3), driving +x),
+    which it faces."""
     from saatt_mj.types import Observation, PedestrianState, WheelchairState
 
     obs = []
     for k, v in enumerate(speeds):
-        ped = PedestrianState(0, 7.0, y, -v, 0.0, 0.3, math.pi)
+        ped = PedestrianState(0, x, y, -v, 0.0, 0.3, math.pi)
         wc = WheelchairState(5.0, 3.0, 0.0, 0.0)
         obs.append(Observation(k, k * 0.1, wc, (ped,), (9.0, 3.0), 10.0, 10.0))
     return Scene(obs=obs[-1], history=tuple(obs[-31:]), dt_s=0.1, memory=tuple(obs))
@@ -271,6 +276,16 @@ def test_reaction_cue_reads_giving_way_and_speeding_up_but_not_a_restart_or_a_di
     assert reaction_cues(_walker_scene(steady + stop + resume)) == {0: "gave way"}
     # stopping near W but off its course (2.5 m beside W's path) is no reaction
     assert reaction_cues(_walker_scene(steady + stop, y=5.5)) == {}
+    # a person W touches is pushed, not reacting: no cue while it touched W (0.75 m
+    # between centres: 0.05 m from the footprints) in the two lags before the change
+    from saatt_mj.hypotheses.cues import W_RADIUS_M
+    from saatt_mj.params import EnvironmentParams
+
+    assert W_RADIUS_M == EnvironmentParams().r_wc_m
+    shove = steady + [0.8 * (1.6 - 0.6 * 0.7**k) for k in range(10)]
+    assert reaction_cues(_walker_scene(shove, x=5.75)) == {}
+    assert reaction_cues(_walker_scene(steady + stop, x=5.75)) == {}
+    assert reaction_cues(_walker_scene(shove, x=5.85))[0] == "sped up"  # 0.15 m: not touching
 
 
 def _two_people_scene(walk_first: bool):
@@ -321,6 +336,27 @@ def test_partners_are_the_listed_pairs_that_show_a_groups_relation():
         4: (),
     }
     assert listed_partners(cues, [0, 2, 3]) == {0: (), 2: (), 3: ()}
+
+
+def test_the_prompt_describes_group_looking_partners_before_other_neighbours():
+    from types import SimpleNamespace
+
+    from saatt_mj.hypotheses.cues import PairCue, SceneCues
+    from saatt_mj.hypotheses.llm.prompt import MAX_LISTED, listed_pedestrians
+
+    # ids 0-3 are the nearest four; 5 stands face to face with 0, 3 m apart (a conversing
+    # pair); 6 and 7 walk toward 1 and 3, closer pairs that do not look like groups
+    dist = {0: 2.8, 1: 2.2, 2: 1.0, 3: 2.1, 5: 5.4, 6: 3.3, 7: 3.2}
+    peds = {i: SimpleNamespace(id=i, dist_w_m=d) for i, d in dist.items()}
+    pairs = (
+        PairCue(1, 6, 1.2, "walking toward each other"),
+        PairCue(3, 7, 1.2, "walking toward each other"),
+        PairCue(0, 5, 3.0, "face to face"),
+        PairCue(2, 6, 3.2, "walking toward each other"),
+    )
+    assert MAX_LISTED == 4
+    listed = listed_pedestrians(None, SceneCues(peds=peds, pairs=pairs))
+    assert listed == [0, 1, 2, 3, 5, 6]  # the partner 5 first, then the nearest pair's 6
 
 
 def test_with_may_name_only_a_partner_of_a_listed_pair():

@@ -68,6 +68,8 @@ REACT_FROM_MPS = 0.3  # ... and the pedestrian walking at least this fast before
 GAVE_WAY_SHARE = 0.5  # gave way: the speed fell to at most this share
 SPED_UP_SHARE = 1.25  # sped up: the speed rose to at least this share ...
 STEADY_SHARE = 0.1  # ... after a lag in which the speed changed by at most this share
+W_RADIUS_M = 0.4  # the chair's footprint radius (``EnvironmentParams.r_wc_m``'s default, m)
+TOUCH_MARGIN_M = 0.1  # a person this close to W's footprint is touching it (clearance, m)
 
 MOTIONS: tuple[str, ...] = ("still", "stopping", "slowing down", "speeding up", "walking steady")
 RELATIONS: tuple[str, ...] = (
@@ -236,13 +238,27 @@ def reaction_cues(scene: Scene) -> dict[int, str]:
     ``COURSE_M`` and ``COURSE_S``, W driving its path) with W near and ahead of it; a
     person who only stops at the end of its own way is not reacting. The first reaction
     counts: a yielder picking up again after giving way, or a rusher slowing once past,
-    is walking on, not reacting anew.
+    is walking on, not reacting anew. Nor is a person W touched (within
+    ``TOUCH_MARGIN_M`` of its footprint) in the two lags before: a push changes the
+    speed (in MuJoCo the chair shoves the body), and that is W's doing, not a reaction.
     """
     frames = scene.memory or scene.history or (scene.obs,)
     lag = max(1, int(round(REACTION_LAG_S / scene.dt_s)))
     states = [{p.id: p for p in o.pedestrians} for o in frames]
+    last_touch: dict[int, int] = {}  # per id, the latest frame (<= j) it touched W
+
+    def note_touches(k: int) -> None:
+        w = frames[k].wheelchair
+        for p in frames[k].pedestrians:
+            reach = W_RADIUS_M + p.radius_m + TOUCH_MARGIN_M
+            if math.hypot(p.x - w.x, p.y - w.y) < reach:
+                last_touch[p.id] = k
+
+    for k in range(min(lag, len(frames))):
+        note_touches(k)
     out: dict[int, str] = {}
     for j in range(lag, len(states)):
+        note_touches(j)
         now, then = states[j], states[j - lag]
         before = states[j - 2 * lag] if j >= 2 * lag else {}
         obs_then = frames[j - lag]
@@ -250,6 +266,8 @@ def reaction_cues(scene: Scene) -> dict[int, str]:
         for pid, p in now.items():
             q = then.get(pid)
             if pid in out or q is None or q.speed < REACT_FROM_MPS:
+                continue
+            if last_touch.get(pid, -1) >= j - 2 * lag:
                 continue
             rel = w_then - q.xy
             if float(np.hypot(*rel)) > REACT_NEAR_M or float(rel @ q.velocity) <= 0.0:

@@ -12,8 +12,12 @@
 # v2: reaction cue labels, wider pairs; v2.1: steadier "sped up"; v3: the chair drives on
 # the heuristic reading in odd seeds, reactions on a course to meet W, links only in pairs;
 # v4: walkers are seen walking from the first observation (not standing at t = 0), links
-# only in pairs that show a group's relation (face to face, walking together)
-GENERATOR_VERSION = "saatt-train-scenes-v4"
+# only in pairs that show a group's relation (face to face, walking together); v5: a
+# reactive walker is labelled with its intent from its reaction's start, not 2 s before;
+# the prompt describes the partners of group-looking pairs before other neighbours;
+# v5.1: a speed change of a person W touches is no reaction cue (7 of 1222 scene texts
+# of 150 training episodes differ from v5, on which adapter v5 was trained)
+GENERATOR_VERSION = "saatt-train-scenes-v5.1"
 # Training and held-out seeds: far from the evaluation seeds (tasks/ use 0-29 and up).
 TRAIN_SEED_BASE = 1_000_000
 HELDOUT_SEED_BASE = 2_000_000

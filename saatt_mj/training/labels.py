@@ -5,11 +5,12 @@ pedestrian's reaction over the episode, ``reacting[t]`` of
 :class:`~saatt_mj.scenarios.motion.PedestrianMotion`):
 
 * a ``constant_velocity`` person, or a still one: ``constant_velocity``;
-* a yielder or rusher that reacts to the chair within ``[t - PAST_S, t + AHEAD_S]``:
-  its true intent. While it reacts, the speed trend and W's place ahead of it reveal
-  which one it is; in the ``AHEAD_S`` before, it looks like any walker heading for W's
-  path, and these samples (true intents, drawn equally from the three) teach the model
-  that such a walker *may* yield or rush: the spread of its k samples;
+* a yielder or rusher that has reacted to the chair within the last ``PAST_S``
+  (``[t - PAST_S, t]``): its true intent. While it reacts, the speed trend and W's place
+  ahead of it reveal which one it is. Before its reaction starts it looks like any walker
+  heading for W's path and is labelled ``constant_velocity`` (v4 labelled the 2 s before
+  a reaction with the true intent, to teach a spread of k samples; with Eq. 7's max-score
+  choice that spread made SAATT take ``rush`` for steady crossers, see docs/training.md);
 * a yielder or rusher that reacted earlier, within ``cues.MEMORY_S``, and whose reaction
   cue (``cues.REACTIONS``: "gave way" for a yielder, "sped up" for a rusher) the scene
   shows: its true intent (a reader who saw it stop for W knows it yields, even after it
@@ -43,7 +44,6 @@ from saatt_mj.hypotheses.cues import (
 from saatt_mj.types import Layout
 
 PAST_S = 1.0
-AHEAD_S = 2.0
 MAX_RATIONALE_WORDS = 16
 
 
@@ -58,8 +58,7 @@ def intent_label(
     if behaviour == "constant_velocity":
         return "constant_velocity"
     lo = max(0, step - int(round(PAST_S / dt_s)))
-    hi = min(len(reacting), step + int(round(AHEAD_S / dt_s)) + 1)
-    if any(reacting[lo:hi]):
+    if any(reacting[lo : step + 1]):
         return behaviour
     past = reacting[max(0, step - int(round(MEMORY_S / dt_s))) : step + 1]
     if any(past) and reaction == REACTION_OF.get(behaviour):

@@ -265,7 +265,7 @@ def scene_text_and_cues(scene: Scene) -> tuple[str, dict[int, tuple[str, str]]]:
 # ------------------------------------------------------------ the trained model's prompt
 # v2: the reaction cue; pairs to 4.5 m. v3: the reaction's first event, on a course to meet
 # W, within 20 s; "with" names only a partner of a listed pair
-TRAINED_PROMPT_VERSION = "saatt-llm-trained-prompt-v3"
+TRAINED_PROMPT_VERSION = "saatt-llm-trained-prompt-v4"
 MAX_LISTED = 4  # the nearest pedestrians described (plus their close neighbours)
 MAX_LISTED_WITH_NEIGHBOURS = 6
 MAX_FACED = 2  # faced pedestrians named per pedestrian
@@ -278,11 +278,15 @@ TRAINED_SYSTEM = (
 def listed_pedestrians(scene: Scene, cues: cues_mod.SceneCues | None = None) -> list[int]:
     """Ids the trained prompt describes: the MAX_LISTED nearest to W, then pedestrians
     related to one of them (pairs of :mod:`saatt_mj.hypotheses.cues`), up to
-    MAX_LISTED_WITH_NEIGHBOURS; ascending."""
+    MAX_LISTED_WITH_NEIGHBOURS; ascending. Partners in a pair that shows a group's
+    relation (``cues.GROUP_RELATIONS``) come first, nearest pair first: a conversing pair
+    3 m apart is described whole before two passers-by walking toward each other."""
     c = cues or cues_mod.scene_cues(scene)
     by_dist = sorted(c.peds.values(), key=lambda p: (p.dist_w_m, p.id))
     chosen = [p.id for p in by_dist[:MAX_LISTED]]
-    for pc in sorted(c.pairs, key=lambda q: q.distance_m):
+    for pc in sorted(
+        c.pairs, key=lambda q: (q.relation not in cues_mod.GROUP_RELATIONS, q.distance_m)
+    ):
         if len(chosen) >= MAX_LISTED_WITH_NEIGHBOURS:
             break
         if not pc.relation:
