@@ -6,11 +6,19 @@ Boxes of the data flow (see docs/architecture.md): ``scenarios`` -> ``world2d`` 
 The suite never renders through MuJoCo, so unless ``MUJOCO_GL`` is set, dm_control is
 imported without an OpenGL backend (no GLFW probing, no DISPLAY warnings). Set
 ``MUJOCO_GL=egl`` or ``osmesa`` to render.
+
+OpenMP threads (torch's, libgomp) wait passively (``OMP_WAIT_POLICY=PASSIVE``) unless the
+variable is set: with another CPU-bound process on the machine a spinning thread holds
+a core while its partner waits for one, and an LLM call took 3.8-4.5x its quiet time
+against 1.1-1.8x passive (bench ``llm_contention``, docs/llm.md). The policy does not
+change how work is split, so results are the same bits. It takes effect only if
+saatt_mj is imported before torch.
 """
 
 import os
 
 os.environ.setdefault("MUJOCO_GL", "disable")
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 __version__ = "0.1.0"
 
