@@ -2,9 +2,9 @@
 
 Per scenario, over the SAATT episodes of a run: the episode columns ``intent_accuracy``,
 ``intent_accuracy_reacting``, ``intent_accuracy_reacting_calls``, ``group_precision``,
-``group_recall``, ``needless_detours``,
-``detour_steps``, ``llm_fallbacks``, ``source_calls``, ``hypothesis_coverage``,
-``hypothesis_coverage_seen``, ``distinct_hypotheses`` and ``rationale_faithful`` (means over the episodes where they
+``group_recall``, ``needless_detours``, ``detour_steps``, ``llm_fallbacks``,
+``source_calls``, ``hypothesis_coverage``, ``hypothesis_coverage_seen``,
+``distinct_hypotheses`` and ``rationale_faithful`` (means over the episodes where they
 are defined; see :mod:`saatt_mj.metrics.reading`), and the hypothesis-quality figures of
 :mod:`saatt_mj.metrics.hypothesis_quality` from the decision logs (how often a call
 names the scenario's pair as a group, how often the chosen hypothesis has a group, the
@@ -125,9 +125,9 @@ def reading_md(summary: dict[str, Any], source: str) -> list[str]:
         "",
         "Per hypothesis-source call. calls: per episode; coverage: share of calls with the "
         "true intents among the k hypotheses; seen: the same with only the intents that can "
-        "be seen by then (a yielder or rusher not yet reacting left out); distinct: distinct hypotheses per call; "
-        "faithful: share of calls whose chosen rationale names only visible pedestrians and "
-        "states only what the observation shows (docs/reading.md); fallbacks: unusable "
+        "be seen by then (a yielder or rusher not yet reacting left out); distinct: distinct "
+        "hypotheses per call; faithful: share of calls whose chosen rationale names only "
+        "visible pedestrians and states only what the observation shows (docs/reading.md); fallbacks: unusable "
         "samples per episode; naming the pair: share of calls grouping the scenario's pair; "
         "chosen has a group: share of decisions.",
         "",
@@ -139,7 +139,8 @@ def reading_md(summary: dict[str, Any], source: str) -> list[str]:
         q = e["quality"]
         lines.append(
             f"| {scenario} | {_fmt(e['source_calls'])} | {_fmt(e['hypothesis_coverage'])} "
-            f"| {_fmt(e['hypothesis_coverage_seen'])} | {_fmt(e['distinct_hypotheses'])} | {_fmt(e['rationale_faithful'])} "
+            f"| {_fmt(e['hypothesis_coverage_seen'])} | {_fmt(e['distinct_hypotheses'])} "
+            f"| {_fmt(e['rationale_faithful'])} "
             f"| {_fmt(e['llm_fallbacks'])} | {_fmt(q.get('pair_named_call_rate'))} "
             f"| {_fmt(q.get('chosen_group_rate'))} |"
         )

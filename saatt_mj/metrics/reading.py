@@ -192,17 +192,13 @@ def call_figures(
             hit = hit or all(
                 v == true_intents.get(pid, "constant_velocity") for pid, v in intents.items()
             )
-            hit_seen = hit_seen or all(
-                v == seen[pid] for pid, v in intents.items() if pid in seen
-            )
+            hit_seen = hit_seen or all(v == seen[pid] for pid, v in intents.items() if pid in seen)
         covered += hit
         covered_seen += hit_seen
         distinct += len(keys)
     return {
         "hypothesis_coverage": covered / n if n else math.nan,
-        "hypothesis_coverage_seen": (
-            covered_seen / n if n and onsets is not None else math.nan
-        ),
+        "hypothesis_coverage_seen": (covered_seen / n if n and onsets is not None else math.nan),
         "distinct_hypotheses": distinct / n if n else math.nan,
     }
 
