@@ -127,9 +127,9 @@ def reading_md(summary: dict[str, Any], source: str) -> list[str]:
         "true intents among the k hypotheses; seen: the same with only the intents that can "
         "be seen by then (a yielder or rusher not yet reacting left out); distinct: distinct "
         "hypotheses per call; faithful: share of calls whose chosen rationale names only "
-        "visible pedestrians and states only what the observation shows (docs/reading.md); fallbacks: unusable "
-        "samples per episode; naming the pair: share of calls grouping the scenario's pair; "
-        "chosen has a group: share of decisions.",
+        "visible pedestrians and states only what the observation shows (docs/reading.md); "
+        "fallbacks: unusable samples per episode; naming the pair: share of calls grouping "
+        "the scenario's pair; chosen has a group: share of decisions.",
         "",
         "| scenario | calls | coverage | seen | distinct | faithful | fallbacks "
         "| calls naming the pair | chosen has a group |",
