@@ -184,6 +184,24 @@ def test_goal_inside_the_avoidance_circle_pass_then_turn_in():
     assert wall_steps == 0
 
 
+def test_turning_in_to_the_goal_slows_within_the_approach_distance():
+    """Turning in beside the group, the chair slows to v_slow within STOP_APPROACH_M of the
+    goal: at v_nom the physical chair's turning circle missed a goal off its heading and
+    it went round the group again (MuJoCo stress wide_pair seed 7, trained LLM: 100 s)."""
+    from saatt_mj.nav.planner import STOP_APPROACH_M
+
+    members = [(3.1, 5.5), (6.9, 5.5)]
+    goal = (5.0, 8.5)
+    b = make_bubble(list(enumerate(members)), P)
+    near = plan_detour((6.0, 9.2), goal, [b], P, (10.0, 10.0))
+    far = plan_detour((8.5, 9.5), goal, [b], P, (10.0, 10.0))
+    assert near is not None and far is not None
+    assert near.mode == far.mode == "turn_in" and near.waypoint == far.waypoint == goal
+    assert math.dist((6.0, 9.2), goal) < STOP_APPROACH_M < math.dist((8.5, 9.5), goal)
+    assert near.v_cap_mps == PL.yield_thresholds.v_slow_mps
+    assert far.v_cap_mps == math.inf
+
+
 def test_goal_inside_the_bubble_stops_short_and_says_why():
     members = [(3.5, 6.0), (6.5, 6.0)]
     goal = (5.0, 6.8)  # inside the bubble (radius 2.1 m)

@@ -95,7 +95,7 @@ DETOUR_ANGLE_SAMPLES = 24  # bearings around a bubble where the free radius is t
 DETOUR_RADIUS_STEP_M = 0.05  # radius grid of that table (m)
 GOAL_MARGIN_M = 0.1  # a goal this far outside the bubble can be reached without entering it
 STOP_MARGIN_M = 0.5  # a stop point lies this far outside the bubble (room to coast)
-STOP_APPROACH_M = 2.0  # slow down this close to a stop point (or to a blocking circle)
+STOP_APPROACH_M = 2.0  # slow down this close to a stop point, a turned-in goal or a blocking circle
 
 
 @dataclass(frozen=True)
@@ -109,8 +109,9 @@ class DetourPlan:
     the group). ``orbit``: +1 passes the group counter-clockwise (group on the chair's
     left), -1 clockwise. ``radius_m``: the circle the chair keeps from the bubble centre;
     ``hold``: v_ref must be 0 (arrived at the stop point, or blocked); ``v_cap_mps``: the
-    slow approach to such a stop (v_slow of the yield set within ``STOP_APPROACH_M``), so
-    that the chair does not coast into the bubble. ``note`` says why.
+    slow approach to such a stop, or to a goal turned in to (v_slow of the yield set
+    within ``STOP_APPROACH_M``), so that the chair neither coasts into the bubble nor
+    swings past the goal. ``note`` says why.
     """
 
     waypoint: Vec
@@ -361,11 +362,10 @@ def _route(
             to_stop = math.dist(p, target)
             arrived = to_stop < 0.5 * env.goal_tolerance_m or math.dist(p, c) < math.dist(target, c)
             hold = mode == "stop_short" and arrived
-            v_cap = (
-                pl.yield_thresholds.v_slow_mps
-                if mode == "stop_short" and to_stop < STOP_APPROACH_M
-                else math.inf
-            )
+            # Slow within STOP_APPROACH_M of a stop point, and of a goal turned in to from
+            # beside the group: at v_nom the chair's turning circle can miss a goal that
+            # lies off its heading, and it would go round the group again.
+            v_cap = pl.yield_thresholds.v_slow_mps if to_stop < STOP_APPROACH_M else math.inf
             note = (
                 f"turning in to the goal beside the social bubble of {_members(b)}"
                 if mode == "turn_in"
