@@ -12,12 +12,15 @@ variable is set: with another CPU-bound process on the machine a spinning thread
 a core while its partner waits for one, and an LLM call took 3.8-4.5x its quiet time
 against 1.1-1.8x passive (bench ``llm_contention``, docs/llm.md). The policy does not
 change how work is split, so results are the same bits. It takes effect only if
-saatt_mj is imported before torch.
+saatt_mj is imported before torch. ``python -m saatt_mj.train`` keeps libgomp's own
+default: training owns the machine, and the committed adapters were trained so.
 """
 
 import os
 
 os.environ.setdefault("MUJOCO_GL", "disable")
+# True when the wait policy below is this package's default, not the user's choice
+OMP_WAIT_POLICY_DEFAULTED = "OMP_WAIT_POLICY" not in os.environ
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 __version__ = "0.1.0"

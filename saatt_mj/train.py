@@ -14,13 +14,21 @@ import argparse
 import collections
 import hashlib
 import json
+import os
 import random
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
-from saatt_mj.training import GENERATOR_VERSION, HELDOUT_SEED_BASE, TRAIN_SEED_BASE
+import saatt_mj
+
+if saatt_mj.OMP_WAIT_POLICY_DEFAULTED and "torch" not in sys.modules:
+    # Training owns the machine (docs/training.md): libgomp's own default (spin, then
+    # sleep) as every committed adapter was trained, not the suites' passive waiting.
+    os.environ.pop("OMP_WAIT_POLICY", None)
+
+from saatt_mj.training import GENERATOR_VERSION, HELDOUT_SEED_BASE, TRAIN_SEED_BASE  # noqa: E402
 
 DEFAULT_TRAIN_EPISODES = 1200
 DEFAULT_HELDOUT_EPISODES = 30
