@@ -95,6 +95,18 @@ def reaction_onsets(reacting: Sequence[Iterable[int] | None]) -> dict[int, int] 
     return onset
 
 
+def seen_truth(
+    true_intents: Mapping[int, str], onsets: Mapping[int, int], step: int
+) -> dict[int, str]:
+    """The true intents a reader can know at control ``step``: every constant-velocity
+    pedestrian's, and a yielder's or rusher's once its reaction has started (``onsets``)."""
+    return {
+        pid: truth
+        for pid, truth in true_intents.items()
+        if truth == "constant_velocity" or onsets.get(pid, math.inf) <= step
+    }
+
+
 def reacting_accuracy(
     decisions: Iterable[Mapping[str, Any]],
     true_intents: Mapping[int, str],
@@ -125,8 +137,7 @@ def reacting_accuracy(
         n += 1
         correct += all(
             intents.get(pid, "constant_velocity") == truth
-            for pid, truth in true_intents.items()
-            if truth == "constant_velocity" or onsets.get(pid, math.inf) <= step
+            for pid, truth in seen_truth(true_intents, onsets, step).items()
         )
     return correct / n if n else math.nan
 
@@ -152,18 +163,6 @@ def _call_hypotheses(d: Mapping[str, Any]) -> list[Mapping[str, Any]]:
     return [h for h in hyps if isinstance(h, Mapping)]
 
 
-def _seen_truth(
-    true_intents: Mapping[int, str], onsets: Mapping[int, int], step: int
-) -> dict[int, str]:
-    """The true intents a reader can know at control ``step``: every constant-velocity
-    pedestrian's, and a yielder's or rusher's once its reaction has started (``onsets``)."""
-    return {
-        pid: truth
-        for pid, truth in true_intents.items()
-        if truth == "constant_velocity" or onsets.get(pid, math.inf) <= step
-    }
-
-
 def call_figures(
     decisions: Iterable[Mapping[str, Any]],
     true_intents: Mapping[int, str],
@@ -171,7 +170,7 @@ def call_figures(
 ) -> dict[str, float]:
     """``hypothesis_coverage``: share of source calls with at least one hypothesis giving
     every pedestrian it names its true intent; ``hypothesis_coverage_seen``: the same
-    with only the intents that can be seen at the call (:func:`_seen_truth`: a yielder or
+    with only the intents that can be seen at the call (:func:`seen_truth`: a yielder or
     rusher that has not started reacting is left out, as in
     :func:`reacting_accuracy`), NaN when ``onsets`` is None; ``distinct_hypotheses``:
     mean number of distinct (intents, groups) among a call's hypotheses. NaN without
@@ -182,7 +181,7 @@ def call_figures(
         if not hyps:
             continue
         n += 1
-        seen = _seen_truth(true_intents, onsets or {}, int(d.get("step", -1)))
+        seen = seen_truth(true_intents, onsets or {}, int(d.get("step", -1)))
         keys = set()
         hit = hit_seen = False
         for h in hyps:
