@@ -288,6 +288,74 @@ def test_reaction_cue_reads_giving_way_and_speeding_up_but_not_a_restart_or_a_di
     assert reaction_cues(_walker_scene(shove, x=5.85))[0] == "sped up"  # 0.15 m: not touching
 
 
+def test_a_speed_up_in_the_first_second_seen_is_read_as_sped_up():
+    """An encounter that starts at once (the crossers of C meet W within 2 s): with no
+    frames before the first lag, the oldest frame stands for "walking steadily before"."""
+    from saatt_mj.hypotheses.cues import reaction_cues
+
+    rush = [0.7] + [0.7 * (1.6 - 0.6 * 0.7**k) for k in range(15)]
+    assert reaction_cues(_walker_scene(rush)) == {0: "sped up"}
+    assert reaction_cues(_walker_scene([0.8 * 0.7**k for k in range(15)])) == {0: "gave way"}
+    # starting from a standstill is still no reaction
+    assert reaction_cues(_walker_scene([0.0] + [0.8 * (1 - 0.7**k) for k in range(15)])) == {}
+
+
+def test_a_rusher_is_near_w_once_it_has_sped_up_not_a_second_before():
+    """A rusher reacts when W is 3.7 m off (3 m clearance) and closes about 1.5 m in the
+    lag: "near" (REACT_NEAR_M) is judged after the change, when it is within 4 m."""
+    from saatt_mj.hypotheses.cues import REACT_NEAR_M, reaction_cues
+    from saatt_mj.types import Observation, PedestrianState, WheelchairState
+
+    speeds = [0.76] * 20 + [0.76 * (1.6 - 0.6 * 0.7**k) for k in range(10)]
+    x, obs = 11.7, []
+    for k, v in enumerate(speeds):
+        x -= v * 0.1
+        wx = 5.0 + 0.05 * k  # W drives toward the person, slowly
+        ped = PedestrianState(0, x, 3.0, -v, 0.0, 0.3, math.pi)
+        obs.append(
+            Observation(k, k * 0.1, WheelchairState(wx, 3.0, 0.0, 0.5), (ped,), (12.0, 3.0), 14, 8)
+        )
+    then, now = obs[-11], obs[-1]
+    assert then.pedestrians[0].x - then.wheelchair.x > REACT_NEAR_M  # far 1 s before
+    assert now.pedestrians[0].x - now.wheelchair.x < REACT_NEAR_M
+    scene = Scene(obs=now, history=tuple(obs[-31:]), dt_s=0.1, memory=tuple(obs))
+    assert reaction_cues(scene) == {0: "sped up"}
+
+
+def test_a_person_w_touched_is_read_by_its_gait_before_the_touch():
+    """In MuJoCo the chair shoves a person it touches (and the body drifts back to its
+    path after): its speed then is W's doing. For TOUCH_HOLD_S after the touch the cues
+    give the motion and speed from just before it."""
+    from saatt_mj.hypotheses.cues import TOUCH_HOLD_S, scene_cues
+    from saatt_mj.types import Observation, PedestrianState, WheelchairState
+
+    def scene(speeds, touching):
+        obs = []
+        for k, (v, t) in enumerate(zip(speeds, touching, strict=True)):
+            x = 5.7 if t else 7.0  # 0.7 m from W's centre: touching its footprint
+            ped = PedestrianState(0, x, 3.0, -v, 0.0, 0.3, math.pi)
+            wc = WheelchairState(5.0, 3.0, 0.0, 0.0)
+            obs.append(Observation(k, k * 0.1, wc, (ped,), (9.0, 3.0), 10.0, 10.0))
+        return Scene(obs=obs[-1], history=tuple(obs[-31:]), dt_s=0.1, memory=tuple(obs))
+
+    steady, shoved = [0.6] * 30, [0.6 + 0.05 * k for k in range(1, 11)]
+    during = scene_cues(scene(steady + shoved, [False] * 30 + [True] * 10)).peds[0]
+    assert (during.motion, during.touched) == ("walking steady", True)
+    assert during.speed_mps == pytest.approx(0.6)
+    drifting = [1.1] * 15
+    after = scene_cues(scene(steady + shoved + drifting, [False] * 30 + [True] * 10 + [False] * 15))
+    assert (after.peds[0].motion, after.peds[0].speed_mps) == ("walking steady", 0.6)
+    # past TOUCH_HOLD_S the person is read as it walks now
+    later = int(TOUCH_HOLD_S / 0.1) + 1
+    past = scene_cues(
+        scene(steady + shoved + [1.1] * later, [False] * 30 + [True] * 10 + [False] * later)
+    ).peds[0]
+    assert (past.touched, past.speed_mps) == (False, pytest.approx(1.1))
+    # the same shove without a touch is a speed-up
+    free = scene_cues(scene(steady + shoved, [False] * 40)).peds[0]
+    assert (free.motion, free.touched) == ("speeding up", False)
+
+
 def _two_people_scene(walk_first: bool):
     """P0 at (3, 5) and P1 at (5, 5), standing face to face for the last 3 s; with
     ``walk_first``, they walked toward each other (1 m/s) for the 5 s before that."""
@@ -355,8 +423,33 @@ def test_the_prompt_describes_group_looking_partners_before_other_neighbours():
         PairCue(2, 6, 3.2, "walking toward each other"),
     )
     assert MAX_LISTED == 4
-    listed = listed_pedestrians(None, SceneCues(peds=peds, pairs=pairs))
-    assert listed == [0, 1, 2, 3, 5, 6]  # the partner 5 first, then the nearest pair's 6
+    listed = listed_pedestrians(None, SceneCues(peds=peds, pairs=pairs, clusters=((0, 5),)))
+    # the pair 0-5 as one unit; 2, 3, 1 and 7 the four nearest others (6 has no place left)
+    assert listed == [0, 1, 2, 3, 5, 7]
+
+
+def test_the_prompt_describes_a_group_whole_even_beyond_the_four_nearest():
+    from types import SimpleNamespace
+
+    from saatt_mj.hypotheses.cues import PairCue, SceneCues
+    from saatt_mj.hypotheses.llm.prompt import MAX_LISTED_WITH_NEIGHBOURS, listed_pedestrians
+
+    # a crowd: walkers 0-4 nearer than the conversing pair 8-9 that stands ahead of W
+    dist = {0: 1.0, 1: 1.2, 2: 1.4, 3: 1.6, 4: 1.8, 8: 3.0, 9: 3.4}
+    peds = {i: SimpleNamespace(id=i, dist_w_m=d) for i, d in dist.items()}
+    pairs = (PairCue(8, 9, 3.0, "face to face"), PairCue(3, 4, 1.0, "walking toward each other"))
+    cues = SceneCues(peds=peds, pairs=pairs, clusters=((8, 9),))
+    assert listed_pedestrians(None, cues) == [0, 1, 2, 3, 8, 9]
+    # a trio beyond four walkers does not fit the six places: it is not described by halves
+    dist3 = {**dist, 7: 3.2}
+    peds3 = {i: SimpleNamespace(id=i, dist_w_m=d) for i, d in dist3.items()}
+    trio = SceneCues(peds=peds3, pairs=pairs, clusters=((7, 8, 9),))
+    assert listed_pedestrians(None, trio) == [0, 1, 2, 3, 4]
+    # a linked chain longer than the prompt holds is read as single walkers, nearest first
+    chain = tuple(range(MAX_LISTED_WITH_NEIGHBOURS + 1))
+    pedsc = {i: SimpleNamespace(id=i, dist_w_m=1.0 + i) for i in chain}
+    long = SceneCues(peds=pedsc, pairs=(), clusters=(chain,))
+    assert listed_pedestrians(None, long) == [0, 1, 2, 3]
 
 
 def test_with_may_name_only_a_partner_of_a_listed_pair():

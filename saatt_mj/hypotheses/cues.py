@@ -9,15 +9,18 @@ history only (never from the layout's true intents or groups).
 Per pedestrian (:class:`PedCue`): the motion (``MOTIONS``), whom it faces, its distance
 from the wheelchair W, which side of W's straight path to the goal it is on, whether W
 is ahead of it (in its walking direction), and the closest approach if W drives that
-path at max(v, 1.5 m/s) and the pedestrian keeps its velocity.
+path at max(v, 1.5 m/s) and the pedestrian keeps its velocity. A person W touched within
+``TOUCH_HOLD_S`` shows its motion and speed from just before the touch (:func:`own_gait`):
+the chair's push is W's doing, not the person's gait.
 
 Per pedestrian, from the longer ``Scene.memory`` (the last ``MEMORY_S``), its reaction to
-W (``REACTIONS``): ``gave way`` when, walking with W ahead of it and near
-(``REACT_NEAR_M``) and on a course to meet W (``COURSE_M``, ``COURSE_S``), it slowed to
+W (``REACTIONS``): ``gave way`` when, walking with W ahead of it, near W once it changed
+speed (``REACT_NEAR_M``) and on a course to meet W (``COURSE_M``, ``COURSE_S``), it slowed to
 at most half its speed within ``REACTION_LAG_S``; ``sped up`` when, so placed, it sped up
 by a quarter or more within that time after walking steadily (within 10 %) for as long
 before (starting from a standstill, or picking up again after a stop or a slow-down, is
-neither). The first such event counts. A reader who saw it knows what the person did
+neither; in the first lags seen, the oldest frame stands for "before"). The first such
+event counts. A reader who saw it knows what the person did
 even after it walks on.
 
 Per pair (:class:`PairCue`): the centre distance and the relation (``RELATIONS``):
@@ -39,7 +42,7 @@ name back to the cue and compares it with :func:`scene_cues` of the same scene.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -63,13 +66,14 @@ COURSE_M = 1.5  # "heads for W's path": closest approach below this (m) ...
 COURSE_S = 6.0  # ... within this time (s)
 MEMORY_S = 20.0  # the reaction cue looks back this far (s)
 REACTION_LAG_S = 1.0  # a reaction: the speed now against this long before (s)
-REACT_NEAR_M = 4.0  # ... with W ahead and closer than this (centre distance, m)
+REACT_NEAR_M = 4.0  # ... with W ahead, and closer than this after the change (centres, m)
 REACT_FROM_MPS = 0.3  # ... and the pedestrian walking at least this fast before
 GAVE_WAY_SHARE = 0.5  # gave way: the speed fell to at most this share
 SPED_UP_SHARE = 1.25  # sped up: the speed rose to at least this share ...
 STEADY_SHARE = 0.1  # ... after a lag in which the speed changed by at most this share
 W_RADIUS_M = 0.4  # the chair's footprint radius (``EnvironmentParams.r_wc_m``'s default, m)
 TOUCH_MARGIN_M = 0.1  # a person this close to W's footprint is touching it (clearance, m)
+TOUCH_HOLD_S = 3.0  # a person W touched this recently is read from its gait before the touch
 
 MOTIONS: tuple[str, ...] = ("still", "stopping", "slowing down", "speeding up", "walking steady")
 RELATIONS: tuple[str, ...] = (
@@ -121,6 +125,7 @@ class PedCue:
     approach_s: float
     reaction: str = ""  # one of REACTIONS (seen within MEMORY_S), or ""
     settled: bool = True  # did not walk (REACT_FROM_MPS or faster) within MEMORY_S
+    touched: bool = False  # W touched it within TOUCH_HOLD_S: motion and speed from before
 
     @property
     def walking(self) -> bool:
@@ -230,6 +235,47 @@ def closest_approach(
     return d_star, t_star, lateral, along
 
 
+def touches_w(obs: Observation, p: PedestrianState) -> bool:
+    """Whether ``p`` is within ``TOUCH_MARGIN_M`` of W's footprint in ``obs``."""
+    w = obs.wheelchair
+    return math.hypot(p.x - w.x, p.y - w.y) < W_RADIUS_M + p.radius_m + TOUCH_MARGIN_M
+
+
+def own_gait(scene: Scene, p: PedestrianState) -> tuple[PedestrianState, Scene]:
+    """The state and the scene to read ``p``'s own gait (speed, trend) from.
+
+    A person W touched within the last ``TOUCH_HOLD_S`` is read as it walked just before
+    that touch began: in MuJoCo the chair shoves the body and it then drifts back to its
+    path (docs/physics.md), so its speed says what W did, not what the person does. A
+    person touching W since the first frame seen, or never, is read as it is now.
+    """
+    frames = scene.memory or scene.history or (scene.obs,)
+    hold = int(round(TOUCH_HOLD_S / scene.dt_s))
+
+    def touched(k: int) -> bool:
+        q = next((x for x in frames[k].pedestrians if x.id == p.id), None)
+        return q is not None and touches_w(frames[k], q)
+
+    last = next((k for k in range(len(frames) - 1, -1, -1) if touched(k)), None)
+    if last is None or last < len(frames) - 1 - hold:
+        return p, scene
+    first = last
+    while first > 0 and touched(first - 1):
+        first -= 1
+    pre = frames[first - 1] if first > 0 else None
+    q = next((x for x in pre.pedestrians if x.id == p.id), None) if pre is not None else None
+    if q is None:
+        return p, scene
+    n_hist = max(1, len(scene.history))
+    before = replace(
+        scene,
+        obs=pre,
+        history=tuple(frames[max(0, first - n_hist) : first]),
+        memory=tuple(frames[:first]),
+    )
+    return q, before
+
+
 def reaction_cues(scene: Scene) -> dict[int, str]:
     """The first reaction (``REACTIONS``) of each pedestrian seen in ``scene.memory``
     (else ``scene.history``), by id; pedestrians without one are left out.
@@ -248,10 +294,8 @@ def reaction_cues(scene: Scene) -> dict[int, str]:
     last_touch: dict[int, int] = {}  # per id, the latest frame (<= j) it touched W
 
     def note_touches(k: int) -> None:
-        w = frames[k].wheelchair
         for p in frames[k].pedestrians:
-            reach = W_RADIUS_M + p.radius_m + TOUCH_MARGIN_M
-            if math.hypot(p.x - w.x, p.y - w.y) < reach:
+            if touches_w(frames[k], p):
                 last_touch[p.id] = k
 
     for k in range(min(lag, len(frames))):
@@ -260,17 +304,22 @@ def reaction_cues(scene: Scene) -> dict[int, str]:
     for j in range(lag, len(states)):
         note_touches(j)
         now, then = states[j], states[j - lag]
-        before = states[j - 2 * lag] if j >= 2 * lag else {}
+        # the oldest frame stands in for "before" in the first lags seen: a person already
+        # walking then shows no stop or slow-down that a speed-up could be picking up from
+        before = states[max(0, j - 2 * lag)]
         obs_then = frames[j - lag]
         w_then = obs_then.wheelchair.xy
         for pid, p in now.items():
             q = then.get(pid)
             if pid in out or q is None or q.speed < REACT_FROM_MPS:
                 continue
-            if last_touch.get(pid, -1) >= j - 2 * lag:
+            if pid in last_touch and last_touch[pid] >= j - 2 * lag:
                 continue
+            # W ahead of the person before the change, and near it once changed (a rusher
+            # reacts to W 3.7 m off and closes ~2 m in the lag: "near" 1 s before missed it)
             rel = w_then - q.xy
-            if float(np.hypot(*rel)) > REACT_NEAR_M or float(rel @ q.velocity) <= 0.0:
+            near = math.hypot(p.x - frames[j].wheelchair.x, p.y - frames[j].wheelchair.y)
+            if near > REACT_NEAR_M or float(rel @ q.velocity) <= 0.0:
                 continue
             if p.speed <= GAVE_WAY_SHARE * q.speed:
                 kind = "gave way"
@@ -372,7 +421,8 @@ def scene_cues(scene: Scene) -> SceneCues:
     }
     out: dict[int, PedCue] = {}
     for p in peds:
-        motion, s_then = motion_cue(scene, p)
+        gait, gait_scene = own_gait(scene, p)
+        motion, s_then = motion_cue(gait_scene, gait)
         faced = [q for q in peds if q.id != p.id and faces(p.yaw, p.xy, q.xy)]
         faced.sort(key=lambda q: (float(np.hypot(*(q.xy - p.xy))), q.id))
         whom = [f"P{q.id}" for q in faced]
@@ -385,7 +435,7 @@ def scene_cues(scene: Scene) -> SceneCues:
         out[p.id] = PedCue(
             id=p.id,
             xy=(float(p.x), float(p.y)),
-            speed_mps=float(p.speed),
+            speed_mps=float(gait.speed),
             speed_then_mps=float(s_then),
             motion=motion,
             direction=direction_word(p.vx, p.vy) if walking else "",
@@ -399,6 +449,7 @@ def scene_cues(scene: Scene) -> SceneCues:
             approach_s=t_star,
             reaction=reactions.get(p.id, ""),
             settled=p.id not in walked and p.speed < REACT_FROM_MPS,
+            touched=gait is not p,
         )
     pairs = []
     for i, a in enumerate(peds):

@@ -16,8 +16,10 @@
 # reactive walker is labelled with its intent from its reaction's start, not 2 s before;
 # the prompt describes the partners of group-looking pairs before other neighbours;
 # v5.1: a speed change of a person W touches is no reaction cue (7 of 1222 scene texts
-# of 150 training episodes differ from v5, on which adapter v5 was trained)
-GENERATOR_VERSION = "saatt-train-scenes-v5.1"
+# of 150 training episodes differ from v5, on which adapter v5 was trained); v6: groups
+# listed whole even beyond the four nearest, reactions seen in the first two seconds, a
+# person W touched read by its gait before the touch (the cues of saatt_mj.hypotheses.cues)
+GENERATOR_VERSION = "saatt-train-scenes-v6"
 # Training and held-out seeds: far from the evaluation seeds (tasks/ use 0-29 and up).
 TRAIN_SEED_BASE = 1_000_000
 HELDOUT_SEED_BASE = 2_000_000

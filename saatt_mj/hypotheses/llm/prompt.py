@@ -264,8 +264,9 @@ def scene_text_and_cues(scene: Scene) -> tuple[str, dict[int, tuple[str, str]]]:
 
 # ------------------------------------------------------------ the trained model's prompt
 # v2: the reaction cue; pairs to 4.5 m. v3: the reaction's first event, on a course to meet
-# W, within 20 s; "with" names only a partner of a listed pair
-TRAINED_PROMPT_VERSION = "saatt-llm-trained-prompt-v4"
+# W, within 20 s; "with" names only a partner of a listed pair. v4: group partners listed
+# first. v5: groups listed whole, as units, even beyond the four nearest
+TRAINED_PROMPT_VERSION = "saatt-llm-trained-prompt-v5"
 MAX_LISTED = 4  # the nearest pedestrians described (plus their close neighbours)
 MAX_LISTED_WITH_NEIGHBOURS = 6
 MAX_FACED = 2  # faced pedestrians named per pedestrian
@@ -276,17 +277,36 @@ TRAINED_SYSTEM = (
 
 
 def listed_pedestrians(scene: Scene, cues: cues_mod.SceneCues | None = None) -> list[int]:
-    """Ids the trained prompt describes: the MAX_LISTED nearest to W, then pedestrians
-    related to one of them (pairs of :mod:`saatt_mj.hypotheses.cues`), up to
-    MAX_LISTED_WITH_NEIGHBOURS; ascending. Partners in a pair that shows a group's
-    relation (``cues.GROUP_RELATIONS``) come first, nearest pair first: a conversing pair
-    3 m apart is described whole before two passers-by walking toward each other."""
+    """Ids the trained prompt describes, ascending, at most MAX_LISTED_WITH_NEIGHBOURS.
+
+    Pedestrians come in *units*: a cluster of pedestrians linked by a group's relation
+    (``cues.SceneCues.clusters``: face to face, walking together) is one unit, listed
+    whole or not at all; anyone else is a unit of one. Units are taken nearest to W first
+    (by their nearest member) while they fit, units of one only while fewer than
+    MAX_LISTED of them are listed. Then partners of listed pedestrians in other
+    described pairs (back to back, side by side, walking toward each other) fill the
+    places left, nearest pair first. So a conversing pair beyond the four nearest
+    walkers of a crowd is still described (v4 described it only when a member was among
+    the four nearest), and a pair is never described by halves.
+    """
     c = cues or cues_mod.scene_cues(scene)
-    by_dist = sorted(c.peds.values(), key=lambda p: (p.dist_w_m, p.id))
-    chosen = [p.id for p in by_dist[:MAX_LISTED]]
-    for pc in sorted(
-        c.pairs, key=lambda q: (q.relation not in cues_mod.GROUP_RELATIONS, q.distance_m)
-    ):
+    dist = {i: p.dist_w_m for i, p in c.peds.items()}
+    # a cluster too large for the prompt (a chain of linked walkers in a crowd) is no unit
+    whole = [tuple(g) for g in c.clusters if len(g) <= MAX_LISTED_WITH_NEIGHBOURS]
+    in_cluster = {i for g in whole for i in g}
+    units = whole + [(i,) for i in c.peds if i not in in_cluster]
+    units.sort(key=lambda u: (min(dist[i] for i in u), min(u)))
+    chosen: list[int] = []
+    singles = 0
+    for u in units:
+        if len(chosen) + len(u) > MAX_LISTED_WITH_NEIGHBOURS:
+            continue
+        if len(u) == 1:
+            if singles >= MAX_LISTED:
+                continue
+            singles += 1
+        chosen.extend(u)
+    for pc in sorted(c.pairs, key=lambda q: (q.distance_m, q.a, q.b)):
         if len(chosen) >= MAX_LISTED_WITH_NEIGHBOURS:
             break
         if not pc.relation:
