@@ -354,6 +354,11 @@ def test_a_person_w_touched_is_read_by_its_gait_before_the_touch():
     # the same shove without a touch is a speed-up
     free = scene_cues(scene(steady + shoved, [False] * 40)).peds[0]
     assert (free.motion, free.touched) == ("speeding up", False)
+    # a person that had stopped (a yielder W drove into) is read as it is now: there is no
+    # walk for the push to hide, and "stopping" held for seconds would be a false sight
+    stopped = [0.0] * 30 + [0.05 * k for k in range(1, 11)]
+    pushed = scene_cues(scene(stopped, [False] * 30 + [True] * 10)).peds[0]
+    assert (pushed.touched, pushed.speed_mps) == (False, pytest.approx(0.5))
 
 
 def _two_people_scene(walk_first: bool):

@@ -244,10 +244,11 @@ def touches_w(obs: Observation, p: PedestrianState) -> bool:
 def own_gait(scene: Scene, p: PedestrianState) -> tuple[PedestrianState, Scene]:
     """The state and the scene to read ``p``'s own gait (speed, trend) from.
 
-    A person W touched within the last ``TOUCH_HOLD_S`` is read as it walked just before
-    that touch began: in MuJoCo the chair shoves the body and it then drifts back to its
-    path (docs/physics.md), so its speed says what W did, not what the person does. A
-    person touching W since the first frame seen, or never, is read as it is now.
+    A person W touched within the last ``TOUCH_HOLD_S`` while walking is read as it walked
+    just before that touch began: in MuJoCo the chair shoves the body and it then drifts
+    back to its path (docs/physics.md), so its speed says what W did, not what the person
+    does. A person that was still or stopping before the touch (a yielder W drove into),
+    touching W since the first frame seen, or never touched, is read as it is now.
     """
     frames = scene.memory or scene.history or (scene.obs,)
     hold = int(round(TOUCH_HOLD_S / scene.dt_s))
@@ -273,6 +274,8 @@ def own_gait(scene: Scene, p: PedestrianState) -> tuple[PedestrianState, Scene]:
         history=tuple(frames[max(0, first - n_hist) : first]),
         memory=tuple(frames[:first]),
     )
+    if motion_cue(before, q)[0] in ("still", "stopping"):
+        return p, scene  # it had stopped (a yielder): the push does not hide a walk
     return q, before
 
 

@@ -18,8 +18,10 @@
 # v5.1: a speed change of a person W touches is no reaction cue (7 of 1222 scene texts
 # of 150 training episodes differ from v5, on which adapter v5 was trained); v6: groups
 # listed whole even beyond the four nearest, reactions seen in the first two seconds, a
-# person W touched read by its gait before the touch (the cues of saatt_mj.hypotheses.cues)
-GENERATOR_VERSION = "saatt-train-scenes-v6"
+# person W touched read by its gait before the touch (the cues of saatt_mj.hypotheses.cues);
+# v6.1: only a person walking before the touch (3 of 1223 scene texts of 150 training
+# episodes differ from v6, on which adapter v6 was trained)
+GENERATOR_VERSION = "saatt-train-scenes-v6.1"
 # Training and held-out seeds: far from the evaluation seeds (tasks/ use 0-29 and up).
 TRAIN_SEED_BASE = 1_000_000
 HELDOUT_SEED_BASE = 2_000_000
