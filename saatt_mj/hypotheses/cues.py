@@ -9,9 +9,9 @@ history only (never from the layout's true intents or groups).
 Per pedestrian (:class:`PedCue`): the motion (``MOTIONS``), whom it faces, its distance
 from the wheelchair W, which side of W's straight path to the goal it is on, whether W
 is ahead of it (in its walking direction), and the closest approach if W drives that
-path at max(v, 1.5 m/s) and the pedestrian keeps its velocity. A person W touched within
-``TOUCH_HOLD_S`` shows its motion and speed from just before the touch (:func:`own_gait`):
-the chair's push is W's doing, not the person's gait.
+path at max(v, 1.5 m/s) and the pedestrian keeps its velocity. A person W touched while
+walking, within ``TOUCH_HOLD_S``, shows its motion and speed from just before the touch
+(:func:`own_gait`): the chair's push is W's doing, not the person's gait.
 
 Per pedestrian, from the longer ``Scene.memory`` (the last ``MEMORY_S``), its reaction to
 W (``REACTIONS``): ``gave way`` when, walking with W ahead of it, near W once it changed
@@ -73,7 +73,7 @@ SPED_UP_SHARE = 1.25  # sped up: the speed rose to at least this share ...
 STEADY_SHARE = 0.1  # ... after a lag in which the speed changed by at most this share
 W_RADIUS_M = 0.4  # the chair's footprint radius (``EnvironmentParams.r_wc_m``'s default, m)
 TOUCH_MARGIN_M = 0.1  # a person this close to W's footprint is touching it (clearance, m)
-TOUCH_HOLD_S = 3.0  # a person W touched this recently is read from its gait before the touch
+TOUCH_HOLD_S = 3.0  # a walker W touched this recently is read by its gait before the touch (s)
 
 MOTIONS: tuple[str, ...] = ("still", "stopping", "slowing down", "speeding up", "walking steady")
 RELATIONS: tuple[str, ...] = (
@@ -125,7 +125,7 @@ class PedCue:
     approach_s: float
     reaction: str = ""  # one of REACTIONS (seen within MEMORY_S), or ""
     settled: bool = True  # did not walk (REACT_FROM_MPS or faster) within MEMORY_S
-    touched: bool = False  # W touched it within TOUCH_HOLD_S: motion and speed from before
+    touched: bool = False  # motion and speed are its gait before W's touch (own_gait)
 
     @property
     def walking(self) -> bool:
@@ -257,8 +257,9 @@ def own_gait(scene: Scene, p: PedestrianState) -> tuple[PedestrianState, Scene]:
         q = next((x for x in frames[k].pedestrians if x.id == p.id), None)
         return q is not None and touches_w(frames[k], q)
 
-    last = next((k for k in range(len(frames) - 1, -1, -1) if touched(k)), None)
-    if last is None or last < len(frames) - 1 - hold:
+    recent = range(len(frames) - 1, max(-1, len(frames) - 2 - hold), -1)
+    last = next((k for k in recent if touched(k)), None)
+    if last is None:
         return p, scene
     first = last
     while first > 0 and touched(first - 1):
