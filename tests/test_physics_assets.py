@@ -135,3 +135,38 @@ def test_seat_reading_is_the_mean_of_the_control_steps_imu_samples() -> None:
     assert np.allclose(mean, np.mean(readings, axis=0))
     assert np.ptp(np.array(readings), axis=0).max() > 0  # distinct samples, not one repeated
     env.close()
+
+
+def test_a_pedestrians_walking_drive_is_the_documented_servo() -> None:
+    """The walking drives carry the pedestrian class's servo (kv 700 N s/m, +-250 N,
+    +-3 m/s): without the class attribute MuJoCo gave them kv 1 and no limit, and a body
+    the chair had pushed glided on at ~0.9 m/s for seconds (stop 23)."""
+    ped = mujoco.MjModel.from_xml_path(str(C.pedestrian_xml()))
+    for name in (C.PED_MOTOR_X, C.PED_MOTOR_Y):
+        i = mujoco.mj_name2id(ped, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
+        assert ped.actuator_gainprm[i][0] == pytest.approx(700.0)
+        assert ped.actuator_forcelimited[i] and tuple(ped.actuator_forcerange[i]) == (-250, 250)
+        assert tuple(ped.actuator_ctrlrange[i]) == (-3, 3)
+    # a person pushed sideways at 1 m/s stops within half a second (250 N on 70 kg)
+    data = mujoco.MjData(ped)
+    y = mujoco.mj_name2id(ped, mujoco.mjtObj.mjOBJ_JOINT, "slide_y")
+    data.qvel[ped.jnt_dofadr[y]] = 1.0
+    for _ in range(int(0.5 / ped.opt.timestep)):
+        mujoco.mj_step(ped, data)
+    assert abs(data.qvel[ped.jnt_dofadr[y]]) < 0.05
+
+
+def test_the_task_keeps_the_walking_drive_of_the_asset() -> None:
+    from saatt_mj.params import Params
+    from saatt_mj.scenarios import load
+    from saatt_mj.worlds import make_world
+
+    world = make_world("mujoco", Params())
+    try:
+        world.reset(load("C").sample(0))
+        model = world._env.physics.model.ptr
+        i = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"pedestrian_0/{C.PED_MOTOR_Y}")
+        assert model.actuator_gainprm[i][0] == pytest.approx(700.0)
+        assert tuple(model.actuator_forcerange[i]) == (-250, 250)
+    finally:
+        world.close()

@@ -48,8 +48,8 @@
   </worldbody>
 
   <actuator>
-    <velocity name="walk_x" joint="slide_x"/>
-    <velocity name="walk_y" joint="slide_y"/>
+    <velocity name="walk_x" class="pedestrian" joint="slide_x"/>
+    <velocity name="walk_y" class="pedestrian" joint="slide_y"/>
   </actuator>
 
   <sensor>
