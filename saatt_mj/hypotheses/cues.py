@@ -241,43 +241,45 @@ def touches_w(obs: Observation, p: PedestrianState) -> bool:
     return math.hypot(p.x - w.x, p.y - w.y) < W_RADIUS_M + p.radius_m + TOUCH_MARGIN_M
 
 
-def own_gait(scene: Scene, p: PedestrianState) -> tuple[PedestrianState, Scene]:
-    """The state and the scene to read ``p``'s own gait (speed, trend) from.
+def own_gait(scene: Scene, p: PedestrianState) -> tuple[str, float, float, bool]:
+    """(motion cue, speed ``TREND_WINDOW_S`` before, speed, touched) of ``p``'s own gait.
 
     A person W touched within the last ``TOUCH_HOLD_S`` while walking is read as it walked
-    just before that touch began: in MuJoCo the chair shoves the body and it then drifts
-    back to its path (docs/physics.md), so its speed says what W did, not what the person
-    does. A person that was still or stopping before the touch (a yielder W drove into),
-    touching W since the first frame seen, or never touched, is read as it is now.
+    just before that touch began (``touched`` True): in MuJoCo the chair shoves the body
+    and it then drifts back to its path (docs/physics.md), so its speed says what W did,
+    not what the person does. A person that was still or stopping before the touch (a
+    yielder W drove into), touching W since the first frame seen, or never touched, is
+    read as it is now.
     """
     frames = scene.memory or scene.history or (scene.obs,)
     hold = int(round(TOUCH_HOLD_S / scene.dt_s))
 
+    def state(k: int) -> PedestrianState | None:
+        return next((x for x in frames[k].pedestrians if x.id == p.id), None)
+
     def touched(k: int) -> bool:
-        q = next((x for x in frames[k].pedestrians if x.id == p.id), None)
+        q = state(k)
         return q is not None and touches_w(frames[k], q)
 
     recent = range(len(frames) - 1, max(-1, len(frames) - 2 - hold), -1)
-    last = next((k for k in recent if touched(k)), None)
-    if last is None:
-        return p, scene
-    first = last
-    while first > 0 and touched(first - 1):
-        first -= 1
-    pre = frames[first - 1] if first > 0 else None
-    q = next((x for x in pre.pedestrians if x.id == p.id), None) if pre is not None else None
-    if q is None:
-        return p, scene
-    n_hist = max(1, len(scene.history))
-    before = replace(
-        scene,
-        obs=pre,
-        history=tuple(frames[max(0, first - n_hist) : first]),
-        memory=tuple(frames[:first]),
-    )
-    if motion_cue(before, q)[0] in ("still", "stopping"):
-        return p, scene  # it had stopped (a yielder): the push does not hide a walk
-    return q, before
+    first = next((k for k in recent if touched(k)), None)
+    if first is not None:
+        while first > 0 and touched(first - 1):
+            first -= 1
+        q = state(first - 1) if first > 0 else None
+        if q is not None:
+            n_hist = max(1, len(scene.history))
+            before = replace(
+                scene,
+                obs=frames[first - 1],
+                history=tuple(frames[max(0, first - n_hist) : first]),
+                memory=tuple(frames[:first]),
+            )
+            motion, s_then = motion_cue(before, q)
+            if motion not in ("still", "stopping"):  # a stopped person has no walk to hide
+                return motion, s_then, float(q.speed), True
+    motion, s_then = motion_cue(scene, p)
+    return motion, s_then, float(p.speed), False
 
 
 def reaction_cues(scene: Scene) -> dict[int, str]:
@@ -425,8 +427,7 @@ def scene_cues(scene: Scene) -> SceneCues:
     }
     out: dict[int, PedCue] = {}
     for p in peds:
-        gait, gait_scene = own_gait(scene, p)
-        motion, s_then = motion_cue(gait_scene, gait)
+        motion, s_then, speed, touched = own_gait(scene, p)
         faced = [q for q in peds if q.id != p.id and faces(p.yaw, p.xy, q.xy)]
         faced.sort(key=lambda q: (float(np.hypot(*(q.xy - p.xy))), q.id))
         whom = [f"P{q.id}" for q in faced]
@@ -439,7 +440,7 @@ def scene_cues(scene: Scene) -> SceneCues:
         out[p.id] = PedCue(
             id=p.id,
             xy=(float(p.x), float(p.y)),
-            speed_mps=float(gait.speed),
+            speed_mps=speed,
             speed_then_mps=float(s_then),
             motion=motion,
             direction=direction_word(p.vx, p.vy) if walking else "",
@@ -453,7 +454,7 @@ def scene_cues(scene: Scene) -> SceneCues:
             approach_s=t_star,
             reaction=reactions.get(p.id, ""),
             settled=p.id not in walked and p.speed < REACT_FROM_MPS,
-            touched=gait is not p,
+            touched=touched,
         )
     pairs = []
     for i, a in enumerate(peds):
