@@ -211,3 +211,29 @@ def test_scenario_path_and_bad_params_file(tmp_path, capsys):
     assert main(["--params", str(bad), "--out", str(tmp_path / "run")]) == 2
     err = capsys.readouterr().err
     assert "bad.toml" in err and "horizon" in err
+
+
+def test_llm_dtype_from_suite_and_flag(tmp_path):
+    """The suite's llm_dtype, overridden by --llm-dtype, reaches the LLM source and the
+    run's identity; "auto" is resolved for this machine; a bad value is refused."""
+    from saatt_mj.hypotheses.llm.loader import resolve_dtype
+
+    body = 'name = "d"\nscenarios = ["C"]\nmethods = ["saatt"]\nllm_dtype = "float32"\n'
+    p = _suite(tmp_path, body)
+    cfg = resolve(load_suite(str(p)), seeds="0")
+    assert cfg.llm_dtype == "float32"
+    assert cfg.source_options()["llm_dtype"] == "float32"
+    assert cfg.identity()["llm_dtype"] == "float32"
+    flagged = resolve(load_suite(str(p)), seeds="0", llm_dtype="bfloat16")
+    assert flagged.source_options()["llm_dtype"] == "bfloat16"
+    assert flagged.config_hash() != cfg.config_hash()
+    auto = resolve(load_suite("paper"), seeds="0", scenarios="C")
+    assert auto.llm_dtype == resolve_dtype("auto") in ("bfloat16", "float32")
+    # the heuristic source takes no dtype, and its runs' identity names none
+    heur = resolve(load_suite(str(p)), seeds="0", hypotheses="heuristic")
+    assert "llm_dtype" not in heur.source_options() and "llm_dtype" not in heur.identity()
+    with pytest.raises(ConfigError, match="--llm-dtype"):
+        resolve(load_suite(str(p)), llm_dtype="half")
+    bad = _suite(tmp_path, 'name = "d"\nllm_dtype = "float16"\n')
+    with pytest.raises(ConfigError, match="field 'llm_dtype'"):
+        load_suite(str(bad))

@@ -255,3 +255,24 @@ def test_quality_figures():
     assert q["pair_named_sample_rate"] == 6 / 8
     assert q["chosen_group_rate"] == 0.0 and q["detour_step_rate"] == 0.5
     assert q["intent_distribution"]["yield"] == 0.5
+
+
+def test_auto_dtype_follows_the_cpus_native_bf16(tmp_path):
+    """ "auto" takes bf16 only where the CPU flags show AMX or AVX512-BF16 products."""
+    amx = tmp_path / "amx"
+    amx.write_text("processor\t: 0\nflags\t\t: fpu sse2 avx2 avx512f amx_bf16 amx_tile\n")
+    avx2 = tmp_path / "avx2"
+    avx2.write_text("processor\t: 0\nflags\t\t: fpu sse2 avx avx2 fma\n")
+    assert loader.native_bf16(amx) is True
+    assert loader.native_bf16(avx2) is False
+    expected = "bfloat16" if loader.native_bf16() else "float32"
+    assert loader.resolve_dtype("auto") == expected
+    assert loader.resolve_dtype("float32") == "float32"
+    assert loader.resolve_dtype("bfloat16") == "bfloat16"
+
+
+def test_unknown_dtype_is_refused():
+    from saatt_mj.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="float16"):
+        LLMSource(llm_dtype="float16")

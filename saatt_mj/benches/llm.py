@@ -47,7 +47,7 @@ def bench_scenes(n_per_scenario: int = 6, scenarios: tuple[str, ...] = ("B", "C"
 def measure(
     n_per_scenario: int = 6,
     llm_path: str | None = None,
-    llm_dtype: str = "bfloat16",
+    llm_dtype: str = "auto",
     k: int = 8,
     temperature: float = 0.7,
     **source_options: Any,
@@ -88,7 +88,7 @@ def measure(
         "load_average_1min": [load_before, os.getloadavg()[0]],
         "llm_warmup_s": warm_s,
         "llm_model": src.model_id,
-        "llm_dtype": llm_dtype,
+        "llm_dtype": src.dtype,
         "llm_k": k,
         "llm_temperature": temperature,
         "torch_threads": torch.get_num_threads(),

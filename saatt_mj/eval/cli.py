@@ -138,7 +138,11 @@ def flag_warnings(args: argparse.Namespace, cfg: object) -> list[str]:
     """Flags that the resolved configuration ignores."""
     out = []
     uses_llm = getattr(cfg, "uses_llm", True)
-    for flag, value in (("--llm", args.llm), ("--llm-cache", getattr(args, "llm_cache", None))):
+    for flag, value in (
+        ("--llm", args.llm),
+        ("--llm-cache", getattr(args, "llm_cache", None)),
+        ("--llm-dtype", getattr(args, "llm_dtype", None)),
+    ):
         if value and not uses_llm:
             out.append(
                 f"{flag} is ignored: no method asks the LLM (hypotheses "

@@ -67,6 +67,12 @@ def add_selection_flags(
         "neither this flag nor the suite names one), or a path (model directory, .gguf, "
         "adapter) (default: the suite's)",
     )
+    p.add_argument(
+        "--llm-dtype",
+        choices=("auto", "bfloat16", "float32"),
+        help="the LLM's dtype: auto (bfloat16 where the CPU multiplies it natively, AMX or "
+        "AVX512-BF16, else float32, 2-3x faster there) (default: the suite's, else auto)",
+    )
     if llm_cache:
         p.add_argument("--llm-cache", metavar="DIR", help="cache folder for the LLM source")
     p.add_argument(
@@ -85,6 +91,7 @@ def selection(args: argparse.Namespace) -> dict[str, Any]:
         "seeds": args.seeds,
         "hypotheses": args.hypotheses,
         "llm": args.llm,
+        "llm_dtype": getattr(args, "llm_dtype", None),
         "params_file": args.params,
     }
     if hasattr(args, "llm_cache"):

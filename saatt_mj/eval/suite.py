@@ -11,6 +11,8 @@ A suite file holds (every key optional except ``name``)::
     hypotheses = "llm"             # SAATT's source: "llm" | "heuristic" | "oracle"
     llm = "path/to/model"          # optional: LLM weights (default: the source's own)
     llm_cache = "dir"              # optional: the LLM source's cache folder
+    llm_dtype = "auto"             # optional: "auto" (bf16 where the CPU multiplies it
+                                   #   natively, else float32), "bfloat16" or "float32"
     record = true                  # write a rerun recording per episode
     params_file = "file.toml"      # optional: Params overrides (relative to the suite)
     [params]                       # optional: inline Params overrides (win over params_file)
@@ -48,6 +50,7 @@ _SUITE_KEYS = {
     "hypotheses",
     "llm",
     "llm_cache",
+    "llm_dtype",
     "record",
     "params",
     "params_file",
@@ -61,6 +64,7 @@ _DEFAULTS: dict[str, Any] = {
     "hypotheses": "llm",
     "llm": None,
     "llm_cache": None,
+    "llm_dtype": "auto",
     "record": True,
 }
 
@@ -175,6 +179,7 @@ class Suite:
     hypotheses: str = "llm"
     llm: str | None = None
     llm_cache: str | None = None
+    llm_dtype: str = "auto"
     record: bool = True
     params: dict[str, Any] = field(default_factory=dict)
 
@@ -218,6 +223,15 @@ def _llm_identity(llm: str | None) -> str:
     from saatt_mj.hypotheses.llm import loader, model_key
 
     return model_key(llm) if loader.adapter_dir(llm) is not None else llm
+
+
+def _llm_dtype(value: Any, where: str) -> str:
+    """``value`` checked against the LLM dtypes (``ConfigError`` naming ``where``)."""
+    from saatt_mj.hypotheses.llm.loader import DTYPE_CHOICES
+
+    if value not in DTYPE_CHOICES:
+        raise ConfigError(f"{where} must be one of {list(DTYPE_CHOICES)}, got {value!r}")
+    return str(value)
 
 
 def _resolve_rel(value: str, base: Path) -> str:
@@ -275,6 +289,7 @@ def load_suite(name_or_path: str | Path) -> Suite:
         for key in ("llm", "llm_cache"):
             if vals[key] is not None and (not isinstance(vals[key], str) or not vals[key]):
                 raise ConfigError(f"field {key!r} must be a path (string), got {vals[key]!r}")
+        _llm_dtype(vals["llm_dtype"], "field 'llm_dtype'")
         if not isinstance(vals["record"], bool):
             raise ConfigError(f"field 'record' must be true or false, got {vals['record']!r}")
         params: dict[str, Any] = {}
@@ -309,6 +324,7 @@ def load_suite(name_or_path: str | Path) -> Suite:
             else None
         ),
         llm_cache=vals["llm_cache"],
+        llm_dtype=vals["llm_dtype"],
         record=vals["record"],
         params=params,
     )
@@ -347,6 +363,9 @@ class RunConfig:
     params: Params
     # the loaded scenarios by name (loaded once here; workers sample from them)
     specs: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
+    # the LLM's dtype, resolved here ("auto" by this machine's CPU) so that every worker,
+    # local or on a Ray cluster, computes in the same one
+    llm_dtype: str = "bfloat16"
 
     @property
     def uses_llm(self) -> bool:
@@ -365,6 +384,7 @@ class RunConfig:
                 opts["llm_path"] = self.llm
             if self.llm_cache:
                 opts["llm_cache"] = self.llm_cache
+            opts["llm_dtype"] = self.llm_dtype
         return opts
 
     def episodes(self) -> list[tuple[str, str, int]]:
@@ -383,6 +403,7 @@ class RunConfig:
             "seeds": list(self.seeds),
             "hypotheses": self.hypotheses if self.uses_hypotheses else None,
             "llm": _llm_identity(self.llm) if self.uses_llm else None,
+            **({"llm_dtype": self.llm_dtype} if self.uses_llm else {}),
             "params": params_to_dict(self.params),
             "drive_response": registry.world(self.backend).identity_dict(),
         }
@@ -437,6 +458,7 @@ def resolve(
     hypotheses: str | None = None,
     llm: str | None = None,
     llm_cache: str | None = None,
+    llm_dtype: str | None = None,
     params_file: str | None = None,
     record: bool | None = None,
 ) -> RunConfig:
@@ -492,8 +514,17 @@ def resolve(
         hypotheses=hyp,
         llm=_llm_arg(llm) if llm else suite.llm,
         llm_cache=llm_cache if llm_cache else suite.llm_cache,
+        llm_dtype=_resolved_dtype(llm_dtype, suite.llm_dtype),
         record=suite.record if record is None else record,
         param_overrides=overrides,
         params=params,
         specs=specs,
     )
+
+
+def _resolved_dtype(flag: str | None, suite_value: str) -> str:
+    """The flag's dtype, else the suite's, with "auto" resolved for this machine."""
+    from saatt_mj.hypotheses.llm.loader import resolve_dtype
+
+    value = _llm_dtype(flag, "--llm-dtype") if flag is not None else suite_value
+    return resolve_dtype(value)

@@ -43,6 +43,40 @@ INSTALL_HINT = (
 )
 CONVERTED_MARKER = "saatt_mj_converted.json"
 _DTYPES = ("bfloat16", "float32")
+DTYPE_CHOICES = ("auto", *_DTYPES)  # what ``llm_dtype`` accepts; "auto": :func:`resolve_dtype`
+_BF16_CPU_FLAGS = ("amx_bf16", "avx512_bf16")  # /proc/cpuinfo flags of native bf16 products
+
+
+def native_bf16(cpuinfo: str | os.PathLike[str] = "/proc/cpuinfo") -> bool:
+    """Whether this CPU multiplies bf16 in hardware (AMX or AVX512-BF16).
+
+    Read from the ``flags`` of ``cpuinfo`` (Linux); without it oneDNN's own check. Where
+    bf16 is emulated (AVX2 only, measured: a 1-row product 1.9x, an 8-row one 3.8x and a
+    64-row prefill block 9x slower than float32), float32 is the faster dtype.
+    """
+    try:
+        with open(cpuinfo, encoding="ascii", errors="replace") as f:
+            for line in f:
+                if line.startswith("flags"):
+                    flags = set(line.split(":", 1)[1].split())
+                    return any(fl in flags for fl in _BF16_CPU_FLAGS)
+    except OSError:
+        pass
+    import torch
+
+    return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+
+
+def resolve_dtype(dtype: str) -> str:
+    """``"auto"`` -> ``"bfloat16"`` where :func:`native_bf16`, else ``"float32"``; the
+    others unchanged (``ConfigError`` for an unknown one)."""
+    if dtype not in DTYPE_CHOICES:
+        from saatt_mj.errors import ConfigError
+
+        raise ConfigError(f"llm_dtype {dtype!r} is not supported; valid: {list(DTYPE_CHOICES)}")
+    if dtype == "auto":
+        return "bfloat16" if native_bf16() else "float32"
+    return dtype
 
 
 @dataclass

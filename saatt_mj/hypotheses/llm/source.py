@@ -103,7 +103,9 @@ class LLMSource:
             directory (``adapter_config.json``); a local Hugging Face causal-LM directory
             (config.json + safetensors) or a ``.gguf`` file.
         llm_cache: directory of the record-and-replay cache (None: no cache).
-        llm_dtype: ``"bfloat16"`` (default; the CPU has AMX) or ``"float32"``.
+        llm_dtype: ``"auto"`` (default: ``"bfloat16"`` on a CPU with native bf16 products,
+            AMX or AVX512-BF16, else ``"float32"``; :func:`loader.resolve_dtype`),
+            ``"bfloat16"`` or ``"float32"``. The record and cache key name the dtype used.
         max_rationale_tokens: cap on the rationale's tokens (it also ends at its first
             full stop).
         constrained: enforce the answer schema while decoding (False: free sampling and
@@ -124,7 +126,7 @@ class LLMSource:
         self,
         llm_path: str | os.PathLike[str] | None = None,
         llm_cache: str | os.PathLike[str] | None = None,
-        llm_dtype: str = "bfloat16",
+        llm_dtype: str = "auto",
         max_rationale_tokens: int | None = None,
         constrained: bool = True,
         speculative: int = 5,
@@ -132,10 +134,7 @@ class LLMSource:
         adaptive_threads: bool = False,
         trained_prompt: bool | None = None,
     ) -> None:
-        if llm_dtype not in ("bfloat16", "float32"):
-            raise ConfigError(
-                f"llm_dtype {llm_dtype!r} is not supported; valid: ['bfloat16', 'float32']"
-            )
+        llm_dtype = loader.resolve_dtype(llm_dtype)
         # a LoRA adapter ("trained" or its directory) reads the trained prompt
         self.trained = (
             loader.adapter_dir(llm_path) is not None
