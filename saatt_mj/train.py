@@ -96,6 +96,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--top-layers", type=int, default=cfg0.top_layers)
     p.add_argument("--seed", type=int, default=cfg0.seed)
     p.add_argument("--threads", type=int, default=cfg0.threads)
+    p.add_argument(
+        "--dtype",
+        choices=("bfloat16", "float32"),
+        default="bfloat16",
+        help="base weights' dtype (bfloat16: as the committed adapter was trained; on a CPU "
+        "without native bf16 products, AVX2 only, float32 trains ~8x faster but gives "
+        "another adapter)",
+    )
     p.add_argument("--checkpoint-every", type=int, default=cfg0.checkpoint_every)
     a = p.parse_args(argv)
     for name in ("train_episodes", "heldout_episodes", "samples", "steps", "batch_size", "rank"):
@@ -142,7 +150,16 @@ def main(argv: list[str] | None = None) -> int:
     write_jsonl(chosen, data_dir / "train.jsonl")
     write_jsonl(heldout, data_dir / "heldout.jsonl")
 
-    model, tok, base_dir = lora.load_base()
+    from saatt_mj.hypotheses.llm.loader import native_bf16
+
+    if a.dtype == "bfloat16" and not native_bf16():
+        print(
+            "warning: this CPU has no native bf16 products (no amx_bf16 / avx512_bf16 flag): "
+            "bf16 training is emulated and about 8x slower than --dtype float32 here",
+            file=sys.stderr,
+            flush=True,
+        )
+    model, tok, base_dir = lora.load_base(a.dtype)
     pad = tok.pad_token_id if tok.pad_token_id is not None else 0
     enc_train = [
         lora.encode_sample(tok, s.messages(), s.answer, s.listed, s.partners) for s in chosen
@@ -184,6 +201,7 @@ def main(argv: list[str] | None = None) -> int:
         "heldout_samples": len(heldout),
         "heldout_loss_samples": len(held_loss_set),
         "train_config": cfg.to_dict(),
+        "train_dtype": a.dtype,
         "heldout_loss_before": round(base_loss, 4),
         "final_train_loss_ema": round(figures["final_train_loss_ema"], 4),
         "final_heldout_loss": figures["final_heldout_loss"],

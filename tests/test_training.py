@@ -504,3 +504,34 @@ def answer_text_for(links):
 
     cues = {i: ("still", None) for i in links}
     return answer_text(sorted(links), cues, dict.fromkeys(links, "constant_velocity"), links, "x.")
+
+
+@pytest.mark.slow
+def test_train_command_end_to_end_writes_a_loadable_adapter(tmp_path):
+    """``python -m saatt_mj.train`` on one episode and one step: the adapter, curve and
+    manifest (naming its dtype and the prompt version) are written, and the LLM source
+    loads the adapter and answers a scene with it."""
+    import json
+
+    import numpy as np
+
+    from saatt_mj import train
+    from saatt_mj.hypotheses.llm import LLMSource
+    from saatt_mj.hypotheses.llm.prompt import TRAINED_PROMPT_VERSION
+
+    out = tmp_path / "adapter"
+    args = ["--out", str(out), "--train-episodes", "1", "--heldout-episodes", "1"]
+    args += ["--samples", "4", "--steps", "1", "--batch-size", "2", "--dtype", "float32"]
+    assert train.main(args) == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["train_dtype"] == "float32"
+    assert manifest["prompt_version"] == TRAINED_PROMPT_VERSION
+    assert manifest["samples_trained"] == 4 and (out / "loss.csv").is_file()
+    scenes = episode_scenes(TRAIN_SEED_BASE)
+    scene = next(sc for sc, _ in scenes if sc.obs.pedestrians)
+    src = LLMSource(llm_path=str(out), llm_dtype="float32")
+    res = src.generate(scene, 2, 0.7, np.random.default_rng(0), use_cache=False)
+    assert res.fallbacks == 0 and res.hypotheses
+    assert res.record["model_id"].startswith("lora:adapter:")
+    with pytest.raises(SystemExit):
+        train.main(["--out", str(out), "--dtype", "float16"])

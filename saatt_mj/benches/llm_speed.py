@@ -67,8 +67,9 @@ def crowd_scenes(n: int = 4, n_peds: int = 12, max_seed: int = 400) -> list[Any]
     return scenes
 
 
-def forward_ms(steps: int = 20) -> dict[str, Any]:
-    """One-row decode steps with the engine's runner and with the model's own forward."""
+def forward_ms(steps: int = 20, dtype: str = "auto") -> dict[str, Any]:
+    """One-row decode steps with the engine's runner and with the model's own forward
+    (``dtype``: the source's ``llm_dtype``)."""
     import torch
 
     from saatt_mj.hypotheses.llm import LLMSource
@@ -76,7 +77,7 @@ def forward_ms(steps: int = 20) -> dict[str, Any]:
     from saatt_mj.hypotheses.llm.prompt import build_prompt
     from saatt_mj.hypotheses.llm.runner import HFRunner
 
-    src = LLMSource()
+    src = LLMSource(llm_dtype=dtype)
     backend = src.backend()
     scene = bench_scenes(1)[0]
     prompt = build_prompt(scene)
@@ -112,6 +113,7 @@ def forward_ms(steps: int = 20) -> dict[str, Any]:
         "llm_forward_min_ms": round(1000.0 * min(wall["engine"]), 2),
         "llm_forward_min_ms_hf": round(1000.0 * min(wall["hf"]), 2),
         "llm_runner": getattr(engine_runner, "name", "?"),
+        "llm_forward_dtype": src.dtype,
         "llm_forward_cached_tokens": len(ids),
         "llm_forward_load_average_1min": [load0, os.getloadavg()[0]],
         "torch_threads": torch.get_num_threads(),
@@ -126,12 +128,14 @@ def _calls(src: Any, scenes: list[Any], seed0: int) -> list[dict[str, Any]]:
     return out
 
 
-def crowd_p95(n: int = 4, llm: str = "trained", suffix: str = "") -> dict[str, Any]:
+def crowd_p95(
+    n: int = 4, llm: str = "trained", suffix: str = "", dtype: str = "auto"
+) -> dict[str, Any]:
     """Full calls of model ``llm`` (the suites' trained adapter by default) on
     12-pedestrian crowd scenes; field names end in ``_12ped`` + ``suffix``."""
     from saatt_mj.hypotheses.llm import LLMSource
 
-    src = LLMSource(llm_path=llm)
+    src = LLMSource(llm_path=llm, llm_dtype=dtype)
     scenes = crowd_scenes(n)
     if not scenes:
         raise RuntimeError("no D_crowd layout with 12 visible pedestrians in seeds 0-399")
@@ -145,6 +149,7 @@ def crowd_p95(n: int = 4, llm: str = "trained", suffix: str = "") -> dict[str, A
         "llm_forward_passes_mean_12ped": float(np.mean([r["forward_calls"] for r in recs])),
         "llm_prompt_tokens_mean_12ped": float(np.mean([r["prompt_tokens"] for r in recs])),
         "llm_calls_12ped": len(recs),
+        "llm_dtype_12ped": src.dtype,
         "llm_12ped_load_average_1min": [load0, os.getloadavg()[0]],
     }
     return {k + suffix: v for k, v in figures.items()}
