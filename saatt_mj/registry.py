@@ -123,6 +123,17 @@ class SourceInfo:
     def make(self, **options: Any) -> HypothesisSource:
         return _call(self.factory, f"hypothesis source {self.name!r}", **options)
 
+    def accepts(self, option: str) -> bool:
+        """Whether the factory takes keyword ``option`` (or any keyword, ``**kwargs``)."""
+        import inspect
+
+        fn = load_object(self.factory) if isinstance(self.factory, str) else self.factory
+        try:
+            params = inspect.signature(fn).parameters.values()
+        except (TypeError, ValueError):
+            return False
+        return any(p.name == option or p.kind is p.VAR_KEYWORD for p in params)
+
 
 @dataclass(frozen=True)
 class WorldInfo:

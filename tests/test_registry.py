@@ -159,3 +159,19 @@ print("\\n".join(table_i_md(stats) + summary_md(stats)))
         timeout=300,
     )
     assert "straight" in listed.stdout
+
+
+def test_llm_dtype_goes_only_to_sources_that_take_it():
+    """The run's dtype reaches the built-in LLM source; a plug-in LLM source whose factory
+    takes no ``llm_dtype`` (written before the option existed) is not handed one."""
+
+    def old_source(llm_path=None, llm_cache=None):
+        return None
+
+    def open_source(**options):
+        return None
+
+    assert registry.source("llm").accepts("llm_dtype")
+    assert not registry.SourceInfo("old", old_source, uses_llm=True).accepts("llm_dtype")
+    assert registry.SourceInfo("open", open_source, uses_llm=True).accepts("llm_dtype")
+    assert not registry.source("heuristic").accepts("llm_dtype")

@@ -384,7 +384,8 @@ class RunConfig:
                 opts["llm_path"] = self.llm
             if self.llm_cache:
                 opts["llm_cache"] = self.llm_cache
-            opts["llm_dtype"] = self.llm_dtype
+            if registry.source(self.hypotheses).accepts("llm_dtype"):
+                opts["llm_dtype"] = self.llm_dtype  # a plug-in source may not take one
         return opts
 
     def episodes(self) -> list[tuple[str, str, int]]:
