@@ -156,6 +156,7 @@ def run_fidelity(
     seeds: Any = None,
     hypotheses: str | None = None,
     llm: str | None = None,
+    llm_dtype: str | None = None,
     params_file: str | None = None,
     reuse: dict[str, Path] | None = None,
     progress: bool = False,
@@ -185,6 +186,7 @@ def run_fidelity(
         seeds=seeds,
         hypotheses=hypotheses,
         llm=llm,
+        llm_dtype=llm_dtype,
         params_file=params_file,
     )
     cfgs = {b: make_config(suite, b, **opts) for b in (backends[0], *models)}

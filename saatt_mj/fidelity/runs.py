@@ -95,6 +95,7 @@ def make_config(
     seeds: Any = None,
     hypotheses: str | None = None,
     llm: str | None = None,
+    llm_dtype: str | None = None,
     params_file: str | None = None,
 ) -> RunConfig:
     """The suite resolved for ``backend`` (recordings off: fidelity does not need them)."""
@@ -109,6 +110,7 @@ def make_config(
         seeds=seeds,
         hypotheses=hypotheses,
         llm=llm,
+        llm_dtype=llm_dtype,
         params_file=params_file,
         record=False,
     )

@@ -7,7 +7,7 @@ A sweep is a base suite plus parameter overrides::
     suite = "quick"                   # base suite: a name in eval/ or a path (from this file)
     [base]                            # optional: the base suite's fields overridden, as the
     backend = "2d"                    #   eval flags do (backend, scenarios, methods, seeds,
-    hypotheses = "heuristic"          #   hypotheses, llm, llm_cache, record)
+    hypotheses = "heuristic"          #   hypotheses, llm, llm_cache, llm_dtype, record)
     seeds = "0-4"
 
     [vary]                            # one parameter at a time, the others at the base
@@ -49,6 +49,7 @@ _BASE_KEYS = {
     "hypotheses",
     "llm",
     "llm_cache",
+    "llm_dtype",
     "record",
 }
 MAX_POINTS = 10_000

@@ -367,14 +367,10 @@ _BACKENDS: dict[tuple[str, str], Backend] = {}
 _LOCK = threading.Lock()
 
 
-def load_backend(
-    llm_path: str | os.PathLike[str] | None = None, dtype: str = "bfloat16"
-) -> Backend:
-    """Load (once per process, path and dtype) the model and tokenizer for ``llm_path``."""
-    if dtype not in _DTYPES:
-        from saatt_mj.errors import ConfigError
-
-        raise ConfigError(f"llm_dtype {dtype!r} is not supported; valid: {list(_DTYPES)}")
+def load_backend(llm_path: str | os.PathLike[str] | None = None, dtype: str = "auto") -> Backend:
+    """Load (once per process, path and dtype) the model and tokenizer for ``llm_path``
+    (``dtype``: as :func:`resolve_dtype` takes it)."""
+    dtype = resolve_dtype(dtype)
     key = (str(llm_path or "default"), dtype)
     with _LOCK:
         if key in _BACKENDS:
