@@ -535,3 +535,24 @@ def test_train_command_end_to_end_writes_a_loadable_adapter(tmp_path):
     assert res.record["model_id"].startswith("lora:adapter:")
     with pytest.raises(SystemExit):
         train.main(["--out", str(out), "--dtype", "float16"])
+
+
+@pytest.mark.parametrize(
+    "offset,expected",
+    [
+        ((0.0, 0.8), "walking together"),  # abreast, 0.8 m apart: a walking pair
+        ((0.3, 1.2), "walking together"),  # abreast, a little staggered
+        ((1.2, 0.0), ""),  # one behind the other: a file, not a pair
+        ((1.0, 0.9), ""),  # diagonal, 1.35 m apart, 1 m along the way
+        ((0.0, 1.6), ""),  # abreast but too far apart
+    ],
+)
+def test_walking_together_needs_walking_abreast(offset, expected):
+    """Two walkers at the same velocity are "walking together" only side by side (v6.2)."""
+    from saatt_mj.hypotheses.cues import pair_relation
+
+    along, across = offset
+    a = PedestrianState(0, 3.0, 5.0, 1.0, 0.0, 0.3, 0.0)  # walking +x at 1 m/s
+    b = PedestrianState(1, 3.0 + along, 5.0 + across, 1.05, 0.0, 0.3, 0.0)
+    assert pair_relation(a, b, "walking steady", "walking steady") == expected
+    assert pair_relation(b, a, "walking steady", "walking steady") == expected

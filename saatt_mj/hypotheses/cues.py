@@ -28,7 +28,10 @@ Per pair (:class:`PairCue`): the centre distance and the relation (``RELATIONS``
 * ``face to face``: both still, each facing the other (within ``GROUP_FACING_TOL_DEG``),
   and neither walked within the memory (two walkers who stopped, say to let W pass, and
   happen to face each other are not standing in conversation);
-* ``walking together``: both walking, closer than ``SIDE_BY_SIDE_M``, similar velocity;
+* ``walking together``: both walking abreast (centres closer than ``WALK_ABREAST_M``, at
+  most ``ABREAST_ALONG_M`` apart along their mean walking direction), similar velocity; two
+  walkers one behind the other, or diagonally apart, who merely share a heading are not
+  (v6.2: crowds hold many such pairs, and they are rarely groups);
 * ``walking toward each other``: both walking, each facing the other;
 * ``back to back``: each facing away from the other;
 * ``side by side``: both still, close, facing the same way;
@@ -62,6 +65,8 @@ GROUP_FACING_TOL_DEG = 60.0  # members of a circle of 3-4 face the centre, not e
 GROUP_DISTANCE_M = 4.5  # pairs farther apart than this are not described
 SIDE_BY_SIDE_M = 2.0  # walking together / side by side: closer than this (m)
 SAME_VELOCITY_MPS = 0.3  # walking together: velocity difference below this (m/s)
+WALK_ABREAST_M = 1.5  # walking together: centres closer than this (m) ...
+ABREAST_ALONG_M = 0.6  # ... and at most this far apart along the walking direction (m)
 COURSE_M = 1.5  # "heads for W's path": closest approach below this (m) ...
 COURSE_S = 6.0  # ... within this time (s)
 MEMORY_S = 20.0  # the reaction cue looks back this far (s)
@@ -368,6 +373,20 @@ def motion_cue(scene: Scene, p: PedestrianState) -> tuple[str, float]:
     return "walking steady", s_then
 
 
+def walking_abreast(a: PedestrianState, b: PedestrianState) -> bool:
+    """Side by side while walking: centres closer than ``WALK_ABREAST_M`` and at most
+    ``ABREAST_ALONG_M`` apart along the pair's mean velocity (walking groups go abreast;
+    one walker behind another is a file of strangers as often as a pair)."""
+    rel = b.xy - a.xy
+    if float(np.hypot(*rel)) >= WALK_ABREAST_M:
+        return False
+    mean_v = (a.velocity + b.velocity) / 2.0
+    speed = float(np.hypot(*mean_v))
+    if speed < 1e-9:
+        return False
+    return abs(float(rel @ mean_v)) / speed <= ABREAST_ALONG_M
+
+
 def pair_relation(
     a: PedestrianState, b: PedestrianState, motion_a: str, motion_b: str, settled: bool = True
 ) -> str:
@@ -377,7 +396,10 @@ def pair_relation(
     walk_a = motion_a not in ("still", "stopping")
     walk_b = motion_b not in ("still", "stopping")
     if walk_a and walk_b:
-        if d < SIDE_BY_SIDE_M and float(np.hypot(*(a.velocity - b.velocity))) < SAME_VELOCITY_MPS:
+        if (
+            walking_abreast(a, b)
+            and float(np.hypot(*(a.velocity - b.velocity))) < SAME_VELOCITY_MPS
+        ):
             return "walking together"
         if faces(a.yaw, a.xy, b.xy) and faces(b.yaw, b.xy, a.xy):
             return "walking toward each other"
