@@ -71,7 +71,7 @@ def add_selection_flags(
         "--llm-dtype",
         choices=("auto", "bfloat16", "float32"),
         help="the LLM's dtype: auto (bfloat16 where the CPU multiplies it natively, AMX or "
-        "AVX512-BF16, else float32, 2-3x faster there) (default: the suite's, else auto)",
+        "AVX512-BF16, else float32, about 3x faster there) (default: the suite's, else auto)",
     )
     if llm_cache:
         p.add_argument("--llm-cache", metavar="DIR", help="cache folder for the LLM source")

@@ -365,7 +365,7 @@ class RunConfig:
     specs: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
     # the LLM's dtype, resolved here ("auto" by this machine's CPU) so that every worker,
     # local or on a Ray cluster, computes in the same one
-    llm_dtype: str = "bfloat16"
+    llm_dtype: str = field(default_factory=lambda: _resolved_dtype(None, "auto"))
 
     @property
     def uses_llm(self) -> bool:
