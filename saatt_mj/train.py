@@ -98,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--threads", type=int, default=cfg0.threads)
     p.add_argument(
         "--dtype",
-        choices=("bfloat16", "float32"),
+        choices=loader.DTYPES,
         default="bfloat16",
         help="base weights' dtype (bfloat16: as the committed adapter was trained; on a CPU "
         "without native bf16 products, AVX2 only, float32 trains ~8x faster but gives "
@@ -150,9 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     write_jsonl(chosen, data_dir / "train.jsonl")
     write_jsonl(heldout, data_dir / "heldout.jsonl")
 
-    from saatt_mj.hypotheses.llm.loader import native_bf16
-
-    if a.dtype == "bfloat16" and not native_bf16():
+    if a.dtype == "bfloat16" and not loader.native_bf16():
         print(
             "warning: this CPU has no native bf16 products (no amx_bf16 / avx512_bf16 flag): "
             "bf16 training is emulated and about 8x slower than --dtype float32 here",

@@ -67,9 +67,11 @@ def add_selection_flags(
         "neither this flag nor the suite names one), or a path (model directory, .gguf, "
         "adapter) (default: the suite's)",
     )
+    from saatt_mj.hypotheses.llm.loader import DTYPE_CHOICES
+
     p.add_argument(
         "--llm-dtype",
-        choices=("auto", "bfloat16", "float32"),
+        choices=DTYPE_CHOICES,
         help="the LLM's dtype: auto (bfloat16 where the CPU multiplies it natively, AMX or "
         "AVX512-BF16, else float32, about 3x faster there) (default: the suite's, else auto)",
     )

@@ -14,6 +14,7 @@ processes): :func:`load_backend` keeps a module-level cache.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.util
 import json
@@ -42,11 +43,12 @@ INSTALL_HINT = (
     "*.safetensors) or a .gguf file"
 )
 CONVERTED_MARKER = "saatt_mj_converted.json"
-_DTYPES = ("bfloat16", "float32")
-DTYPE_CHOICES = ("auto", *_DTYPES)  # what ``llm_dtype`` accepts; "auto": :func:`resolve_dtype`
+DTYPES = ("bfloat16", "float32")  # what the model is loaded and run in
+DTYPE_CHOICES = ("auto", *DTYPES)  # what ``llm_dtype`` accepts; "auto": :func:`resolve_dtype`
 _BF16_CPU_FLAGS = ("amx_bf16", "avx512_bf16")  # /proc/cpuinfo flags of native bf16 products
 
 
+@functools.lru_cache(maxsize=4)
 def native_bf16(cpuinfo: str | os.PathLike[str] = "/proc/cpuinfo") -> bool:
     """Whether this CPU multiplies bf16 in hardware (AMX or AVX512-BF16).
 
