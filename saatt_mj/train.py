@@ -98,11 +98,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--threads", type=int, default=cfg0.threads)
     p.add_argument(
         "--dtype",
-        choices=loader.DTYPES,
-        default="bfloat16",
-        help="base weights' dtype (bfloat16: as the committed adapter was trained; on a CPU "
-        "without native bf16 products, AVX2 only, float32 trains ~8x faster but gives "
-        "another adapter)",
+        choices=loader.DTYPE_CHOICES,
+        default="auto",
+        help="base weights' dtype (auto: bfloat16 where the CPU has native bf16 products, "
+        "amx_bf16 / avx512_bf16, else float32, ~8x faster there; the manifest's "
+        "train_dtype says which the committed adapter used)",
     )
     p.add_argument("--checkpoint-every", type=int, default=cfg0.checkpoint_every)
     a = p.parse_args(argv)
@@ -134,7 +134,8 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     train_seeds = range(TRAIN_SEED_BASE, TRAIN_SEED_BASE + a.train_episodes)
     held_seeds = range(HELDOUT_SEED_BASE, HELDOUT_SEED_BASE + a.heldout_episodes)
-    pool = list(generate(train_seeds))
+    generated = list(generate(train_seeds, keep_contradicting=True))
+    pool = [s for s in generated if not s.cue_contradictions]
     from saatt_mj.hypotheses.llm.loader import load_tokenizer
 
     tok0 = load_tokenizer(None)
@@ -142,7 +143,9 @@ def main(argv: list[str] | None = None) -> int:
     chosen = select_balanced(short, a.samples, a.seed)
     heldout = list(generate(held_seeds))
     print(
-        f"generated {len(pool)} samples from {a.train_episodes} episodes, drew {len(chosen)}; "
+        f"generated {len(generated)} samples from {a.train_episodes} episodes "
+        f"({len(generated) - len(pool)} left out: a label contradicts a reaction cue shown), "
+        f"drew {len(chosen)}; "
         f"{len(heldout)} held-out samples ({time.perf_counter() - t0:.1f} s)",
         flush=True,
     )
@@ -150,6 +153,7 @@ def main(argv: list[str] | None = None) -> int:
     write_jsonl(chosen, data_dir / "train.jsonl")
     write_jsonl(heldout, data_dir / "heldout.jsonl")
 
+    a.dtype = loader.resolve_dtype(a.dtype)
     if a.dtype == "bfloat16" and not loader.native_bf16():
         print(
             "warning: this CPU has no native bf16 products (no amx_bf16 / avx512_bf16 flag): "
@@ -191,7 +195,8 @@ def main(argv: list[str] | None = None) -> int:
         "train_seeds": [train_seeds.start, train_seeds.stop - 1],
         "heldout_seeds": [held_seeds.start, held_seeds.stop - 1],
         "evaluation_seeds_note": "tasks/*.toml evaluation uses seeds 0-29 and up (< 1e6)",
-        "samples_generated": len(pool),
+        "samples_generated": len(generated),
+        "samples_contradicting_cue": len(generated) - len(pool),
         "samples_short_enough": len(short),
         "max_scene_tokens": MAX_SCENE_TOKENS,
         "samples_trained": len(chosen),

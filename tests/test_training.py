@@ -27,7 +27,7 @@ from saatt_mj.hypotheses.llm.prompt import (
 from saatt_mj.hypotheses.llm.schema import parse_answer
 from saatt_mj.training import HELDOUT_SEED_BASE, TRAIN_SEED_BASE
 from saatt_mj.training.dataset import episode_samples, episode_scenes
-from saatt_mj.training.labels import intent_label
+from saatt_mj.training.labels import contradicts_cue, intent_label
 from saatt_mj.training.scenes import MAX_PEDESTRIANS, rotate_layout, sample_layout
 from saatt_mj.types import Observation, PedestrianState, WheelchairState
 
@@ -85,9 +85,33 @@ def test_intent_label_reveals_a_reaction_nearby_in_time_or_seen_in_the_scene():
     assert intent_label("rush", reacting, 80, 0.1, "gave way") == "constant_velocity"
     assert intent_label("yield", reacting, 120, 0.1, "gave way") == "yield"
     assert intent_label("yield", reacting, 220, 0.1, "gave way") == "yield"  # 16 s after
-    # the cue must come from a reaction within the memory (20 s), not before it
+    # v7: the label follows the cue wherever it is shown, whenever the cue saw it
     reacting += [False] * 100
-    assert intent_label("yield", reacting, 270, 0.1, "gave way") == "constant_velocity"
+    assert intent_label("yield", reacting, 270, 0.1, "gave way") == "yield"
+    assert intent_label("yield", reacting, 270, 0.1) == "constant_velocity"
+
+
+def test_a_label_that_contradicts_the_reaction_cue_shown_is_found():
+    assert contradicts_cue("constant_velocity", "gave way")  # a walker whose way ends by W
+    assert contradicts_cue("rush", "gave way") and contradicts_cue("yield", "sped up")
+    assert not contradicts_cue("yield", "gave way") and not contradicts_cue("rush", "sped up")
+    assert not contradicts_cue("constant_velocity", "")
+
+
+def test_training_samples_leave_out_labels_that_contradict_a_cue_shown():
+    # seeds 50-54 hold a steady walker and a yielder whose labels contradict a cue shown
+    seeds = range(TRAIN_SEED_BASE + 50, TRAIN_SEED_BASE + 55)
+    every = [p for seed in seeds for p in episode_scenes(seed, keep_contradicting=True)]
+    left_out = [(scene, s) for scene, s in every if s.cue_contradictions]
+    assert len({s.seed for _, s in left_out}) >= 2
+    for scene, s in left_out:  # each names a listed person whose label is not its cue's
+        reactions = {i: scene_cues(scene).peds[i].reaction for i in s.cue_contradictions}
+        for i, cue in reactions.items():
+            assert i in s.listed and cue in REACTION_PHRASES
+            assert s.intents[i] != {"gave way": "yield", "sped up": "rush"}[cue]
+    kept = [s for seed in seeds for s in episode_samples(seed)]
+    assert kept and all(not s.cue_contradictions for s in kept)
+    assert len(kept) == len(every) - len(left_out)
 
 
 @pytest.fixture(scope="module")

@@ -22,8 +22,10 @@
 # v6.1: only a person walking before the touch (3 of 1223 scene texts of 150 training
 # episodes differ from v6, on which adapter v6 was trained); v6.2: "walking together"
 # only for walkers abreast (22 of 1223 scene texts differ from v6.1, every one a pair of
-# strangers that loses the relation; no true group does)
-GENERATOR_VERSION = "saatt-train-scenes-v6.2"
+# strangers that loses the relation; no true group does); v7: a reactive person's label
+# follows its reaction cue wherever the cue is shown, and samples whose label contradicts
+# a reaction cue shown (a steady walker that "gave way") are left out (labels.contradicts_cue)
+GENERATOR_VERSION = "saatt-train-scenes-v7"
 # Training and held-out seeds: far from the evaluation seeds (tasks/ use 0-29 and up).
 TRAIN_SEED_BASE = 1_000_000
 HELDOUT_SEED_BASE = 2_000_000

@@ -28,7 +28,13 @@ from saatt_mj.hypotheses.llm.prompt import TRAINED_SYSTEM, trained_scene_text
 from saatt_mj.hypotheses.oracle import OracleSource
 from saatt_mj.nav.saatt import SAATTMethod
 from saatt_mj.params import Params
-from saatt_mj.training.labels import answer_text, compose_rationale, group_links, intent_label
+from saatt_mj.training.labels import (
+    answer_text,
+    compose_rationale,
+    contradicts_cue,
+    group_links,
+    intent_label,
+)
 from saatt_mj.training.scenes import sample_layout
 from saatt_mj.world2d.world import World2D
 
@@ -71,6 +77,8 @@ class Sample:
     behaviours: dict[int, str]
     # per listed id, whom its "with" may name (the prompt's pairs); None: any listed id
     partners: dict[int, list[int]] | None = None
+    # listed ids whose label contradicts the reaction cue shown (labels.contradicts_cue)
+    cue_contradictions: list[int] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         d = dict(self.__dict__)
@@ -113,6 +121,7 @@ def label_scene(
         i: intent_label(behaviours[i], reacting[i], obs.step, dt_s, cues.peds[i].reaction)
         for i in listed
     }
+    contradictions = [i for i in listed if contradicts_cue(intents[i], cues.peds[i].reaction)]
     links, groups = group_links(layout, listed, partners)
     rationale = compose_rationale(cues, listed, intents, groups)
     return Sample(
@@ -127,16 +136,23 @@ def label_scene(
         n_visible=len(obs.pedestrians),
         behaviours={i: behaviours[i] for i in listed},
         partners={i: list(js) for i, js in partners.items()},
+        cue_contradictions=contradictions,
     )
 
 
-def episode_samples(seed: int, params: Params | None = None) -> list[Sample]:
+def episode_samples(
+    seed: int, params: Params | None = None, keep_contradicting: bool = False
+) -> list[Sample]:
     """Run the training episode of ``seed`` and return its labelled samples."""
-    return [s for _, s in episode_scenes(seed, params)]
+    return [s for _, s in episode_scenes(seed, params, keep_contradicting)]
 
 
-def episode_scenes(seed: int, params: Params | None = None) -> list[tuple[Scene, Sample]]:
-    """Run the training episode of ``seed``: (scene, labelled sample) of every call."""
+def episode_scenes(
+    seed: int, params: Params | None = None, keep_contradicting: bool = False
+) -> list[tuple[Scene, Sample]]:
+    """Run the training episode of ``seed``: (scene, labelled sample) of every call; the
+    samples whose labels contradict a reaction cue shown are left out unless
+    ``keep_contradicting`` (``Sample.cue_contradictions``)."""
     params = params or Params()
     layout = sample_layout(seed)
     world = World2D(params.env)
@@ -161,15 +177,15 @@ def episode_scenes(seed: int, params: Params | None = None) -> list[tuple[Scene,
     out = []
     for scene in source.scenes:
         s = label_scene(scene, layout, reacting, dt)
-        if s is not None:
+        if s is not None and (keep_contradicting or not s.cue_contradictions):
             out.append((scene, s))
     return out
 
 
-def generate(seeds: range | list[int]) -> Iterator[Sample]:
-    """Samples of the episodes of ``seeds``, in order."""
+def generate(seeds: range | list[int], keep_contradicting: bool = False) -> Iterator[Sample]:
+    """Samples of the episodes of ``seeds``, in order (see :func:`episode_scenes`)."""
     for seed in seeds:
-        yield from episode_samples(int(seed))
+        yield from episode_samples(int(seed), keep_contradicting=keep_contradicting)
 
 
 def write_jsonl(samples: list[Sample], path: Path) -> None:

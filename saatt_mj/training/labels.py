@@ -11,12 +11,20 @@ pedestrian's reaction over the episode, ``reacting[t]`` of
   heading for W's path and is labelled ``constant_velocity`` (v4 labelled the 2 s before
   a reaction with the true intent, to teach a spread of k samples; with Eq. 7's max-score
   choice that spread made SAATT take ``rush`` for steady crossers, see docs/training.md);
-* a yielder or rusher that reacted earlier, within ``cues.MEMORY_S``, and whose reaction
-  cue (``cues.REACTIONS``: "gave way" for a yielder, "sped up" for a rusher) the scene
-  shows: its true intent (a reader who saw it stop for W knows it yields, even after it
-  walks on);
+* a yielder or rusher whose reaction cue (``cues.REACTIONS``: "gave way" for a yielder,
+  "sped up" for a rusher) the scene shows: its true intent, however long ago the cue's
+  window saw the reaction (a reader who saw it stop for W knows it yields, even after it
+  walks on; v6 also required the simulator's reaction within ``cues.MEMORY_S``, and 2
+  yielders in 300 episodes showed the cue outside that window, labelled
+  ``constant_velocity``);
 * a yielder or rusher otherwise: ``constant_velocity`` (until the encounter it walks at
   a constant velocity, and nobody can know more).
+
+A label can still contradict the cue shown: a steady walker whose own way ends next to
+W's path "gave way" as a yielder does, and a rusher may show "gave way" too.
+:func:`contradicts_cue` finds them; such samples are left out of training and of the
+held-out figures (v7: no reader can tell them from the reaction they show, and training
+on them taught the adapter to doubt every still yielder, docs/training.md).
 
 Group labels: the layout's true groups, restricted to listed pedestrians. ``with`` names
 the lowest other member of the pedestrian's group among its pair partners (the prompt's
@@ -34,7 +42,6 @@ import json
 from collections.abc import Mapping, Sequence
 
 from saatt_mj.hypotheses.cues import (
-    MEMORY_S,
     MOTION_PHRASES,
     REACTION_PHRASES,
     RELATION_PHRASES,
@@ -60,10 +67,15 @@ def intent_label(
     lo = max(0, step - int(round(PAST_S / dt_s)))
     if any(reacting[lo : step + 1]):
         return behaviour
-    past = reacting[max(0, step - int(round(MEMORY_S / dt_s))) : step + 1]
-    if any(past) and reaction == REACTION_OF.get(behaviour):
+    if reaction and reaction == REACTION_OF.get(behaviour):
         return behaviour
     return "constant_velocity"
+
+
+def contradicts_cue(intent: str, reaction: str) -> bool:
+    """Does the label ``intent`` contradict the reaction cue ``reaction`` shown (a
+    ``cues.REACTIONS`` cue that is not the reaction of that intent)?"""
+    return bool(reaction) and REACTION_OF.get(intent) != reaction
 
 
 def group_links(
