@@ -105,8 +105,23 @@ def main(argv: list[str] | None = None) -> int:
         "train_dtype says which the committed adapter used)",
     )
     p.add_argument("--checkpoint-every", type=int, default=cfg0.checkpoint_every)
+    p.add_argument(
+        "--gen-workers",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="processes generating the training episodes (default: the core count; the "
+        "samples do not depend on it)",
+    )
     a = p.parse_args(argv)
-    for name in ("train_episodes", "heldout_episodes", "samples", "steps", "batch_size", "rank"):
+    for name in (
+        "train_episodes",
+        "heldout_episodes",
+        "samples",
+        "steps",
+        "batch_size",
+        "rank",
+        "gen_workers",
+    ):
         if getattr(a, name) < 1:
             print(f"error: --{name.replace('_', '-')} must be >= 1", file=sys.stderr)
             return 2
@@ -134,14 +149,14 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     train_seeds = range(TRAIN_SEED_BASE, TRAIN_SEED_BASE + a.train_episodes)
     held_seeds = range(HELDOUT_SEED_BASE, HELDOUT_SEED_BASE + a.heldout_episodes)
-    generated = list(generate(train_seeds, keep_contradicting=True))
+    generated = list(generate(train_seeds, keep_contradicting=True, workers=a.gen_workers))
     pool = [s for s in generated if not s.cue_contradictions]
     from saatt_mj.hypotheses.llm.loader import load_tokenizer
 
     tok0 = load_tokenizer(None)
     short = [s for s in pool if len(tok0.encode(s.user)) <= MAX_SCENE_TOKENS]
     chosen = select_balanced(short, a.samples, a.seed)
-    heldout = list(generate(held_seeds))
+    heldout = list(generate(held_seeds, workers=a.gen_workers))
     print(
         f"generated {len(generated)} samples from {a.train_episodes} episodes "
         f"({len(generated) - len(pool)} left out: a label contradicts a reaction cue shown), "

@@ -26,7 +26,7 @@ from saatt_mj.hypotheses.llm.prompt import (
 )
 from saatt_mj.hypotheses.llm.schema import parse_answer
 from saatt_mj.training import HELDOUT_SEED_BASE, TRAIN_SEED_BASE
-from saatt_mj.training.dataset import episode_samples, episode_scenes
+from saatt_mj.training.dataset import episode_samples, episode_scenes, generate
 from saatt_mj.training.labels import contradicts_cue, intent_label
 from saatt_mj.training.scenes import MAX_PEDESTRIANS, rotate_layout, sample_layout
 from saatt_mj.types import Observation, PedestrianState, WheelchairState
@@ -580,3 +580,13 @@ def test_walking_together_needs_walking_abreast(offset, expected):
     b = PedestrianState(1, 3.0 + along, 5.0 + across, 1.05, 0.0, 0.3, 0.0)
     assert pair_relation(a, b, "walking steady", "walking steady") == expected
     assert pair_relation(b, a, "walking steady", "walking steady") == expected
+
+
+def test_generation_in_worker_processes_gives_the_same_samples_in_order():
+    seeds = range(TRAIN_SEED_BASE + 50, TRAIN_SEED_BASE + 54)
+    one = [s.to_dict() for s in generate(seeds, keep_contradicting=True)]
+    two = [s.to_dict() for s in generate(seeds, keep_contradicting=True, workers=2)]
+    assert one and one == two
+    assert [s.to_dict() for s in generate(seeds, workers=2)] == [
+        d for d in one if not d["cue_contradictions"]
+    ]

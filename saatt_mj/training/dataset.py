@@ -182,10 +182,28 @@ def episode_scenes(
     return out
 
 
-def generate(seeds: range | list[int], keep_contradicting: bool = False) -> Iterator[Sample]:
-    """Samples of the episodes of ``seeds``, in order (see :func:`episode_scenes`)."""
-    for seed in seeds:
-        yield from episode_samples(int(seed), keep_contradicting=keep_contradicting)
+def _episode_samples_kept(args: tuple[int, bool]) -> list[Sample]:
+    return episode_samples(args[0], keep_contradicting=args[1])
+
+
+def generate(
+    seeds: range | list[int], keep_contradicting: bool = False, workers: int = 1
+) -> Iterator[Sample]:
+    """Samples of the episodes of ``seeds``, in seed order (see :func:`episode_scenes`);
+    ``workers`` > 1 runs the episodes in that many spawned processes (the same samples,
+    in the same order: each episode depends on its seed alone)."""
+    jobs = [(int(seed), keep_contradicting) for seed in seeds]
+    if workers <= 1 or len(jobs) < 2:
+        for job in jobs:
+            yield from _episode_samples_kept(job)
+        return
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    ctx = multiprocessing.get_context("spawn")  # no forked torch / OpenMP state
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        for samples in pool.map(_episode_samples_kept, jobs, chunksize=8):
+            yield from samples
 
 
 def write_jsonl(samples: list[Sample], path: Path) -> None:
