@@ -28,7 +28,12 @@ if saatt_mj.OMP_WAIT_POLICY_DEFAULTED and "torch" not in sys.modules:
     # sleep) as every committed adapter was trained, not the suites' passive waiting.
     os.environ.pop("OMP_WAIT_POLICY", None)
 
-from saatt_mj.training import GENERATOR_VERSION, HELDOUT_SEED_BASE, TRAIN_SEED_BASE  # noqa: E402
+from saatt_mj.training import (  # noqa: E402
+    DEFAULT_LABELS,
+    GENERATOR_VERSIONS,
+    HELDOUT_SEED_BASE,
+    TRAIN_SEED_BASE,
+)
 
 DEFAULT_TRAIN_EPISODES = 1200
 DEFAULT_HELDOUT_EPISODES = 30
@@ -106,6 +111,14 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--checkpoint-every", type=int, default=cfg0.checkpoint_every)
     p.add_argument(
+        "--labels",
+        choices=sorted(GENERATOR_VERSIONS),
+        default=DEFAULT_LABELS,
+        help=f"label rules (default {DEFAULT_LABELS}: the committed adapter's; v7 labels a "
+        "reactive person by its reaction cue wherever shown and leaves out samples whose "
+        "label contradicts a cue shown; docs/training.md)",
+    )
+    p.add_argument(
         "--gen-workers",
         type=int,
         default=os.cpu_count() or 1,
@@ -145,21 +158,28 @@ def main(argv: list[str] | None = None) -> int:
     )
     out = Path(a.out)
     from saatt_mj.training.dataset import generate, write_jsonl
+    from saatt_mj.training.labels import label_rules
+
+    rules = label_rules(a.labels)
 
     t0 = time.perf_counter()
     train_seeds = range(TRAIN_SEED_BASE, TRAIN_SEED_BASE + a.train_episodes)
     held_seeds = range(HELDOUT_SEED_BASE, HELDOUT_SEED_BASE + a.heldout_episodes)
-    generated = list(generate(train_seeds, keep_contradicting=True, workers=a.gen_workers))
-    pool = [s for s in generated if not s.cue_contradictions]
+    generated = list(
+        generate(train_seeds, keep_contradicting=True, workers=a.gen_workers, labels=a.labels)
+    )
+    contradicting = sum(1 for s in generated if s.cue_contradictions)
+    pool = [s for s in generated if not (rules.drop_contradicting and s.cue_contradictions)]
     from saatt_mj.hypotheses.llm.loader import load_tokenizer
 
     tok0 = load_tokenizer(None)
     short = [s for s in pool if len(tok0.encode(s.user)) <= MAX_SCENE_TOKENS]
     chosen = select_balanced(short, a.samples, a.seed)
-    heldout = list(generate(held_seeds, workers=a.gen_workers))
+    heldout = list(generate(held_seeds, workers=a.gen_workers, labels=a.labels))
     print(
         f"generated {len(generated)} samples from {a.train_episodes} episodes "
-        f"({len(generated) - len(pool)} left out: a label contradicts a reaction cue shown), "
+        f"({contradicting} with a label that contradicts a reaction cue shown, "
+        f"{len(generated) - len(pool)} left out; label rules {rules.name}), "
         f"drew {len(chosen)}; "
         f"{len(heldout)} held-out samples ({time.perf_counter() - t0:.1f} s)",
         flush=True,
@@ -206,12 +226,14 @@ def main(argv: list[str] | None = None) -> int:
         "base_weights": f"{gguf.name} from {loader.DEFAULT_WHEEL}=={loader.DEFAULT_WHEEL_VERSION}",
         "base_weights_sha256": _sha256(gguf),
         "prompt_version": _prompt_version(),
-        "generator_version": GENERATOR_VERSION,
+        "generator_version": rules.generator_version,
+        "label_rules": rules.name,
         "train_seeds": [train_seeds.start, train_seeds.stop - 1],
         "heldout_seeds": [held_seeds.start, held_seeds.stop - 1],
         "evaluation_seeds_note": "tasks/*.toml evaluation uses seeds 0-29 and up (< 1e6)",
         "samples_generated": len(generated),
-        "samples_contradicting_cue": len(generated) - len(pool),
+        "samples_contradicting_cue": contradicting,
+        "samples_left_out_contradicting_cue": len(generated) - len(pool),
         "samples_short_enough": len(short),
         "max_scene_tokens": MAX_SCENE_TOKENS,
         "samples_trained": len(chosen),

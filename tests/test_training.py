@@ -13,6 +13,7 @@ import pytest
 from saatt_mj.errors import ModelError
 from saatt_mj.hypotheses.base import Scene
 from saatt_mj.hypotheses.cues import (
+    MEMORY_S,
     MOTION_PHRASES,
     REACTION_PHRASES,
     RELATION_PHRASES,
@@ -25,9 +26,14 @@ from saatt_mj.hypotheses.llm.prompt import (
     build_trained_prompt,
 )
 from saatt_mj.hypotheses.llm.schema import parse_answer
-from saatt_mj.training import HELDOUT_SEED_BASE, TRAIN_SEED_BASE
+from saatt_mj.training import (
+    DEFAULT_LABELS,
+    GENERATOR_VERSIONS,
+    HELDOUT_SEED_BASE,
+    TRAIN_SEED_BASE,
+)
 from saatt_mj.training.dataset import episode_samples, episode_scenes, generate
-from saatt_mj.training.labels import contradicts_cue, intent_label
+from saatt_mj.training.labels import contradicts_cue, intent_label, label_rules
 from saatt_mj.training.scenes import MAX_PEDESTRIANS, rotate_layout, sample_layout
 from saatt_mj.types import Observation, PedestrianState, WheelchairState
 
@@ -85,10 +91,24 @@ def test_intent_label_reveals_a_reaction_nearby_in_time_or_seen_in_the_scene():
     assert intent_label("rush", reacting, 80, 0.1, "gave way") == "constant_velocity"
     assert intent_label("yield", reacting, 120, 0.1, "gave way") == "yield"
     assert intent_label("yield", reacting, 220, 0.1, "gave way") == "yield"  # 16 s after
-    # v7: the label follows the cue wherever it is shown, whenever the cue saw it
+    # rules v7: the label follows the cue wherever it is shown, whenever the cue saw it;
+    # rules v6 (the committed adapter's): only within MEMORY_S (20 s) of the reaction
     reacting += [False] * 100
     assert intent_label("yield", reacting, 270, 0.1, "gave way") == "yield"
     assert intent_label("yield", reacting, 270, 0.1) == "constant_velocity"
+    v6 = label_rules("v6").cue_memory_s
+    assert v6 == MEMORY_S and label_rules("v7").cue_memory_s is None
+    assert intent_label("yield", reacting, 220, 0.1, "gave way", v6) == "yield"
+    assert intent_label("yield", reacting, 270, 0.1, "gave way", v6) == "constant_velocity"
+
+
+def test_label_rules_are_named_and_an_unknown_name_is_refused():
+    assert label_rules().name == DEFAULT_LABELS == "v6"  # the committed adapter's
+    assert label_rules("v7").generator_version == GENERATOR_VERSIONS["v7"]
+    with pytest.raises(ValueError, match="v6"):
+        label_rules("v8")
+    with pytest.raises(ValueError, match="unknown label rules"):
+        list(generate(range(TRAIN_SEED_BASE, TRAIN_SEED_BASE + 2), workers=2, labels="v8"))
 
 
 def test_a_label_that_contradicts_the_reaction_cue_shown_is_found():
@@ -101,7 +121,9 @@ def test_a_label_that_contradicts_the_reaction_cue_shown_is_found():
 def test_training_samples_leave_out_labels_that_contradict_a_cue_shown():
     # seeds 50-54 hold a steady walker and a yielder whose labels contradict a cue shown
     seeds = range(TRAIN_SEED_BASE + 50, TRAIN_SEED_BASE + 55)
-    every = [p for seed in seeds for p in episode_scenes(seed, keep_contradicting=True)]
+    every = [
+        p for seed in seeds for p in episode_scenes(seed, keep_contradicting=True, labels="v7")
+    ]
     left_out = [(scene, s) for scene, s in every if s.cue_contradictions]
     assert len({s.seed for _, s in left_out}) >= 2
     for scene, s in left_out:  # each names a listed person whose label is not its cue's
@@ -109,9 +131,13 @@ def test_training_samples_leave_out_labels_that_contradict_a_cue_shown():
         for i, cue in reactions.items():
             assert i in s.listed and cue in REACTION_PHRASES
             assert s.intents[i] != {"gave way": "yield", "sped up": "rush"}[cue]
-    kept = [s for seed in seeds for s in episode_samples(seed)]
+    kept = [s for seed in seeds for s in episode_samples(seed, labels="v7")]
     assert kept and all(not s.cue_contradictions for s in kept)
     assert len(kept) == len(every) - len(left_out)
+    # rules v6 keep every sample, on the same scenes: only labels differ
+    v6 = [s for seed in seeds for s in episode_samples(seed, labels="v6")]
+    assert len(v6) == len(every) and any(s.cue_contradictions for s in v6)
+    assert [(s.seed, s.step, s.user) for s in v6] == [(s.seed, s.step, s.user) for _, s in every]
 
 
 @pytest.fixture(scope="module")
@@ -546,9 +572,11 @@ def test_train_command_end_to_end_writes_a_loadable_adapter(tmp_path):
     out = tmp_path / "adapter"
     args = ["--out", str(out), "--train-episodes", "1", "--heldout-episodes", "1"]
     args += ["--samples", "4", "--steps", "1", "--batch-size", "2", "--dtype", "float32"]
-    assert train.main(args) == 0
+    assert train.main(args + ["--labels", "v7"]) == 0
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["train_dtype"] == "float32"
+    assert manifest["label_rules"] == "v7"
+    assert manifest["generator_version"] == GENERATOR_VERSIONS["v7"]
     assert manifest["prompt_version"] == TRAINED_PROMPT_VERSION
     assert manifest["samples_trained"] == 4 and (out / "loss.csv").is_file()
     scenes = episode_scenes(TRAIN_SEED_BASE)
@@ -557,8 +585,9 @@ def test_train_command_end_to_end_writes_a_loadable_adapter(tmp_path):
     res = src.generate(scene, 2, 0.7, np.random.default_rng(0), use_cache=False)
     assert res.fallbacks == 0 and res.hypotheses
     assert res.record["model_id"].startswith("lora:adapter:")
-    with pytest.raises(SystemExit):
-        train.main(["--out", str(out), "--dtype", "float16"])
+    for bad in (["--dtype", "float16"], ["--labels", "v8"]):
+        with pytest.raises(SystemExit):
+            train.main(["--out", str(out), *bad])
 
 
 @pytest.mark.parametrize(
@@ -587,6 +616,7 @@ def test_generation_in_worker_processes_gives_the_same_samples_in_order():
     one = [s.to_dict() for s in generate(seeds, keep_contradicting=True)]
     two = [s.to_dict() for s in generate(seeds, keep_contradicting=True, workers=2)]
     assert one and one == two
-    assert [s.to_dict() for s in generate(seeds, workers=2)] == [
-        d for d in one if not d["cue_contradictions"]
+    v7 = [s.to_dict() for s in generate(seeds, keep_contradicting=True, labels="v7")]
+    assert [s.to_dict() for s in generate(seeds, workers=2, labels="v7")] == [
+        d for d in v7 if not d["cue_contradictions"]
     ]

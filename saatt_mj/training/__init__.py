@@ -25,7 +25,11 @@
 # strangers that loses the relation; no true group does); v7: a reactive person's label
 # follows its reaction cue wherever the cue is shown, and samples whose label contradicts
 # a reaction cue shown (a steady walker that "gave way") are left out (labels.contradicts_cue)
-GENERATOR_VERSION = "saatt-train-scenes-v7"
+# (v7's label rules are a choice, ``python -m saatt_mj.train --labels v7``, until an adapter
+# trained on them is measured: the default stays the committed adapter's, v6)
+GENERATOR_VERSIONS = {"v6": "saatt-train-scenes-v6", "v7": "saatt-train-scenes-v7"}
+DEFAULT_LABELS = "v6"  # the label rules of the committed adapter (its manifest's version)
+GENERATOR_VERSION = GENERATOR_VERSIONS[DEFAULT_LABELS]
 # Training and held-out seeds: far from the evaluation seeds (tasks/ use 0-29 and up).
 TRAIN_SEED_BASE = 1_000_000
 HELDOUT_SEED_BASE = 2_000_000

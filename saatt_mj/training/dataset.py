@@ -29,11 +29,13 @@ from saatt_mj.hypotheses.oracle import OracleSource
 from saatt_mj.nav.saatt import SAATTMethod
 from saatt_mj.params import Params
 from saatt_mj.training.labels import (
+    LabelRules,
     answer_text,
     compose_rationale,
     contradicts_cue,
     group_links,
     intent_label,
+    label_rules,
 )
 from saatt_mj.training.scenes import sample_layout
 from saatt_mj.world2d.world import World2D
@@ -108,9 +110,15 @@ class Sample:
 
 
 def label_scene(
-    scene: Scene, layout: Any, reacting: dict[int, list[bool]], dt_s: float
+    scene: Scene,
+    layout: Any,
+    reacting: dict[int, list[bool]],
+    dt_s: float,
+    rules: LabelRules | None = None,
 ) -> Sample | None:
-    """The sample of one kept scene (None when no pedestrian is visible)."""
+    """The sample of one kept scene (None when no pedestrian is visible), labelled by
+    ``rules`` (default: the committed adapter's, :func:`labels.label_rules`)."""
+    rules = rules or label_rules()
     obs = scene.obs
     if not obs.pedestrians:
         return None
@@ -118,7 +126,9 @@ def label_scene(
     text, cue_values, listed, partners = trained_scene_text(scene)
     behaviours = {int(s.id): s.behaviour for s in layout.pedestrians}
     intents = {
-        i: intent_label(behaviours[i], reacting[i], obs.step, dt_s, cues.peds[i].reaction)
+        i: intent_label(
+            behaviours[i], reacting[i], obs.step, dt_s, cues.peds[i].reaction, rules.cue_memory_s
+        )
         for i in listed
     }
     contradictions = [i for i in listed if contradicts_cue(intents[i], cues.peds[i].reaction)]
@@ -141,18 +151,27 @@ def label_scene(
 
 
 def episode_samples(
-    seed: int, params: Params | None = None, keep_contradicting: bool = False
+    seed: int,
+    params: Params | None = None,
+    keep_contradicting: bool = False,
+    labels: str | None = None,
 ) -> list[Sample]:
     """Run the training episode of ``seed`` and return its labelled samples."""
-    return [s for _, s in episode_scenes(seed, params, keep_contradicting)]
+    return [s for _, s in episode_scenes(seed, params, keep_contradicting, labels)]
 
 
 def episode_scenes(
-    seed: int, params: Params | None = None, keep_contradicting: bool = False
+    seed: int,
+    params: Params | None = None,
+    keep_contradicting: bool = False,
+    labels: str | None = None,
 ) -> list[tuple[Scene, Sample]]:
-    """Run the training episode of ``seed``: (scene, labelled sample) of every call; the
-    samples whose labels contradict a reaction cue shown are left out unless
-    ``keep_contradicting`` (``Sample.cue_contradictions``)."""
+    """Run the training episode of ``seed``: (scene, labelled sample) of every call,
+    labelled by the rules ``labels`` (:data:`labels.LABEL_RULES`; default: the committed
+    adapter's). Rules that drop them (v7) leave out the samples whose labels contradict a
+    reaction cue shown (``Sample.cue_contradictions``) unless ``keep_contradicting``."""
+    rules = label_rules(labels)
+    drop = rules.drop_contradicting and not keep_contradicting
     params = params or Params()
     layout = sample_layout(seed)
     world = World2D(params.env)
@@ -176,33 +195,37 @@ def episode_scenes(
     world.close()
     out = []
     for scene in source.scenes:
-        s = label_scene(scene, layout, reacting, dt)
-        if s is not None and (keep_contradicting or not s.cue_contradictions):
+        s = label_scene(scene, layout, reacting, dt, rules)
+        if s is not None and not (drop and s.cue_contradictions):
             out.append((scene, s))
     return out
 
 
-def _episode_samples_kept(args: tuple[int, bool]) -> list[Sample]:
-    return episode_samples(args[0], keep_contradicting=args[1])
+def _episode_samples_job(args: tuple[int, bool, str | None]) -> list[Sample]:
+    return episode_samples(args[0], keep_contradicting=args[1], labels=args[2])
 
 
 def generate(
-    seeds: range | list[int], keep_contradicting: bool = False, workers: int = 1
+    seeds: range | list[int],
+    keep_contradicting: bool = False,
+    workers: int = 1,
+    labels: str | None = None,
 ) -> Iterator[Sample]:
     """Samples of the episodes of ``seeds``, in seed order (see :func:`episode_scenes`);
     ``workers`` > 1 runs the episodes in that many spawned processes (the same samples,
     in the same order: each episode depends on its seed alone)."""
-    jobs = [(int(seed), keep_contradicting) for seed in seeds]
+    label_rules(labels)  # an unknown name fails here, not in a worker
+    jobs = [(int(seed), keep_contradicting, labels) for seed in seeds]
     if workers <= 1 or len(jobs) < 2:
         for job in jobs:
-            yield from _episode_samples_kept(job)
+            yield from _episode_samples_job(job)
         return
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
     ctx = multiprocessing.get_context("spawn")  # no forked torch / OpenMP state
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        for samples in pool.map(_episode_samples_kept, jobs, chunksize=8):
+        for samples in pool.map(_episode_samples_job, jobs, chunksize=8):
             yield from samples
 
 

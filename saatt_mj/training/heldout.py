@@ -32,7 +32,7 @@ import numpy as np
 
 from saatt_mj.hypotheses.cues import scene_cues
 from saatt_mj.metrics.faithful import check_rationale
-from saatt_mj.training import HELDOUT_SEED_BASE
+from saatt_mj.training import DEFAULT_LABELS, GENERATOR_VERSIONS, HELDOUT_SEED_BASE
 
 REVEALED = {"yield": ("slowing down", "stopping", "still"), "rush": ("speeding up",)}
 
@@ -47,14 +47,17 @@ def _pairs(groups: list[list[int]] | tuple, keep: set[int]) -> set[tuple[int, in
     return out
 
 
-def heldout_calls(n_episodes: int, n_calls: int, seed: int = 0) -> list[tuple[Any, Any]]:
-    """(scene, sample) of ``n_calls`` held-out calls, drawn round-robin over sample kinds."""
+def heldout_calls(
+    n_episodes: int, n_calls: int, seed: int = 0, labels: str | None = None
+) -> list[tuple[Any, Any]]:
+    """(scene, sample) of ``n_calls`` held-out calls, drawn round-robin over sample kinds,
+    labelled by the rules ``labels`` (default: the committed adapter's)."""
     from saatt_mj.train import sample_kind
     from saatt_mj.training.dataset import episode_scenes
 
     pairs = []
     for s in range(HELDOUT_SEED_BASE, HELDOUT_SEED_BASE + n_episodes):
-        pairs.extend(episode_scenes(s))
+        pairs.extend(episode_scenes(s, labels=labels))
     rng = random.Random(seed)
     by_kind: dict[str, list] = {}
     for p in pairs:
@@ -143,6 +146,20 @@ def figures(llm: str, calls: list[tuple[Any, Any]], seed: int = 0) -> dict[str, 
     }
 
 
+def trained_label_rules() -> str:
+    """The label rules the committed (trained) adapter's manifest names; manifests before
+    the choice existed (generator v6 and older) mean the default."""
+    from saatt_mj.hypotheses.llm import loader
+    from saatt_mj.training.lora import MANIFEST_FILE
+
+    try:
+        man = json.loads((loader.trained_adapter_dir() / MANIFEST_FILE).read_text())
+    except (OSError, ValueError):
+        return DEFAULT_LABELS
+    name = man.get("label_rules", DEFAULT_LABELS)
+    return name if name in GENERATOR_VERSIONS else DEFAULT_LABELS
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m saatt_mj.training.heldout", description=__doc__)
     p.add_argument("--llm", default="trained,base", help="comma list of models")
@@ -152,12 +169,23 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--write-manifest", action="store_true", help="add them to the trained adapter's manifest"
     )
+    p.add_argument(
+        "--labels",
+        choices=sorted(GENERATOR_VERSIONS),
+        help="label rules of the held-out samples (default: those the trained adapter's "
+        "manifest names, else the default of python -m saatt_mj.train)",
+    )
     a = p.parse_args(argv)
     if a.episodes < 1 or a.calls < 1:
         print("error: --episodes and --calls must be >= 1", file=sys.stderr)
         return 2
-    calls = heldout_calls(a.episodes, a.calls)
-    res = {"heldout_episodes": a.episodes, "models": [figures(m, calls) for m in a.llm.split(",")]}
+    labels = a.labels or trained_label_rules()
+    calls = heldout_calls(a.episodes, a.calls, labels=labels)
+    res = {
+        "heldout_episodes": a.episodes,
+        "label_rules": labels,
+        "models": [figures(m, calls) for m in a.llm.split(",")],
+    }
     text = json.dumps(res, indent=2)
     print(text)
     if a.out:

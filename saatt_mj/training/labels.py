@@ -12,19 +12,19 @@ pedestrian's reaction over the episode, ``reacting[t]`` of
   a reaction with the true intent, to teach a spread of k samples; with Eq. 7's max-score
   choice that spread made SAATT take ``rush`` for steady crossers, see docs/training.md);
 * a yielder or rusher whose reaction cue (``cues.REACTIONS``: "gave way" for a yielder,
-  "sped up" for a rusher) the scene shows: its true intent, however long ago the cue's
-  window saw the reaction (a reader who saw it stop for W knows it yields, even after it
-  walks on; v6 also required the simulator's reaction within ``cues.MEMORY_S``, and 2
-  yielders in 300 episodes showed the cue outside that window, labelled
-  ``constant_velocity``);
+  "sped up" for a rusher) the scene shows: its true intent (a reader who saw it stop for
+  W knows it yields, even after it walks on). Label rules v6 (the committed adapter's)
+  also require the simulator's reaction within ``cues.MEMORY_S``; v7 label it wherever
+  the cue is shown (2 yielders in 300 episodes show the cue outside that window);
 * a yielder or rusher otherwise: ``constant_velocity`` (until the encounter it walks at
   a constant velocity, and nobody can know more).
 
 A label can still contradict the cue shown: a steady walker whose own way ends next to
 W's path "gave way" as a yielder does, and a rusher may show "gave way" too.
-:func:`contradicts_cue` finds them; such samples are left out of training and of the
-held-out figures (v7: no reader can tell them from the reaction they show, and training
-on them taught the adapter to doubt every still yielder, docs/training.md).
+:func:`contradicts_cue` finds them; label rules v7 leave such samples out of training and
+of the held-out figures (no reader can tell them from the reaction they show, and
+training on them taught adapter v6 to doubt every still yielder, docs/training.md).
+:data:`LABEL_RULES` names the rule sets (``python -m saatt_mj.train --labels``).
 
 Group labels: the layout's true groups, restricted to listed pedestrians. ``with`` names
 the lowest other member of the pedestrian's group among its pair partners (the prompt's
@@ -40,14 +40,17 @@ from __future__ import annotations
 
 import json
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 
 from saatt_mj.hypotheses.cues import (
+    MEMORY_S,
     MOTION_PHRASES,
     REACTION_PHRASES,
     RELATION_PHRASES,
     SceneCues,
     connected_groups,
 )
+from saatt_mj.training import DEFAULT_LABELS, GENERATOR_VERSIONS
 from saatt_mj.types import Layout
 
 PAST_S = 1.0
@@ -57,18 +60,56 @@ MAX_RATIONALE_WORDS = 16
 REACTION_OF = {"yield": "gave way", "rush": "sped up"}  # behaviour -> its reaction cue
 
 
+@dataclass(frozen=True)
+class LabelRules:
+    """How samples are labelled and kept; the generator versions v6 and v7 differ only here
+    (the scenes and their texts are the same)."""
+
+    name: str  # "v6" / "v7" (``--labels``)
+    cue_memory_s: float | None  # the cue labels a reaction only within this past (s); None: any
+    drop_contradicting: bool  # leave out samples whose label contradicts a cue shown
+
+    @property
+    def generator_version(self) -> str:
+        return GENERATOR_VERSIONS[self.name]
+
+
+LABEL_RULES = {
+    "v6": LabelRules("v6", MEMORY_S, False),
+    "v7": LabelRules("v7", None, True),
+}
+
+
+def label_rules(name: str | None = None) -> LabelRules:
+    """The rules called ``name`` (default: the committed adapter's, ``DEFAULT_LABELS``);
+    ``ValueError`` naming the valid ones otherwise."""
+    name = DEFAULT_LABELS if name is None else name
+    if name not in LABEL_RULES:
+        raise ValueError(f"unknown label rules {name!r}; valid: {sorted(LABEL_RULES)}")
+    return LABEL_RULES[name]
+
+
 def intent_label(
-    behaviour: str, reacting: Sequence[bool], step: int, dt_s: float, reaction: str = ""
+    behaviour: str,
+    reacting: Sequence[bool],
+    step: int,
+    dt_s: float,
+    reaction: str = "",
+    cue_memory_s: float | None = None,
 ) -> str:
     """The label of one pedestrian at control ``step`` (see the module docstring);
-    ``reaction``: its reaction cue in the scene (``cues.REACTIONS`` or "")."""
+    ``reaction``: its reaction cue in the scene (``cues.REACTIONS`` or ""); with
+    ``cue_memory_s`` (s, rules v6) the cue counts only if it reacted within that past."""
     if behaviour == "constant_velocity":
         return "constant_velocity"
     lo = max(0, step - int(round(PAST_S / dt_s)))
     if any(reacting[lo : step + 1]):
         return behaviour
     if reaction and reaction == REACTION_OF.get(behaviour):
-        return behaviour
+        if cue_memory_s is None:
+            return behaviour
+        if any(reacting[max(0, step - int(round(cue_memory_s / dt_s))) : step + 1]):
+            return behaviour
     return "constant_velocity"
 
 
