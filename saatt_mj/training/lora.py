@@ -7,9 +7,10 @@ tokens of every ``intent`` and ``with`` value until the schema forces the rest, 
 rationale). The loss is taken on the free tokens only: they are the model's decisions;
 the forced skeleton is never sampled.
 
-Training is seeded (torch, the data order), uses bf16 weights with float32 LoRA
-parameters, AdamW with a linear warm-up and decay, a tqdm progress bar, a loss log
-(``loss.csv``) and a checkpoint of the adapter every ``checkpoint_every`` steps.
+Training is seeded (torch, the data order), uses bf16 base weights (float32 on a CPU
+without native bf16: ``train --dtype auto``) with float32 LoRA parameters, AdamW with a
+linear warm-up and decay, a tqdm progress bar, a loss log (``loss.csv``) and a checkpoint
+of the adapter every ``checkpoint_every`` steps.
 """
 
 from __future__ import annotations
