@@ -30,7 +30,6 @@ if saatt_mj.OMP_WAIT_POLICY_DEFAULTED and "torch" not in sys.modules:
 
 from saatt_mj.training import (  # noqa: E402
     DEFAULT_LABELS,
-    GENERATOR_VERSIONS,
     HELDOUT_SEED_BASE,
     TRAIN_SEED_BASE,
 )
@@ -87,6 +86,7 @@ def _sha256(path: Path) -> str:
 def main(argv: list[str] | None = None) -> int:
     from saatt_mj.hypotheses.llm import loader
     from saatt_mj.training import lora
+    from saatt_mj.training.labels import LABEL_RULES, label_rules
 
     p = argparse.ArgumentParser(prog="python -m saatt_mj.train", description=__doc__)
     p.add_argument("--out", default=str(loader.trained_adapter_dir()), help="adapter directory")
@@ -112,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--checkpoint-every", type=int, default=cfg0.checkpoint_every)
     p.add_argument(
         "--labels",
-        choices=sorted(GENERATOR_VERSIONS),
+        choices=sorted(LABEL_RULES),
         default=DEFAULT_LABELS,
         help=f"label rules (default {DEFAULT_LABELS}: the committed adapter's; v7 labels a "
         "reactive person by its reaction cue wherever shown and leaves out samples whose "
@@ -158,7 +158,6 @@ def main(argv: list[str] | None = None) -> int:
     )
     out = Path(a.out)
     from saatt_mj.training.dataset import generate, write_jsonl
-    from saatt_mj.training.labels import label_rules
 
     rules = label_rules(a.labels)
 

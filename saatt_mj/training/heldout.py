@@ -32,7 +32,8 @@ import numpy as np
 
 from saatt_mj.hypotheses.cues import scene_cues
 from saatt_mj.metrics.faithful import check_rationale
-from saatt_mj.training import DEFAULT_LABELS, GENERATOR_VERSIONS, HELDOUT_SEED_BASE
+from saatt_mj.training import DEFAULT_LABELS, HELDOUT_SEED_BASE
+from saatt_mj.training.labels import LABEL_RULES
 
 REVEALED = {"yield": ("slowing down", "stopping", "still"), "rush": ("speeding up",)}
 
@@ -157,7 +158,7 @@ def trained_label_rules() -> str:
     except (OSError, ValueError):
         return DEFAULT_LABELS
     name = man.get("label_rules", DEFAULT_LABELS)
-    return name if name in GENERATOR_VERSIONS else DEFAULT_LABELS
+    return name if name in LABEL_RULES else DEFAULT_LABELS
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -171,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument(
         "--labels",
-        choices=sorted(GENERATOR_VERSIONS),
+        choices=sorted(LABEL_RULES),
         help="label rules of the held-out samples (default: those the trained adapter's "
         "manifest names, else the default of python -m saatt_mj.train)",
     )
