@@ -365,3 +365,63 @@ def test_different_seeds_different_layouts(name):
     starts = {lay.start for lay in layouts}
     assert len(starts) == len(layouts)
     assert len({lay.goal for lay in layouts}) == len(layouts)
+
+
+# ------------------------------------------------------- walkers before fixed bodies
+WALKERS_FIRST = """
+[[pedestrians]]
+kind = "walkers"
+count = 12
+speed_mps = [0.6, 1.2]
+min_walk_m = 3.0
+behaviour = ["constant_velocity", "yield"]
+
+[[pedestrians]]
+kind = "conversing_group"
+size = 4
+x = [4.0, 6.0]
+y = [4.0, 6.0]
+circle_radius_m = [0.8, 1.2]
+
+[[pedestrians]]
+kind = "standing"
+x = [1.0, 2.0]
+y = [6.0, 8.0]
+"""
+
+
+def test_walkers_declared_first_are_moved_clear_of_later_bodies(tmp_path):
+    """Walkers may come before the fixed pedestrians of a file: a walker a later body
+    overlaps is drawn again, clear of every body, keeping its speed and behaviour; the
+    same seed gives the same layout; the walkers the file puts last are as they were."""
+    first = load(_write(tmp_path, BASE_HEAD + WALKERS_FIRST, "first.toml"))
+    moved = 0
+    for seed in range(60):
+        lay = first.sample(seed)
+        assert lay == first.sample(seed)
+        starts = [(np.asarray(p.waypoints[0]), p.radius_m) for p in lay.pedestrians]
+        for i, (a, ra) in enumerate(starts):
+            for b, rb in starts[i + 1 :]:
+                assert np.linalg.norm(a - b) >= ra + rb
+        walkers = lay.pedestrians[:12]
+        assert all(len(w.waypoints) == 41 for w in walkers)
+        assert all(np.linalg.norm(np.subtract(*w.waypoints[:2])) >= 3.0 for w in walkers)
+        # the stream of the first draw is untouched: a moved walker's speed and
+        # behaviour, and every later body, are what the first draw gave
+        assert lay.pedestrians[12:] == _without_redraw(first, seed).pedestrians[12:]
+        base = _without_redraw(first, seed)
+        for w, b in zip(walkers, base.pedestrians[:12], strict=True):
+            assert (w.speed_mps, w.behaviour) == (b.speed_mps, b.behaviour)
+            moved += w.waypoints != b.waypoints
+    assert moved > 0  # the file does overlap its walkers in some seeds
+
+
+def _without_redraw(spec, seed):
+    """The layout of ``seed`` as drawn before any walker is moved (no layout check)."""
+    from unittest import mock
+
+    with (
+        mock.patch.object(type(spec), "_clear_walkers", lambda *a, **k: None),
+        mock.patch.object(type(spec), "_check_layout", lambda *a, **k: None),
+    ):
+        return spec.sample(seed)

@@ -147,11 +147,16 @@ class ScenarioSpec:
             theta = math.radians(Range(theta_spec, "start.theta").sample(rng))
         peds: list[PedestrianScript] = []
         groups: list[tuple[int, ...]] = []
+        walkers: list[tuple[int, int]] = []  # (pedestrians index, id) of each walker
         for i, ped in enumerate(raw.get("pedestrians", [])):
             new = self._sample_pedestrian(ped, i, peds, rng, (sx, sy), (gx, gy))
             if ped["kind"] in _GROUP_KINDS:
                 groups.append(tuple(p.id for p in new))
+            if ped["kind"] == "walkers":
+                walkers.extend((i, p.id) for p in new)
             peds.extend(new)
+        if walkers:
+            self._clear_walkers(peds, walkers, seed, (sx, sy), (gx, gy))
         layout = Layout(
             scenario=self.name,
             seed=int(seed),
@@ -298,25 +303,10 @@ class ScenarioSpec:
         if kind == "walkers":
             count = int(round(Range(ped.get("count", 6), f"{field}.count", 0).sample(rng)))
             min_walk = Range(ped.get("min_walk_m", 4.0), f"{field}.min_walk_m", 0.0).sample(rng)
-            margin = radius + _WALL_MARGIN_M + 0.1
             out: list[PedestrianScript] = []
-            taken = [(s, _WHEELCHAIR_RADIUS_M + 0.5), (g, 0.8)]
-            taken += [(np.asarray(e.waypoints[0], float), e.radius_m) for e in existing]
+            taken = self._walker_taken(start, goal, existing)
             for _ in range(count):
-                for _attempt in range(200):
-                    a = rng.uniform(
-                        [margin, margin], [self.width_m - margin, self.height_m - margin]
-                    )
-                    b = rng.uniform(
-                        [margin, margin], [self.width_m - margin, self.height_m - margin]
-                    )
-                    free = all(np.linalg.norm(a - q) >= r + radius + 0.1 for q, r in taken)
-                    if free and np.linalg.norm(b - a) >= min_walk:
-                        break
-                else:
-                    raise ScenarioError(
-                        f"{field}.count: cannot place {count} walkers without overlap"
-                    )
+                a, b = self._walker_ends(rng, taken, radius, min_walk, field, count)
                 taken.append((a, radius))
                 speed = Range(ped.get("speed_mps", 1.0), f"{field}.speed_mps", 0.0).sample(rng)
                 pick = ped.get("behaviour", "constant_velocity")
@@ -340,6 +330,76 @@ class ScenarioSpec:
             waypoints = tuple((float(w[0]), float(w[1])) for w in wps)
             return [PedestrianScript(next_id, waypoints, speed, delay, radius, None, behaviour)]
         raise AssertionError(kind)
+
+    @staticmethod
+    def _walker_taken(
+        start: tuple[float, float], goal: tuple[float, float], bodies: list[PedestrianScript]
+    ) -> list[tuple[np.ndarray, float]]:
+        """(centre, radius) a walker's start keeps clear of: the chair's start and the goal
+        with room to spare, and ``bodies`` at their first waypoint (where each stands at
+        t = 0)."""
+        taken = [(np.asarray(start, float), _WHEELCHAIR_RADIUS_M + 0.5)]
+        taken.append((np.asarray(goal, float), 0.8))
+        taken += [(np.asarray(e.waypoints[0], float), e.radius_m) for e in bodies]
+        return taken
+
+    def _walker_ends(
+        self,
+        rng: np.random.Generator,
+        taken: list[tuple[np.ndarray, float]],
+        radius: float,
+        min_walk: float,
+        field: str,
+        count: int,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The two ends (m) a walker shuttles between: its start 0.1 m clear of ``taken``,
+        at least ``min_walk`` apart, both inside the room."""
+        margin = radius + _WALL_MARGIN_M + 0.1
+        lo, hi = [margin, margin], [self.width_m - margin, self.height_m - margin]
+        for _attempt in range(200):
+            a = rng.uniform(lo, hi)
+            b = rng.uniform(lo, hi)
+            free = all(np.linalg.norm(a - q) >= r + radius + 0.1 for q, r in taken)
+            if free and np.linalg.norm(b - a) >= min_walk:
+                return a, b
+        raise ScenarioError(f"{field}.count: cannot place {count} walkers without overlap")
+
+    def _clear_walkers(
+        self,
+        peds: list[PedestrianScript],
+        walkers: list[tuple[int, int]],
+        seed: int,
+        start: tuple[float, float],
+        goal: tuple[float, float],
+    ) -> None:
+        """Draw again (in place) each walker whose start a pedestrian declared after it
+        overlaps: a walker keeps clear of the bodies placed before it, and is moved here
+        for the others, so walkers may come first in a file. The new ends come from a
+        stream of their own (the scenario name, the seed, "walkers"), so every layout
+        without such an overlap is the one the file always gave; a moved walker walks at
+        least the lower bound of its ``min_walk_m``."""
+        rng = None
+        for index, wid in walkers:
+            w = peds[wid]
+            here = np.asarray(w.waypoints[0], float)
+            later = [p for p in peds[wid + 1 :] if not any(p.id == j for _, j in walkers)]
+            if all(
+                float(np.linalg.norm(here - np.asarray(p.state_at(0.0)[0], float)))
+                >= w.radius_m + p.radius_m
+                for p in later
+            ):
+                continue
+            if rng is None:
+                rng = stream_rng(seed, f"{self.name}/walkers")
+            field = f"pedestrians[{index}]"
+            raw = self.raw["pedestrians"][index]
+            min_walk = Range(raw.get("min_walk_m", 4.0), f"{field}.min_walk_m", 0.0).lo
+            others = [p for p in peds if p.id != wid]
+            taken = self._walker_taken(start, goal, others)
+            count = sum(1 for i, _ in walkers if i == index)
+            a, b = self._walker_ends(rng, taken, w.radius_m, min_walk, field, count)
+            legs = tuple(_pt(a) if k % 2 == 0 else _pt(b) for k in range(len(w.waypoints)))
+            peds[wid] = dataclasses.replace(w, waypoints=legs)
 
     def _check_layout(self, layout: Layout) -> None:
         """Positions inside the room, no overlapping bodies at t = 0."""
