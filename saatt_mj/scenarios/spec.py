@@ -24,7 +24,9 @@ Pedestrian kinds:
   * ``path``            walks absolute ``waypoints`` at ``speed_mps``.
   * ``walkers``         ``count`` people walking back and forth between two random
                         points of the room (at least ``min_walk_m`` apart) at ``speed_mps``
-                        for the whole episode.
+                        for the whole episode. Each starts clear of the chair's start,
+                        the goal and every other body, also of pedestrians declared
+                        after it (a walker one of them overlaps is placed again).
 
 ``behaviour`` (crossing, path, walkers) is the true intent: ``constant_velocity``,
 ``yield`` or ``rush`` (see :mod:`saatt_mj.scenarios.motion`), or a list of them to draw
