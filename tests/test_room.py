@@ -8,6 +8,7 @@ never the files in tasks/.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +19,13 @@ from saatt_mj.errors import ScenarioError
 from saatt_mj.hypotheses.base import Scene
 from saatt_mj.hypotheses.heuristic import HeuristicSource, facing_groups
 from saatt_mj.nav.planner import avoid_radius, make_bubble, plan_detour, rule_plan
-from saatt_mj.nav.progress import BackOff, ProgressMonitor, back_off_heading, stuck_flags
+from saatt_mj.nav.progress import (
+    BackOff,
+    ProgressMonitor,
+    back_off_heading,
+    free_length,
+    stuck_flags,
+)
 from saatt_mj.nav.pure_pursuit import pure_pursuit
 from saatt_mj.nav.scorer import rollout_hypothesis
 from saatt_mj.params import Params, RecoveryParams
@@ -267,6 +274,21 @@ def test_back_off_points_away_from_the_wall():
     obs = Observation(0, 0.0, wc, (), (0.5, 9.0), 10.0, 10.0)
     heading, length = back_off_heading(obs, P)
     assert math.cos(heading) > 0.5 and length >= P.recovery.back_off_m
+
+
+def test_back_off_drives_clear_of_a_person_the_chair_overlaps():
+    """A chair that ran into a still person (0.2 m into their body) can back off: a
+    body it already overlaps blocks only the headings that come closer to it."""
+    wc = WheelchairState(5.0, 5.0, math.pi / 2, 0.0)
+    person = PedestrianState(0, 5.0, 5.5, 0.0, 0.0, 0.3, 0.0)  # 0.5 m < 0.4 + 0.3
+    obs = Observation(0, 0.0, wc, (person,), (5.0, 9.0), 10.0, 10.0)
+    heading, length = back_off_heading(obs, P)
+    assert length >= P.recovery.back_off_m
+    assert math.sin(heading) < -0.5  # away from the person, who is north of the chair
+    # driving into that person is still blocked, and a body the chair is clear of too
+    assert free_length((5.0, 5.0), math.pi / 2, obs, P) == 0.0
+    clear = Observation(0, 0.0, wc, (replace(person, y=6.5),), (5.0, 9.0), 10.0, 10.0)
+    assert free_length((5.0, 5.0), math.pi / 2, clear, P) == pytest.approx(0.8)
 
 
 class _Frozen:

@@ -90,17 +90,28 @@ def free_length(
 ) -> float:
     """How far (m) the chair can drive from ``p`` along ``heading`` with its footprint
     inside the room by the wall margin, clear of every pedestrian's body and outside
-    every ``(x, y, radius)`` circle (bubbles); checked every ``step_m``."""
+    every ``(x, y, radius)`` circle (bubbles); checked every ``step_m``.
+
+    A body the footprint already overlaps at ``p`` (a person the chair ran into, or who
+    walked into it) blocks only the points that come closer to it, so the chair can still
+    drive clear of it (as for a bubble it starts inside)."""
     env, pl = params.env, params.planner
     lo = env.r_wc_m + pl.wall_margin_m
     hx, hy = math.cos(heading), math.sin(heading)
+    # (x, y, contact distance, distance from p or None when p is clear of the body)
+    bodies = []
+    for o in obs.pedestrians:
+        reach = env.r_wc_m + o.radius_m
+        d0 = math.hypot(p[0] - o.x, p[1] - o.y)
+        bodies.append((o.x, o.y, reach, d0 if d0 < reach else None))
     d = 0.0
     while d + step_m <= max_m:
         q = (p[0] + hx * (d + step_m), p[1] + hy * (d + step_m))
         if not (lo <= q[0] <= obs.room_width_m - lo and lo <= q[1] <= obs.room_height_m - lo):
             break
         if any(
-            math.hypot(q[0] - o.x, q[1] - o.y) < env.r_wc_m + o.radius_m for o in obs.pedestrians
+            (dq := math.hypot(q[0] - ox, q[1] - oy)) < reach and (d0 is None or dq <= d0)
+            for ox, oy, reach, d0 in bodies
         ):
             break
         inside = any(math.hypot(q[0] - cx, q[1] - cy) < r for cx, cy, r in circles)
