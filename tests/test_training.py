@@ -438,6 +438,44 @@ def test_face_to_face_needs_people_who_stood_throughout_the_memory():
     assert stopped.clusters == ()
 
 
+def _pair_that_walked_together(abreast: bool):
+    """P0 and P1 walked north together at 1 m/s for 5 s (abreast 0.8 m apart, or one
+    2 m behind the other), then stopped and turned to face each other for 3 s."""
+    obs = []
+    for k in range(80):
+        moving = k < 50
+        v = 1.0 if moving else 0.0
+        y = 1.0 + 0.1 * min(k, 50)
+        behind = 0.0 if abreast else 2.0
+        if moving:
+            p0 = PedestrianState(0, 4.6, y, 0.0, v, 0.3, math.pi / 2)
+            p1 = PedestrianState(1, 5.4, y - behind, 0.0, v, 0.3, math.pi / 2)
+        else:
+            yaw0 = math.atan2(-behind, 0.8)
+            p0 = PedestrianState(0, 4.6, y, 0.0, 0.0, 0.3, yaw0)
+            p1 = PedestrianState(1, 5.4, y - behind, 0.0, 0.0, 0.3, yaw0 + math.pi)
+        wc = WheelchairState(2.0, 1.0, math.pi / 2, 0.5)
+        obs.append(Observation(k, k * 0.1, wc, (p0, p1), (2.0, 9.0), 10.0, 10.0))
+    return Scene(obs=obs[-1], history=tuple(obs[-31:]), dt_s=0.1, memory=tuple(obs))
+
+
+def test_a_pair_that_walked_together_and_stopped_face_to_face_is_a_group():
+    """v6.3: a walking group that arrives and turns to talk shows a group at once; two
+    people who only shared a heading, one behind the other, do not."""
+    from saatt_mj.hypotheses.cues import walked_together
+
+    arrived = _pair_that_walked_together(abreast=True)
+    cues = scene_cues(arrived)
+    assert not cues.peds[0].settled and walked_together(arrived, 0, 1)
+    assert cues.pair(0, 1).relation == "face to face"
+    assert cues.clusters == ((0, 1),)
+    apart = _pair_that_walked_together(abreast=False)
+    assert not walked_together(apart, 0, 1)
+    assert scene_cues(apart).pair(0, 1).relation == ""
+    # walking toward each other is not walking together (the test above)
+    assert not walked_together(_two_people_scene(walk_first=True), 0, 1)
+
+
 def test_partners_are_the_listed_pairs_that_show_a_groups_relation():
     from saatt_mj.hypotheses.cues import PairCue, SceneCues
     from saatt_mj.hypotheses.llm.prompt import listed_partners

@@ -27,7 +27,9 @@ Per pair (:class:`PairCue`): the centre distance and the relation (``RELATIONS``
 
 * ``face to face``: both still, each facing the other (within ``GROUP_FACING_TOL_DEG``),
   and neither walked within the memory (two walkers who stopped, say to let W pass, and
-  happen to face each other are not standing in conversation);
+  happen to face each other are not standing in conversation), or the two walked
+  together within it (:func:`walked_together`: a group that arrived and turned to talk;
+  v6.3);
 * ``walking together``: both walking abreast (centres closer than ``WALK_ABREAST_M``, at
   most ``ABREAST_ALONG_M`` apart along their mean walking direction), similar velocity; two
   walkers one behind the other, or diagonally apart, who merely share a heading are not
@@ -417,6 +419,26 @@ def pair_relation(
     return ""
 
 
+def walked_together(scene: Scene, a: int, b: int) -> bool:
+    """Whether pedestrians ``a`` and ``b`` were seen walking together (abreast, at a
+    similar velocity, both walking) at some moment of the memory (or the history)."""
+    for o in scene.memory or scene.history or ():
+        pa = pb = None
+        for p in o.pedestrians:
+            if p.id == a:
+                pa = p
+            elif p.id == b:
+                pb = p
+        if pa is None or pb is None or pa.speed < STILL_MPS or pb.speed < STILL_MPS:
+            continue
+        if (
+            walking_abreast(pa, pb)
+            and float(np.hypot(*(pa.velocity - pb.velocity))) < SAME_VELOCITY_MPS
+        ):
+            return True
+    return False
+
+
 def connected_groups(ids: list[int], links: list[tuple[int, int]]) -> tuple[tuple[int, ...], ...]:
     """The connected components (>= 2 ids, each sorted, sorted) of ``ids`` under ``links``."""
     parent = {i: i for i in ids}
@@ -486,6 +508,9 @@ def scene_cues(scene: Scene) -> SceneCues:
                 continue
             settled = out[a.id].settled and out[b.id].settled
             rel = pair_relation(a, b, out[a.id].motion, out[b.id].motion, settled)
+            still = {out[a.id].motion, out[b.id].motion} <= {"still", "stopping"}
+            if not rel and not settled and still and walked_together(scene, a.id, b.id):
+                rel = pair_relation(a, b, out[a.id].motion, out[b.id].motion, True)
             pairs.append(PairCue(a.id, b.id, d, rel))
     links = [(p.a, p.b) for p in pairs if p.relation in GROUP_RELATIONS]
     clusters = connected_groups([p.id for p in peds], links)

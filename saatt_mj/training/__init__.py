@@ -22,7 +22,12 @@
 # v6.1: only a person walking before the touch (3 of 1223 scene texts of 150 training
 # episodes differ from v6, on which adapter v6 was trained); v6.2: "walking together"
 # only for walkers abreast (22 of 1223 scene texts differ from v6.1, every one a pair of
-# strangers that loses the relation; no true group does); v7: a reactive person's label
+# strangers that loses the relation; no true group does); v6.3: "face to face" also for a
+# pair that walked together within the memory (cues.walked_together: a walking group that
+# arrived and turned to talk; 7 of 1223 scene texts differ from v6.2), and the chair's
+# back-off drives clear of a person it overlaps (nav.progress.free_length: 11 of 150
+# training episodes, where the chair stood inside a person, now end sooner; 1168 samples
+# instead of 1223); v7: a reactive person's label
 # follows its reaction cue wherever the cue is shown, and samples whose label contradicts
 # a reaction cue shown (a steady walker that "gave way") are left out (labels.contradicts_cue)
 # (v7's label rules are a choice, ``python -m saatt_mj.train --labels v7``, until an adapter
