@@ -103,6 +103,12 @@ class PlannerParams:
     group_facing_deg: float = 60.0
     group_pair_distance_m: float = 4.2
     group_size_growth_m: float = 0.3
+    # SAATT passes a lone still person in its way as it passes a group (beyond the paper,
+    # whose planner only slows and stops for one): the person's personal space (r_ped +
+    # m_personal) is a bubble of one for the detour, for every still pedestrian outside the
+    # chosen groups that the chosen hypothesis reads as constant_velocity. False: the
+    # paper's planner. The Ablation keeps the paper's planner either way.
+    pass_still_people: bool = True
 
 
 @dataclass(frozen=True)

@@ -368,6 +368,9 @@ class HypothesisPlanTrace(PlanTrace):
     detour_mode: str = ""
     detour_orbit: int = 0
     detour_radius_m: float | None = None
+    # the id of the lone still person the detour passes (planner.pass_still_people), or
+    # None (no detour, or one round a group's bubble)
+    detour_person: int | None = None
 
     def to_dict(self) -> dict[str, Any]:
         out = {
@@ -384,6 +387,8 @@ class HypothesisPlanTrace(PlanTrace):
             out["detour_mode"] = self.detour_mode
             out["detour_orbit"] = self.detour_orbit
             out["detour_radius"] = self.detour_radius_m
+        if self.detour_person is not None:
+            out["detour_person"] = self.detour_person
         return out
 
 

@@ -36,6 +36,7 @@ from saatt_mj.types import (
     Hypothesis,
     Layout,
     Observation,
+    PedestrianScript,
     PedestrianState,
     WheelchairState,
 )
@@ -565,3 +566,60 @@ def test_saatt_episodes_on_generated_rooms(tmp_path):
             assert res.metrics["success"] == 1.0, where
             assert res.metrics["bubble_intrusion_steps"] == 0.0, where
             assert res.extras["wall_contact_steps"] == 0.0, where
+
+
+# ------------------------------------------------------- a lone person in the way
+def _lone_plan(person_xy, intents=None, pass_still=True, params=P, goal=(5.0, 9.0)):
+    peds = [(0, person_xy[0], person_xy[1], 0.3, 0.0, 0.0)]
+    return rule_plan(
+        5.0, 1.0, math.pi / 2, goal, peds, intents, [], True, params, (10.0, 10.0), pass_still
+    )
+
+
+def test_saatt_passes_a_lone_still_person_in_its_way():
+    """A still person on the way (read as constant velocity) is passed like a group,
+    around a bubble of one; the paper's planner (and the Ablation) only slows and stops."""
+    plan = _lone_plan((5.2, 4.0), {0: "constant_velocity"})
+    assert plan.detour is not None and plan.detour_plan.bubble.members == (0,)
+    assert abs(plan.waypoint[0] - 5.0) > 0.3  # off the straight line
+    assert "personal space of 0" in plan.reason
+    radius = avoid_radius(plan.detour_plan.bubble, P)
+    assert radius >= P.env.r_wc_m + 0.3 + P.planner.d_stop_m  # clears the safety stop
+    assert _lone_plan((5.2, 4.0), pass_still=False).waypoint == (5.0, 9.0)
+    off = Params(planner=PL.__class__(pass_still_people=False))
+    assert _lone_plan((5.2, 4.0), params=off).waypoint == (5.0, 9.0)
+    # not in the way, read as yielding (it waits for the chair), or standing by the goal:
+    # no detour
+    assert _lone_plan((8.0, 4.0)).detour is None
+    assert _lone_plan((5.2, 4.0), {0: "yield"}).detour is None
+    assert _lone_plan((5.2, 8.2)).detour is None
+
+
+def test_saatt_episode_round_a_person_standing_on_the_line():
+    """Whole 2D episodes (oracle source): SAATT drives round a person who stands on the
+    straight way and reaches the goal without contact; the Ablation runs into them."""
+    from saatt_mj.hypotheses.oracle import OracleSource
+    from saatt_mj.nav.saatt import AblationMethod, SAATTMethod
+
+    person = PedestrianScript(0, ((5.1, 5.0),), 0.0, 0.0, 0.3, 0.0)
+    layout = Layout("t", 0, 10.0, 10.0, (5.0, 1.0, math.pi / 2), (5.0, 9.0), (person,))
+    res = run_episode(World2D(ENV), SAATTMethod(P, OracleSource()), layout, P)
+    assert res.metrics["success"] == 1.0 and res.metrics["collision_count"] == 0.0
+    assert res.metrics["min_ped_distance"] > P.env.r_wc_m + 0.3 + 0.4
+    ablation = run_episode(World2D(ENV), AblationMethod(P), layout, P)
+    assert ablation.metrics["min_ped_distance"] < P.env.r_wc_m + 0.3 + 0.2
+
+
+def test_a_detour_round_a_lone_person_is_not_a_needless_group_detour():
+    from saatt_mj.metrics.reading import reading_scores
+
+    def row(detour_person, groups):
+        plan = {"chosen_intents": {"0": "constant_velocity"}, "chosen_groups": groups}
+        plan.update(detour=[1.0, 2.0], bubbles=[{"members": g} for g in groups])
+        if detour_person is not None:
+            plan["detour_person"] = detour_person
+        return {"plan": plan}
+
+    false_pair = [[1, 2]]  # the layout's groups: none
+    assert reading_scores([row(None, false_pair)], {}, [])["needless_detours"] == 1.0
+    assert reading_scores([row(0, false_pair)], {}, [])["needless_detours"] == 0.0

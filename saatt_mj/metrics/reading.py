@@ -6,7 +6,8 @@ decision logs can be scored too.
   pedestrian its true intent.
 * ``group_precision``: named groups that are true groups / named groups (over decisions).
 * ``group_recall``: true groups named / true groups (over decisions).
-* ``needless_detours``: detours started around people who are not a true group.
+* ``needless_detours``: detours started around people who are not a true group (a
+  detour round a lone still person, ``detour_person``, is none).
 * ``intent_accuracy_reacting`` (:func:`reacting_accuracy`): intent accuracy over the
   decisions taken once a reactive pedestrian (yield or rush) has started reacting.
 * ``intent_accuracy_reacting_calls``: the same over the decisions whose hypotheses come
@@ -59,7 +60,7 @@ def reading_scores(
         named_true += len(groups & truth_groups)
         true_total += len(truth_groups)
         true_named += len(truth_groups & groups)
-        if plan.get("detour") is not None:
+        if plan.get("detour") is not None and plan.get("detour_person") is None:
             around = tuple(sorted(tuple(b.get("members", [])) for b in plan.get("bubbles", [])))
             if around != detouring_around and any(
                 tuple(sorted(m)) not in truth_groups for m in around

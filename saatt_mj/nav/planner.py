@@ -238,6 +238,17 @@ def _members(b: Bubble) -> str:
     return "+".join(str(m) for m in b.members)
 
 
+def _bubble_words(b: Bubble) -> str:
+    """What a note calls the bubble: a group's social bubble, or a lone person's space."""
+    if len(b.members) == 1:
+        return f"the personal space of {b.members[0]}, standing in the way"
+    return f"the social bubble of {_members(b)}"
+
+
+def _who(b: Bubble) -> str:
+    return "the person" if len(b.members) == 1 else "the group"
+
+
 def plan_detour(
     p: Vec,
     goal: Vec,
@@ -367,9 +378,9 @@ def _route(
             # lies off its heading, and it would go round the group again.
             v_cap = pl.yield_thresholds.v_slow_mps if to_stop < STOP_APPROACH_M else math.inf
             note = (
-                f"turning in to the goal beside the social bubble of {_members(b)}"
+                f"turning in to the goal beside {_bubble_words(b)}"
                 if mode == "turn_in"
-                else f"the goal lies inside the social bubble of {_members(b)}: "
+                else f"the goal lies inside {_bubble_words(b)}: "
                 + ("stopped short at its edge" if hold else "stopping short at its edge")
             )
             return DetourPlan(target, b, mode, 0, math.dist(target, c), hold, note, v_cap)
@@ -396,8 +407,8 @@ def _route(
             d_c = math.dist(p, c)
             hold = d_c <= r_full + pl.detour_lookahead_m
             note = (
-                f"the social bubble of {_members(b)} leaves no room on either side "
-                "(walls, bystanders): waiting before the group"
+                f"{_bubble_words(b)} leaves no room on either side "
+                f"(walls, bystanders): waiting before {_who(b)}"
             )
             wp = (
                 p
@@ -433,16 +444,13 @@ def _route(
     wp = _clamp_into_room((p[0] + dx * reach, p[1] + dy * reach), room, params)
     keep = "left" if orbit > 0 else "right"
     if mode == "around":
-        note = f"detouring around the social bubble of {_members(b)}"
+        note = f"detouring around {_bubble_words(b)}"
     elif mode == "turn_in":
-        note = f"passing the social bubble of {_members(b)} before turning in to the goal"
+        note = f"passing {_bubble_words(b)} before turning in to the goal"
     else:
-        note = (
-            f"the goal lies inside the social bubble of {_members(b)}: "
-            "going round to stop short at its edge"
-        )
+        note = f"the goal lies inside {_bubble_words(b)}: going round to stop short at its edge"
     if radius < r_full - 1e-9 or orbit != default:
-        note += f" with the group on the {keep}, where there is room (circle {radius:.2f} m)"
+        note += f" with {_who(b)} on the {keep}, where there is room (circle {radius:.2f} m)"
     if v_cap < math.inf:
         note += ", slowly: the wall is close"
     return DetourPlan(wp, b, mode, orbit, radius, False, note, v_cap)
@@ -488,6 +496,40 @@ def detour_waypoint(
     return None if plan is None else plan.waypoint
 
 
+def lone_person_bubbles(
+    peds: list[tuple[int, float, float, float, float, float]],
+    intents: dict[int, str] | None,
+    bubbles: list[Bubble],
+    params: Params,
+    goal: Vec,
+) -> list[Bubble]:
+    """A bubble of one per still pedestrian outside ``bubbles`` whom ``intents`` reads as
+    constant velocity (``peds`` as in :func:`rule_plan`): the planner passes a person
+    standing in its way, with the clearance it keeps from a group's outermost member,
+    instead of stopping before them. The bubble (r_ped + r_wc + m_personal) is where the
+    chair's centre may not go even where walls or bystanders shrink the detour: its
+    footprint then keeps m_personal from the person. A person within that avoidance
+    circle of the goal gets none: the chair drives up to the goal as the paper's planner
+    does (slowing, and stopping d_stop short of them), never holds off it for as long as
+    they stand there. Beyond the paper (``planner.pass_still_people``;
+    docs/paper_mapping.md)."""
+    pl = params.planner
+    if not pl.pass_still_people:
+        return []
+    in_groups = {m for b in bubbles for m in b.members}
+    out = []
+    for pid, px, py, pr, pvx, pvy in peds:
+        if pid in in_groups or math.hypot(pvx, pvy) >= pl.still_speed_mps:
+            continue
+        if intents is not None and intents.get(pid, "constant_velocity") != "constant_velocity":
+            continue
+        radius = pr + params.env.r_wc_m + pl.m_personal_m
+        b = Bubble((px, py), radius, (pid,), 0.0, ((px, py),))
+        if math.dist(goal, (px, py)) > avoid_radius(b, params):
+            out.append(b)
+    return out
+
+
 def rule_plan(
     x: float,
     y: float,
@@ -499,6 +541,7 @@ def rule_plan(
     lateral_steering: bool,
     params: Params,
     room: tuple[float, float] | None = None,
+    pass_still: bool = False,
 ) -> PlanOutput:
     """Waypoint and v_ref for the wheelchair at (x, y, theta).
 
@@ -509,7 +552,9 @@ def rule_plan(
     ``rush_prediction_s`` at alpha_rush times its velocity, i.e. behind it. ``room``
     (width, height) m makes the detour keep the chair's footprint inside the walls and
     pick the side with room (:func:`plan_detour`); still pedestrians outside the bubbles
-    count as bystanders there.
+    count as bystanders there. ``pass_still`` (SAATT, with ``planner.pass_still_people``):
+    a still pedestrian outside the bubbles whom ``intents`` reads as constant velocity is
+    passed like a group, around a bubble of one (:func:`lone_person_bubbles`).
     """
     pl, env = params.planner, params.env
     cos_limit = math.cos(math.radians(pl.ahead_half_angle_deg))
@@ -530,7 +575,8 @@ def rule_plan(
     v_ref = v_ref_for(intent, d_ped, params)
 
     dplan = None
-    if bubbles:
+    lone = lone_person_bubbles(peds, intents, bubbles, params, goal) if pass_still else []
+    if bubbles or lone:
         in_groups = {m for b in bubbles for m in b.members}
         still = pl.still_speed_mps
         others = tuple(
@@ -538,7 +584,13 @@ def rule_plan(
             for q in peds
             if q[0] not in in_groups and math.hypot(q[4], q[5]) < still
         )
-        dplan = plan_detour((x, y), goal, bubbles, params, room, others)
+        dplan = plan_detour((x, y), goal, list(bubbles) + lone, params, room, others)
+        # a lone person with no room to pass on either side: no detour round them (the
+        # paper's planner: slow, stop, and the recovery), never a wait that lasts as long
+        # as they stand there
+        while dplan is not None and dplan.mode == "blocked" and dplan.bubble in lone:
+            lone.remove(dplan.bubble)
+            dplan = plan_detour((x, y), goal, list(bubbles) + lone, params, room, others)
     detour = None if dplan is None else dplan.waypoint
     if dplan is not None:
         v_ref = 0.0 if dplan.hold else min(v_ref, dplan.v_cap_mps)

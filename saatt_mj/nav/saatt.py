@@ -210,7 +210,17 @@ class SAATTMethod:
         peds = [(p.id, p.x, p.y, p.radius_m, p.vx, p.vy) for p in obs.pedestrians]
         room = (obs.room_width_m, obs.room_height_m)
         plan = rule_plan(
-            wc.x, wc.y, wc.theta, obs.goal, peds, dict(best.intents), own, True, params, room
+            wc.x,
+            wc.y,
+            wc.theta,
+            obs.goal,
+            peds,
+            dict(best.intents),
+            own,
+            True,
+            params,
+            room,
+            pass_still=True,
         )
         cmd = pure_pursuit(wc.x, wc.y, wc.theta, wc.v, plan.waypoint, plan.v_ref, params.pursuit)
         self.detour_steps += plan.detour is not None
@@ -241,6 +251,11 @@ class SAATTMethod:
                 detour_mode="" if dplan is None else dplan.mode,
                 detour_orbit=0 if dplan is None else dplan.orbit,
                 detour_radius_m=None if dplan is None else round(dplan.radius_m, 3),
+                detour_person=(
+                    dplan.bubble.members[0]
+                    if dplan is not None and len(dplan.bubble.members) == 1
+                    else None
+                ),
             ),
         )
 

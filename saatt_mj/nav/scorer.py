@@ -92,6 +92,7 @@ def rollout_hypothesis(
             True,
             params,
             room,
+            pass_still=True,
         )
         cmd = pure_pursuit(x, y, theta, v, plan.waypoint, plan.v_ref, pp)
         x, y, theta, v, _ = unicycle_step(
