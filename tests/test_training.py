@@ -119,8 +119,9 @@ def test_a_label_that_contradicts_the_reaction_cue_shown_is_found():
 
 
 def test_training_samples_leave_out_labels_that_contradict_a_cue_shown():
-    # seeds 50-54 hold a steady walker and a yielder whose labels contradict a cue shown
-    seeds = range(TRAIN_SEED_BASE + 50, TRAIN_SEED_BASE + 55)
+    # these training episodes hold people whose labels contradict a cue shown (found with
+    # the chair driving as of stop 27; a change to how SAATT drives moves such moments)
+    seeds = [TRAIN_SEED_BASE + i for i in (50, 72, 94)]
     every = [
         p for seed in seeds for p in episode_scenes(seed, keep_contradicting=True, labels="v7")
     ]
