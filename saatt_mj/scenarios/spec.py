@@ -381,10 +381,11 @@ class ScenarioSpec:
         without such an overlap is the one the file always gave; a moved walker walks at
         least the lower bound of its ``min_walk_m``."""
         rng = None
+        walker_ids = {j for _, j in walkers}
         for index, wid in walkers:
             w = peds[wid]
             here = np.asarray(w.waypoints[0], float)
-            later = [p for p in peds[wid + 1 :] if not any(p.id == j for _, j in walkers)]
+            later = [p for p in peds[wid + 1 :] if p.id not in walker_ids]
             if all(
                 float(np.linalg.norm(here - np.asarray(p.state_at(0.0)[0], float)))
                 >= w.radius_m + p.radius_m
