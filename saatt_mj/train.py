@@ -111,6 +111,20 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--checkpoint-every", type=int, default=cfg0.checkpoint_every)
     p.add_argument(
+        "--state-every",
+        type=int,
+        default=cfg0.state_every,
+        help="steps between resumable training states in <out>/checkpoint (default "
+        f"{cfg0.state_every})",
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue a stopped run from <out>/checkpoint/train_state.pt (same settings "
+        "and samples, checked; the adapter comes out as an uninterrupted run's); without "
+        "a saved state the run starts from step 0",
+    )
+    p.add_argument(
         "--labels",
         choices=sorted(LABEL_RULES),
         default=DEFAULT_LABELS,
@@ -134,6 +148,8 @@ def main(argv: list[str] | None = None) -> int:
         "batch_size",
         "rank",
         "gen_workers",
+        "checkpoint_every",
+        "state_every",
     ):
         if getattr(a, name) < 1:
             print(f"error: --{name.replace('_', '-')} must be >= 1", file=sys.stderr)
@@ -154,9 +170,23 @@ def main(argv: list[str] | None = None) -> int:
         seed=a.seed,
         threads=a.threads,
         checkpoint_every=a.checkpoint_every,
+        state_every=a.state_every,
         top_layers=a.top_layers,
     )
     out = Path(a.out)
+    a.dtype = cfg.dtype = loader.resolve_dtype(a.dtype)
+    if a.resume:
+        # refuse other settings before the episodes are generated (minutes); the samples
+        # are checked once drawn
+        saved = lora.load_state(out)
+        if saved is None:
+            print(f"no saved training state in {out / 'checkpoint'}: starting at step 0")
+        else:
+            try:
+                lora.check_resumable(saved, cfg)
+            except ValueError as exc:
+                print(f"error: {exc}", file=sys.stderr)
+                return 2
     from saatt_mj.training.dataset import generate, write_jsonl
 
     rules = label_rules(a.labels)
@@ -187,7 +217,6 @@ def main(argv: list[str] | None = None) -> int:
     write_jsonl(chosen, data_dir / "train.jsonl")
     write_jsonl(heldout, data_dir / "heldout.jsonl")
 
-    a.dtype = loader.resolve_dtype(a.dtype)
     if a.dtype == "bfloat16" and not loader.native_bf16():
         print(
             "warning: this CPU has no native bf16 products (no amx_bf16 / avx512_bf16 flag): "
@@ -208,7 +237,11 @@ def main(argv: list[str] | None = None) -> int:
     model = lora.lora_model(model, cfg)
     base_loss = lora.evaluate_loss(model, enc_held, pad)
     print(f"held-out free-token loss before training: {base_loss:.4f}", flush=True)
-    figures = lora.train(model, enc_train, enc_held, cfg, out, pad)
+    try:
+        figures = lora.train(model, enc_train, enc_held, cfg, out, pad, resume=a.resume)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     model.save_pretrained(str(out), safe_serialization=True)
     # the adapter names the public base model, not this machine's cache path
     conf_path = out / loader.ADAPTER_CONFIG
@@ -247,6 +280,7 @@ def main(argv: list[str] | None = None) -> int:
         "train_tokens": figures["train_tokens"],
         "train_s": round(figures["train_s"], 1),
         "tokens_per_s": round(figures["tokens_per_s"], 1),
+        "resumed_at_step": figures["resumed_at_step"],
         "command": "python -m saatt_mj.train "
         + " ".join(argv if argv is not None else sys.argv[1:]),
     }

@@ -11,6 +11,12 @@ Training is seeded (torch, the data order), uses bf16 base weights (float32 on a
 without native bf16: ``train --dtype auto``) with float32 LoRA parameters, AdamW with a
 linear warm-up and decay, a tqdm progress bar, a loss log (``loss.csv``) and a checkpoint
 of the adapter every ``checkpoint_every`` steps.
+
+A run can be stopped and resumed (``train --resume``): every ``state_every`` steps the
+whole training state (LoRA weights, AdamW moments, the schedule, the data order and its
+random state, the token count and loss average) goes to ``checkpoint/train_state.pt``, and
+a resumed run continues from it to the same adapter as an uninterrupted one. A machine
+that trains in 3 hours can so train over several sessions.
 """
 
 from __future__ import annotations
@@ -27,6 +33,11 @@ from saatt_mj.hypotheses.llm.schema import answer_schema
 
 ADAPTER_FILE = "adapter_model.safetensors"
 MANIFEST_FILE = "manifest.json"
+STATE_FILE = "train_state.pt"  # in <out>/checkpoint/: what --resume continues from
+# TrainConfig fields that may differ between a run and its resumption (they change when
+# things are logged or saved, not the adapter; the thread count can change float sums,
+# so it must match)
+RESUMABLE_CHANGES = ("checkpoint_every", "state_every")
 BASE_MODEL_ID = "HuggingFaceTB/SmolLM2-135M-Instruct"
 N_LAYERS = 30  # SmolLM2-135M's decoder layers
 
@@ -128,6 +139,8 @@ class TrainConfig:
     threads: int = 2
     checkpoint_every: int = 75
     weight_decay: float = 0.0
+    state_every: int = 5  # steps between resumable states (checkpoint/train_state.pt)
+    dtype: str = "bfloat16"  # the base weights' (train --dtype; float32 without native bf16)
 
     def to_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -220,6 +233,73 @@ def evaluate_loss(model: Any, encoded: list[Encoded], pad_id: int, batch_size: i
     return total / max(count, 1)
 
 
+def data_fingerprint(encoded: Sequence[Encoded]) -> str:
+    """SHA-256 of the token ids and loss masks of a training set, in order."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for e in encoded:
+        h.update(json.dumps([e.ids, e.loss_mask], separators=(",", ":")).encode())
+    return h.hexdigest()
+
+
+def check_resumable(
+    state: Mapping[str, Any], cfg: TrainConfig, fingerprint: str | None = None
+) -> None:
+    """Refuse a state that another configuration or (given its ``fingerprint``) another
+    training set wrote (ValueError)."""
+    saved = dict(state["config"])
+    now = cfg.to_dict()
+    keys = (set(saved) | set(now)) - set(RESUMABLE_CHANGES)
+    changed = sorted(k for k in keys if saved.get(k) != now.get(k))
+    if changed:
+        detail = ", ".join(f"{k} {saved.get(k)!r} -> {now.get(k)!r}" for k in changed)
+        raise ValueError(f"cannot resume: the saved run was trained with other settings ({detail})")
+    if fingerprint is not None and state["data_sha256"] != fingerprint:
+        raise ValueError(
+            "cannot resume: the training samples differ from the saved run's (another "
+            "generator, label rules, seeds or sample count)"
+        )
+
+
+def load_state(out_dir: Path) -> dict[str, Any] | None:
+    """The resumable state under ``out_dir/checkpoint`` (None if there is none)."""
+    import torch
+
+    path = out_dir / "checkpoint" / STATE_FILE
+    if not path.is_file():
+        return None
+    return torch.load(path, map_location="cpu", weights_only=True)
+
+
+def _save_state(out_dir: Path, state: dict[str, Any]) -> None:
+    import os
+
+    import torch
+
+    path = out_dir / "checkpoint" / STATE_FILE
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    torch.save(state, tmp)
+    os.replace(tmp, path)  # a kill while saving leaves the previous state whole
+
+
+def _next_order(rng: random.Random, train_set: Sequence[Encoded], batch_size: int) -> list[int]:
+    """One epoch's sample order: a length-bucketed shuffle (batches of similar length pad
+    less)."""
+    idx = list(range(len(train_set)))
+    rng.shuffle(idx)
+    chunks = [idx[k : k + batch_size * 8] for k in range(0, len(idx), batch_size * 8)]
+    order: list[int] = []
+    for c in chunks:
+        c.sort(key=lambda i: len(train_set[i].ids))
+        bl = [c[k : k + batch_size] for k in range(0, len(c), batch_size)]
+        rng.shuffle(bl)
+        for b in bl:
+            order.extend(b)
+    return order
+
+
 def train(
     model: Any,
     train_set: list[Encoded],
@@ -228,15 +308,22 @@ def train(
     out_dir: Path,
     pad_id: int,
     log: Any = print,
+    resume: bool = False,
 ) -> dict[str, Any]:
-    """Run ``cfg.steps`` steps of AdamW on the LoRA parameters; returns loss figures."""
+    """Run ``cfg.steps`` steps of AdamW on the LoRA parameters; returns loss figures.
+
+    ``resume``: continue from ``out_dir/checkpoint/train_state.pt`` when there is one (a
+    state of other settings or samples is refused with ValueError); the adapter comes out
+    as an uninterrupted run's.
+    """
     import torch
     from tqdm import tqdm
 
     torch.manual_seed(cfg.seed)
     torch.set_num_threads(cfg.threads)
     rng = random.Random(cfg.seed)
-    params = [p for p in model.parameters() if p.requires_grad]
+    named = [(n, p) for n, p in model.named_parameters() if p.requires_grad]
+    params = [p for _, p in named]
     opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
 
     def lr_at(step: int) -> float:
@@ -246,33 +333,49 @@ def train(
         return max(0.05, 1.0 - frac)
 
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lr_at)
+    fingerprint = data_fingerprint(train_set)
     order: list[int] = []
+    first, tokens, ema, done_s, held = 0, 0, None, 0.0, ""
+    state = load_state(out_dir) if resume else None
+    if state is not None:
+        check_resumable(state, cfg, fingerprint)
+        with torch.no_grad():
+            for n, p in named:
+                p.copy_(state["weights"][n])
+        opt.load_state_dict(state["optimizer"])
+        sched.load_state_dict(state["scheduler"])
+        version, internal, gauss = state["rng"]
+        rng.setstate((version, tuple(internal), gauss))
+        torch.set_rng_state(state["torch_rng"])
+        order = list(state["order"])
+        first, tokens, ema = int(state["step"]), int(state["tokens"]), state["ema"]
+        done_s, held = float(state["elapsed_s"]), str(state["held"])
+        log(f"resuming at step {first} of {cfg.steps} ({done_s / 60:.1f} min trained)")
     out_dir.mkdir(parents=True, exist_ok=True)
     curve_path = out_dir / "loss.csv"
+    header = "step,train_loss,heldout_loss,lr,tokens,elapsed_s\n"
+    kept = []
+    if state is not None and curve_path.is_file():
+        rows = curve_path.read_text().splitlines()[1:]
+        kept = [ln for ln in rows if int(ln.split(",")[0]) <= first]
     curve = open(curve_path, "w")
-    curve.write("step,train_loss,heldout_loss,lr,tokens,elapsed_s\n")
+    curve.write(header + "".join(ln + "\n" for ln in kept))
     model.train()
-    t0 = time.perf_counter()
-    tokens = 0
-    ema = None
-    bar = tqdm(range(cfg.steps), desc="LoRA", unit="step", dynamic_ncols=True, mininterval=2.0)
+    t0 = time.perf_counter() - done_s
+    bar = tqdm(
+        range(first, cfg.steps),
+        desc="LoRA",
+        unit="step",
+        dynamic_ncols=True,
+        mininterval=2.0,
+        initial=first,
+        total=cfg.steps,
+    )
     for step in bar:
         batch = []
         while len(batch) < cfg.batch_size:
             if not order:
-                # length-bucketed shuffle: batches of similar length pad less
-                idx = list(range(len(train_set)))
-                rng.shuffle(idx)
-                chunks = [
-                    idx[k : k + cfg.batch_size * 8] for k in range(0, len(idx), cfg.batch_size * 8)
-                ]
-                order = []
-                for c in chunks:
-                    c.sort(key=lambda i: len(train_set[i].ids))
-                    bl = [c[k : k + cfg.batch_size] for k in range(0, len(c), cfg.batch_size)]
-                    rng.shuffle(bl)
-                    for b in bl:
-                        order.extend(b)
+                order = _next_order(rng, train_set, cfg.batch_size)
             batch.append(train_set[order.pop(0)])
         loss, _ = batch_loss(model, batch, pad_id)
         opt.zero_grad(set_to_none=True)
@@ -285,27 +388,48 @@ def train(
         ema = lv if ema is None else 0.9 * ema + 0.1 * lv
         elapsed = time.perf_counter() - t0
         bar.set_postfix(loss=f"{ema:.3f}", tok_s=f"{tokens / elapsed:.0f}")
-        held = ""
+        held_now = ""
         last = step + 1 == cfg.steps
         if (step + 1) % cfg.checkpoint_every == 0 or last:
             model.eval()
             held_loss = evaluate_loss(model, heldout, pad_id)
             model.train()
-            held = f"{held_loss:.4f}"
+            held = held_now = f"{held_loss:.4f}"
             model.save_pretrained(str(out_dir / "checkpoint"), safe_serialization=True)
             log(f"step {step + 1}: train loss (ema) {ema:.4f}, held-out loss {held}")
         curve.write(
-            f"{step + 1},{lv:.4f},{held},{sched.get_last_lr()[0]:.6f},{tokens},{elapsed:.1f}\n"
+            f"{step + 1},{lv:.4f},{held_now},{sched.get_last_lr()[0]:.6f},{tokens},{elapsed:.1f}\n"
         )
         curve.flush()
+        if (step + 1) % max(1, cfg.state_every) == 0 or last or held_now:
+            _save_state(
+                out_dir,
+                {
+                    "step": step + 1,
+                    "config": cfg.to_dict(),
+                    "data_sha256": fingerprint,
+                    "weights": {n: p.detach().clone() for n, p in named},
+                    "optimizer": opt.state_dict(),
+                    "scheduler": sched.state_dict(),
+                    "rng": rng.getstate(),
+                    "torch_rng": torch.get_rng_state(),
+                    "order": list(order),
+                    "tokens": tokens,
+                    "ema": ema,
+                    "elapsed_s": elapsed,
+                    "held": held,
+                },
+            )
     curve.close()
     model.eval()
+    train_s = time.perf_counter() - t0
     return {
         "final_train_loss_ema": ema,
         "final_heldout_loss": float(held) if held else None,
         "train_tokens": tokens,
-        "train_s": time.perf_counter() - t0,
-        "tokens_per_s": tokens / max(time.perf_counter() - t0, 1e-9),
+        "train_s": train_s,
+        "tokens_per_s": tokens / max(train_s, 1e-9),
+        "resumed_at_step": first if state is not None else None,
     }
 
 
