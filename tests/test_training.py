@@ -659,3 +659,18 @@ def test_generation_in_worker_processes_gives_the_same_samples_in_order():
     assert [s.to_dict() for s in generate(seeds, workers=2, labels="v7")] == [
         d for d in v7 if not d["cue_contradictions"]
     ]
+
+
+def test_heldout_writes_the_manifest_of_the_adapter_it_measures(tmp_path, capsys):
+    import json as _json
+
+    from saatt_mj.training import heldout
+
+    assert heldout.adapter_dir_of("base") is None
+    assert heldout.adapter_dir_of("trained,base") == loader.trained_adapter_dir()
+    (tmp_path / "manifest.json").write_text(_json.dumps({"label_rules": "v7"}))
+    assert heldout.adapter_dir_of(f"base,{tmp_path}") == tmp_path
+    assert heldout.adapter_label_rules(tmp_path) == "v7"
+    assert heldout.adapter_label_rules(None) == heldout.DEFAULT_LABELS
+    assert heldout.main(["--llm", "base", "--write-manifest"]) == 2
+    assert "needs an adapter directory" in capsys.readouterr().err

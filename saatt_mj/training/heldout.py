@@ -147,14 +147,28 @@ def figures(llm: str, calls: list[tuple[Any, Any]], seed: int = 0) -> dict[str, 
     }
 
 
-def trained_label_rules() -> str:
-    """The label rules the committed (trained) adapter's manifest names; manifests before
-    the choice existed (generator v6 and older) mean the default."""
+def adapter_dir_of(models: str) -> Path | None:
+    """The adapter directory of the first model in a ``--llm`` comma list that is one
+    (``trained``: the committed adapter; a directory holding a manifest), else None."""
     from saatt_mj.hypotheses.llm import loader
     from saatt_mj.training.lora import MANIFEST_FILE
 
+    for name in models.split(","):
+        d = loader.trained_adapter_dir() if name == "trained" else Path(name)
+        if (d / MANIFEST_FILE).is_file():
+            return d
+    return None
+
+
+def adapter_label_rules(adapter: Path | None) -> str:
+    """The label rules an adapter's manifest names; manifests before the choice existed
+    (generator v6 and older), or no adapter, mean the default."""
+    from saatt_mj.training.lora import MANIFEST_FILE
+
+    if adapter is None:
+        return DEFAULT_LABELS
     try:
-        man = json.loads((loader.trained_adapter_dir() / MANIFEST_FILE).read_text())
+        man = json.loads((adapter / MANIFEST_FILE).read_text())
     except (OSError, ValueError):
         return DEFAULT_LABELS
     name = man.get("label_rules", DEFAULT_LABELS)
@@ -168,19 +182,26 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--calls", type=int, default=36, help="calls per model")
     p.add_argument("--out", help="write the figures as JSON here")
     p.add_argument(
-        "--write-manifest", action="store_true", help="add them to the trained adapter's manifest"
+        "--write-manifest",
+        action="store_true",
+        help="add them to the manifest of the first --llm that is an adapter directory "
+        "(trained: the committed adapter's)",
     )
     p.add_argument(
         "--labels",
         choices=sorted(LABEL_RULES),
-        help="label rules of the held-out samples (default: those the trained adapter's "
-        "manifest names, else the default of python -m saatt_mj.train)",
+        help="label rules of the held-out samples (default: those the manifest of the first "
+        "--llm adapter names, else the default of python -m saatt_mj.train)",
     )
     a = p.parse_args(argv)
     if a.episodes < 1 or a.calls < 1:
         print("error: --episodes and --calls must be >= 1", file=sys.stderr)
         return 2
-    labels = a.labels or trained_label_rules()
+    adapter = adapter_dir_of(a.llm)
+    if a.write_manifest and adapter is None:
+        print("error: --write-manifest needs an adapter directory in --llm", file=sys.stderr)
+        return 2
+    labels = a.labels or adapter_label_rules(adapter)
     calls = heldout_calls(a.episodes, a.calls, labels=labels)
     res = {
         "heldout_episodes": a.episodes,
@@ -192,10 +213,10 @@ def main(argv: list[str] | None = None) -> int:
     if a.out:
         Path(a.out).write_text(text + "\n")
     if a.write_manifest:
-        from saatt_mj.hypotheses.llm import loader
         from saatt_mj.training.lora import MANIFEST_FILE
 
-        mpath = loader.trained_adapter_dir() / MANIFEST_FILE
+        assert adapter is not None
+        mpath = adapter / MANIFEST_FILE
         man = json.loads(mpath.read_text())
         man["heldout_figures"] = res
         mpath.write_text(json.dumps(man, indent=2) + "\n")
