@@ -67,6 +67,36 @@ def test_turns_in_place_at_1radps_within_10_percent(world: MujocoWorld) -> None:
     assert math.hypot(obs[-1].wheelchair.x - 5.0, obs[-1].wheelchair.y - 5.0) < 0.05
 
 
+def test_a_chair_driven_into_a_wall_backs_off_and_turns_away(world: MujocoWorld) -> None:
+    """Driven at the north wall at 1.5 m/s, the chair stops there while the drive's
+    commanded speed stays at 1.5 (a = k_v (v_ref - v) = 0 at v = 0 holds it). The
+    back-off recovery brakes while it turns on the spot, so it turns and drives clear;
+    holding the command instead keeps it pressed there, unable to turn."""
+    from saatt_mj.nav.progress import BackOff
+
+    layout = _layout(start=(5.0, 8.2, math.radians(80.0)), goal=(5.0, 5.0))
+    for recover in (False, True):
+        obs = world.reset(layout)
+        for _ in range(25):
+            obs = world.step(Command(1.0, 0.0))
+        assert obs.wheelchair.y > 9.45 and abs(obs.wheelchair.v) < 0.05  # at the wall
+        pressed = obs.wheelchair
+        backing = BackOff(PARAMS, enabled=True)
+        for _ in range(150):  # stuck after 5 s, then at most 40 steps of back-off
+            step = backing.step(obs) if recover else None
+            if recover and step is None and backing.count:
+                break  # the back-off is over
+            obs = world.step(step[0] if step else Command(0.0, 1.0))
+        turned = abs(math.remainder(obs.wheelchair.theta - pressed.theta, math.tau))
+        if recover:
+            assert backing.count == 1
+            assert turned > math.radians(90.0)  # it faces the room
+            assert obs.wheelchair.y < pressed.y - 0.1  # and drives back into it
+        else:
+            assert turned < math.radians(10.0)  # an omega command alone cannot turn it
+    assert world.failure_reason() is None
+
+
 def test_driving_into_a_pedestrian_registers_contact_and_force(world: MujocoWorld) -> None:
     ped = PedestrianScript(id=0, waypoints=((4.0, 5.0),), facing_rad=math.pi)
     world.reset(_layout(start=(2.0, 5.0, 0.0), peds=[ped]))

@@ -292,6 +292,20 @@ def test_back_off_drives_clear_of_a_person_the_chair_overlaps():
     assert free_length((5.0, 5.0), math.pi / 2, clear, P) == pytest.approx(0.8)
 
 
+def test_back_off_drives_clear_of_a_wall_the_chair_is_pressed_against():
+    """A chair pushed into the north wall's margin (0.39 m from it, the margin ends at
+    0.5 m) can back off into the room: that wall blocks only headings that come closer."""
+    wc = WheelchairState(5.0, 9.61, math.radians(134.0), 0.0)
+    obs = Observation(0, 0.0, wc, (), (4.6, 9.0), 10.0, 10.0)
+    heading, length = back_off_heading(obs, P)
+    assert length >= P.recovery.back_off_m
+    assert math.sin(heading) < -0.5  # into the room
+    assert free_length((5.0, 9.61), math.pi / 2, obs, P) == 0.0  # into the wall
+    assert free_length((5.0, 9.61), 0.0, obs, P) == 0.0  # along it, as deep inside
+    # a chair clear of every margin sees the walls as before: 0.5 m short of them
+    assert free_length((5.0, 8.0), math.pi / 2, obs, P, max_m=3.0) == pytest.approx(1.5)
+
+
 class _Frozen:
     """A method that never moves (a chair wedged for good)."""
 

@@ -94,10 +94,23 @@ def free_length(
 
     A body the footprint already overlaps at ``p`` (a person the chair ran into, or who
     walked into it) blocks only the points that come closer to it, so the chair can still
-    drive clear of it (as for a bubble it starts inside)."""
+    drive clear of it (as for a bubble it starts inside). So does a wall whose margin the
+    chair is already inside (pressed against it, or pushed there): it blocks only the
+    points nearer to it than ``p``."""
     env, pl = params.env, params.planner
     lo = env.r_wc_m + pl.wall_margin_m
     hx, hy = math.cos(heading), math.sin(heading)
+
+    def wall_depths(q: tuple[float, float]) -> tuple[float, float, float, float]:
+        """How far (m) ``q`` lies inside each wall's margin (west, east, south, north)."""
+        return (
+            lo - q[0],
+            q[0] - (obs.room_width_m - lo),
+            lo - q[1],
+            q[1] - (obs.room_height_m - lo),
+        )
+
+    depths0 = wall_depths(p)
     # (x, y, contact distance, distance from p or None when p is clear of the body)
     bodies = []
     for o in obs.pedestrians:
@@ -107,7 +120,7 @@ def free_length(
     d = 0.0
     while d + step_m <= max_m:
         q = (p[0] + hx * (d + step_m), p[1] + hy * (d + step_m))
-        if not (lo <= q[0] <= obs.room_width_m - lo and lo <= q[1] <= obs.room_height_m - lo):
+        if any(dq > 0.0 and dq >= d0 for dq, d0 in zip(wall_depths(q), depths0, strict=True)):
             break
         if any(
             (dq := math.hypot(q[0] - ox, q[1] - oy)) < reach and (d0 is None or dq <= d0)
@@ -204,6 +217,12 @@ class BackOff:
         err = wrap_angle(math.atan2(self.target[1] - wc.y, self.target[0] - wc.x) - wc.theta)
         v_ref = 0.0 if abs(err) > TURN_FIRST_RAD else rec.back_off_speed_mps
         cmd = pure_pursuit(wc.x, wc.y, wc.theta, wc.v, self.target, v_ref, self.params.pursuit)
+        if v_ref == 0.0:
+            # Turning on the spot brakes at full: the drive integrates ``a`` into its
+            # commanded speed, and a chair held by a wall keeps that speed and pushes on
+            # (measured v = 0 gives a = k_v (0 - 0) = 0). In MuJoCo it then cannot turn;
+            # in the 2D world a stuck chair's speed is about 0 and only stops sooner.
+            cmd = Command(a=self.params.pursuit.a_min_mps2, omega=cmd.omega)
         why = (
             f"stuck (moved < {rec.min_progress_m:g} m in {rec.window_s:g} s): backing off to "
             f"({self.target[0]:.2f}, {self.target[1]:.2f}), then planning again"
