@@ -178,15 +178,15 @@ def main(argv: list[str] | None = None) -> int:
     if a.resume:
         # refuse other settings before the episodes are generated (minutes); the samples
         # are checked once drawn
-        saved = lora.load_state(out)
+        try:
+            saved = lora.load_state(out)
+            if saved is not None:
+                lora.check_resumable(saved, cfg)
+        except ValueError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
         if saved is None:
             print(f"no saved training state in {out / 'checkpoint'}: starting at step 0")
-        else:
-            try:
-                lora.check_resumable(saved, cfg)
-            except ValueError as exc:
-                print(f"error: {exc}", file=sys.stderr)
-                return 2
     from saatt_mj.training.dataset import generate, write_jsonl
 
     rules = label_rules(a.labels)

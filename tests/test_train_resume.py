@@ -110,3 +110,18 @@ def test_train_resume_refuses_other_settings_before_generating_episodes(
     assert train.main(["--out", str(tmp_path), "--resume", "--dtype", "float32"]) == 2
     err = capsys.readouterr().err
     assert "cannot resume" in err and "batch_size 4 -> 8" in err
+
+
+def test_a_garbled_state_file_is_refused_with_one_line(tmp_path, capsys):
+    from saatt_mj import train
+
+    state = tmp_path / "checkpoint" / lora.STATE_FILE
+    state.parent.mkdir()
+    state.write_bytes(b"not a torch file")
+    with pytest.raises(ValueError, match="not a readable training state"):
+        lora.load_state(tmp_path)
+    assert train.main(["--out", str(tmp_path), "--resume", "--dtype", "float32"]) == 2
+    assert "cannot resume" in capsys.readouterr().err
+    torch.save({"step": 3}, state)  # readable, but not a whole state
+    with pytest.raises(ValueError, match="not a training state of this version"):
+        lora.load_state(tmp_path)

@@ -262,14 +262,33 @@ def check_resumable(
         )
 
 
+_STATE_KEYS = frozenset(
+    {"step", "config", "data_sha256", "weights", "optimizer", "scheduler", "rng", "torch_rng"}
+    | {"order", "tokens", "ema", "elapsed_s", "held"}
+)
+
+
 def load_state(out_dir: Path) -> dict[str, Any] | None:
-    """The resumable state under ``out_dir/checkpoint`` (None if there is none)."""
+    """The resumable state under ``out_dir/checkpoint`` (None if there is none).
+
+    Read with ``weights_only`` (tensors and plain data, never code); a file that is not
+    a whole state of this format is refused with ValueError."""
+    import pickle
+
     import torch
 
     path = out_dir / "checkpoint" / STATE_FILE
     if not path.is_file():
         return None
-    return torch.load(path, map_location="cpu", weights_only=True)
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except (OSError, RuntimeError, EOFError, pickle.UnpicklingError) as exc:
+        raise ValueError(
+            f"cannot resume: {path} is not a readable training state ({type(exc).__name__})"
+        ) from exc
+    if not isinstance(state, dict) or not _STATE_KEYS <= set(state):
+        raise ValueError(f"cannot resume: {path} is not a training state of this version")
+    return state
 
 
 def _save_state(out_dir: Path, state: dict[str, Any]) -> None:
