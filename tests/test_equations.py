@@ -341,6 +341,17 @@ class TestLateralSteering:
         free = rule_plan(0.9, 1.0, PI / 2, (0.9, 9.0), [ped], {9: "rush"}, [], True, P)
         assert free.waypoint[0] < lo  # without a room the point lies beyond the wall
 
+    def test_steering_point_closes_in_on_a_near_goal(self):
+        """Within a lookahead of the goal the sideways offset shrinks with the distance
+        left (the full offset beside the goal ran the chair on past it into a wall)."""
+        off, reach = P.planner.rush_lateral_offset_m, P.planner.waypoint_lookahead_m
+        ped = (9, 4.5, 1.8, 0.3, 0.8, 0.0)  # ahead, predicted right of the way: steer left
+        for left in (1.5, 0.8):
+            goal = (5.0, 1.0 + left)
+            out = rule_plan(5.0, 1.0, PI / 2, goal, [ped], {9: "rush"}, [], True, P)
+            assert out.lateral
+            assert out.waypoint == pytest.approx((5.0 - off * left / reach, goal[1]))
+
     def test_no_steering_without_rush_or_when_far_or_disabled(self):
         ped = (9, 4.5, 3.0, 0.3, 0.8, 0.0)
         for intent in ("yield", "constant_velocity"):

@@ -533,15 +533,15 @@ def rule_plan(
             if (near_xy[0] - x) * nx + (near_xy[1] - y) * ny > 0:
                 nx, ny = -nx, -ny  # predicted pedestrian on the left: steer right
             reach = min(pl.waypoint_lookahead_m, norm)
+            # within a lookahead of the goal the offset shrinks with the distance left, so
+            # the chair still arrives: the full offset beside the goal ran it on past the
+            # goal into the wall at 1.4 m/s (D_crowd seed 21, MuJoCo)
+            to_goal = math.hypot(goal[0] - x, goal[1] - y)
+            offset = pl.rush_lateral_offset_m * min(1.0, to_goal / pl.waypoint_lookahead_m)
             # inside the walls by the chair's footprint: a sideways point beyond them
             # drove the chair into the wall by the goal, where it wedged (it cannot reverse)
             waypoint = _clamp_into_room(
-                (
-                    x + ux * reach + nx * pl.rush_lateral_offset_m,
-                    y + uy * reach + ny * pl.rush_lateral_offset_m,
-                ),
-                room,
-                params,
+                (x + ux * reach + nx * offset, y + uy * reach + ny * offset), room, params
             )
             lateral = True
 
