@@ -175,6 +175,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     out = Path(a.out)
     a.dtype = cfg.dtype = loader.resolve_dtype(a.dtype)
+    rules = label_rules(a.labels)
+    cfg.data = (
+        f"{rules.generator_version} labels {rules.name}, {a.train_episodes} episodes, "
+        f"{a.samples} samples drawn, {a.heldout_episodes} held-out episodes"
+    )
     if a.resume:
         # refuse other settings before the episodes are generated (minutes); the samples
         # are checked once drawn
@@ -183,13 +188,11 @@ def main(argv: list[str] | None = None) -> int:
             if saved is not None:
                 lora.check_resumable(saved, cfg)
         except ValueError as exc:
-            print(f"error: {exc}", file=sys.stderr)
+            print(f"error: {exc}; to start again, delete {out / 'checkpoint'}", file=sys.stderr)
             return 2
         if saved is None:
             print(f"no saved training state in {out / 'checkpoint'}: starting at step 0")
     from saatt_mj.training.dataset import generate, write_jsonl
-
-    rules = label_rules(a.labels)
 
     t0 = time.perf_counter()
     train_seeds = range(TRAIN_SEED_BASE, TRAIN_SEED_BASE + a.train_episodes)
@@ -240,7 +243,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         figures = lora.train(model, enc_train, enc_held, cfg, out, pad, resume=a.resume)
     except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {exc}; to start again, delete {out / 'checkpoint'}", file=sys.stderr)
         return 2
     model.save_pretrained(str(out), safe_serialization=True)
     # the adapter names the public base model, not this machine's cache path

@@ -110,6 +110,17 @@ def test_train_resume_refuses_other_settings_before_generating_episodes(
     assert train.main(["--out", str(tmp_path), "--resume", "--dtype", "float32"]) == 2
     err = capsys.readouterr().err
     assert "cannot resume" in err and "batch_size 4 -> 8" in err
+    assert "to start again, delete" in err
+    # the label rules are part of the run's settings: refused before generating too
+    saved = lora.load_state(tmp_path)
+    assert saved is not None
+    saved["config"].update(batch_size=8, lr=1e-3, steps=450, warmup_steps=20, threads=2)
+    saved["config"].update(rank=16, alpha=32, top_layers=16, seed=0, data="other data")
+    torch.save(saved, tmp_path / "checkpoint" / lora.STATE_FILE)
+    assert train.main(["--out", str(tmp_path), "--resume", "--dtype", "float32"]) == 2
+    err = capsys.readouterr().err
+    assert "data 'other data' -> 'saatt-train-scenes" in err
+    assert f"labels {train.DEFAULT_LABELS}" in err
 
 
 def test_a_garbled_state_file_is_refused_with_one_line(tmp_path, capsys):

@@ -141,6 +141,7 @@ class TrainConfig:
     weight_decay: float = 0.0
     state_every: int = 5  # steps between resumable states (checkpoint/train_state.pt)
     dtype: str = "bfloat16"  # the base weights' (train --dtype; float32 without native bf16)
+    data: str = ""  # what the samples come from (train.py: rules, episodes, samples drawn)
 
     def to_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -247,10 +248,11 @@ def check_resumable(
     state: Mapping[str, Any], cfg: TrainConfig, fingerprint: str | None = None
 ) -> None:
     """Refuse a state that another configuration or (given its ``fingerprint``) another
-    training set wrote (ValueError)."""
+    training set wrote (ValueError). A setting newer than the state (absent from it) is
+    not compared; the fingerprint still guards the samples."""
     saved = dict(state["config"])
     now = cfg.to_dict()
-    keys = (set(saved) | set(now)) - set(RESUMABLE_CHANGES)
+    keys = set(saved) - set(RESUMABLE_CHANGES)
     changed = sorted(k for k in keys if saved.get(k) != now.get(k))
     if changed:
         detail = ", ".join(f"{k} {saved.get(k)!r} -> {now.get(k)!r}" for k in changed)
