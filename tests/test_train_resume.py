@@ -77,7 +77,8 @@ def test_a_stopped_run_resumes_to_the_uninterrupted_adapter(tmp_path, one_thread
     a, b = _adapter(whole), _adapter(resumed)
     assert a.keys() == b.keys()
     assert all(torch.equal(a[k], b[k]) for k in a)
-    assert not all(torch.equal(a[k], _adapter(_tiny_lora_model())[k]) for k in a)  # it trained
+    untrained = _adapter(_tiny_lora_model())
+    assert not all(torch.equal(a[k], untrained[k]) for k in a)  # it trained
     rows = (tmp_path / "cut" / "loss.csv").read_text().splitlines()[1:]
     assert [int(r.split(",")[0]) for r in rows] == list(range(1, 10))
     whole_rows = (tmp_path / "whole" / "loss.csv").read_text().splitlines()[1:]

@@ -117,6 +117,7 @@ def free_length(
         reach = env.r_wc_m + o.radius_m
         d0 = math.hypot(p[0] - o.x, p[1] - o.y)
         bodies.append((o.x, o.y, reach, d0 if d0 < reach else None))
+    start_inside = any(math.hypot(p[0] - cx, p[1] - cy) < r for cx, cy, r in circles)
     d = 0.0
     while d + step_m <= max_m:
         q = (p[0] + hx * (d + step_m), p[1] + hy * (d + step_m))
@@ -128,7 +129,6 @@ def free_length(
         ):
             break
         inside = any(math.hypot(q[0] - cx, q[1] - cy) < r for cx, cy, r in circles)
-        start_inside = any(math.hypot(p[0] - cx, p[1] - cy) < r for cx, cy, r in circles)
         if inside and not start_inside:
             break
         d += step_m

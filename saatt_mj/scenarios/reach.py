@@ -9,8 +9,6 @@ import numpy as np
 from saatt_mj.limits import DEFAULT_GOAL_TOLERANCE_M, REACH_GRID_M, WHEELCHAIR_RADIUS_M
 from saatt_mj.types import Layout
 
-_WHEELCHAIR_RADIUS_M = WHEELCHAIR_RADIUS_M
-
 
 def goal_reachable(layout: Layout, cell_m: float = REACH_GRID_M) -> bool:
     """Whether the chair's centre can get from the start to within the goal tolerance.
@@ -22,7 +20,7 @@ def goal_reachable(layout: Layout, cell_m: float = REACH_GRID_M) -> bool:
     from scipy import ndimage
 
     w, h = layout.room_width_m, layout.room_height_m
-    r = _WHEELCHAIR_RADIUS_M
+    r = WHEELCHAIR_RADIUS_M
     xs = (np.arange(int(math.ceil(w / cell_m))) + 0.5) * cell_m
     ys = (np.arange(int(math.ceil(h / cell_m))) + 0.5) * cell_m
     gx, gy = np.meshgrid(xs, ys, indexing="xy")
