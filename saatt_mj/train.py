@@ -192,33 +192,24 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         if saved is None:
             print(f"no saved training state in {out / 'checkpoint'}: starting at step 0")
-    from saatt_mj.training.dataset import generate, write_jsonl
-
-    t0 = time.perf_counter()
+    else:
+        saved = None
     train_seeds = range(TRAIN_SEED_BASE, TRAIN_SEED_BASE + a.train_episodes)
     held_seeds = range(HELDOUT_SEED_BASE, HELDOUT_SEED_BASE + a.heldout_episodes)
-    generated = list(
-        generate(train_seeds, keep_contradicting=True, workers=a.gen_workers, labels=a.labels)
-    )
-    contradicting = sum(1 for s in generated if s.cue_contradictions)
-    pool = [s for s in generated if not (rules.drop_contradicting and s.cue_contradictions)]
-    from saatt_mj.hypotheses.llm.loader import load_tokenizer
-
-    tok0 = load_tokenizer(None)
-    short = [s for s in pool if len(tok0.encode(s.user)) <= MAX_SCENE_TOKENS]
-    chosen = select_balanced(short, a.samples, a.seed)
-    heldout = list(generate(held_seeds, workers=a.gen_workers, labels=a.labels))
-    print(
-        f"generated {len(generated)} samples from {a.train_episodes} episodes "
-        f"({contradicting} with a label that contradicts a reaction cue shown, "
-        f"{len(generated) - len(pool)} left out; label rules {rules.name}), "
-        f"drew {len(chosen)}; "
-        f"{len(heldout)} held-out samples ({time.perf_counter() - t0:.1f} s)",
-        flush=True,
-    )
     data_dir = out / "data"
-    write_jsonl(chosen, data_dir / "train.jsonl")
-    write_jsonl(heldout, data_dir / "heldout.jsonl")
+    reused = None
+    if a.resume and saved is not None:
+        reused = _reuse_samples(data_dir, cfg.data, a.seed)
+    if reused is not None:
+        chosen, heldout, counts = reused
+        print(
+            f"resuming with the samples in {data_dir} ({len(chosen)} drawn, {len(heldout)} "
+            "held-out; checked against the saved state's fingerprint)",
+            flush=True,
+        )
+    else:
+        chosen, heldout, counts = _generate_samples(a, rules, train_seeds, held_seeds)
+        _write_samples(data_dir, chosen, heldout, counts, cfg.data, a.seed)
 
     if a.dtype == "bfloat16" and not loader.native_bf16():
         print(
@@ -266,10 +257,7 @@ def main(argv: list[str] | None = None) -> int:
         "train_seeds": [train_seeds.start, train_seeds.stop - 1],
         "heldout_seeds": [held_seeds.start, held_seeds.stop - 1],
         "evaluation_seeds_note": "tasks/*.toml evaluation uses seeds 0-29 and up (< 1e6)",
-        "samples_generated": len(generated),
-        "samples_contradicting_cue": contradicting,
-        "samples_left_out_contradicting_cue": len(generated) - len(pool),
-        "samples_short_enough": len(short),
+        **counts,
         "max_scene_tokens": MAX_SCENE_TOKENS,
         "samples_trained": len(chosen),
         "sample_kinds": dict(sorted(kinds.items())),
@@ -291,6 +279,83 @@ def main(argv: list[str] | None = None) -> int:
     write_model_card(out)
     print(json.dumps(manifest, indent=2), flush=True)
     return 0
+
+
+COUNTS_FILE = "counts.json"  # in <out>/data: what generation found, for a resumed run's manifest
+
+
+def _generate_samples(
+    a: argparse.Namespace, rules: Any, train_seeds: range, held_seeds: range
+) -> tuple[list[Any], list[Any], dict[str, Any]]:
+    """Generate the training episodes' samples, draw the balanced training set and the
+    held-out samples; the counts go into the manifest."""
+    from saatt_mj.hypotheses.llm.loader import load_tokenizer
+    from saatt_mj.training.dataset import generate
+
+    t0 = time.perf_counter()
+    generated = list(
+        generate(train_seeds, keep_contradicting=True, workers=a.gen_workers, labels=a.labels)
+    )
+    contradicting = sum(1 for s in generated if s.cue_contradictions)
+    pool = [s for s in generated if not (rules.drop_contradicting and s.cue_contradictions)]
+    tok0 = load_tokenizer(None)
+    short = [s for s in pool if len(tok0.encode(s.user)) <= MAX_SCENE_TOKENS]
+    chosen = select_balanced(short, a.samples, a.seed)
+    heldout = list(generate(held_seeds, workers=a.gen_workers, labels=a.labels))
+    print(
+        f"generated {len(generated)} samples from {a.train_episodes} episodes "
+        f"({contradicting} with a label that contradicts a reaction cue shown, "
+        f"{len(generated) - len(pool)} left out; label rules {rules.name}), "
+        f"drew {len(chosen)}; "
+        f"{len(heldout)} held-out samples ({time.perf_counter() - t0:.1f} s)",
+        flush=True,
+    )
+    counts = {
+        "samples_generated": len(generated),
+        "samples_contradicting_cue": contradicting,
+        "samples_left_out_contradicting_cue": len(generated) - len(pool),
+        "samples_short_enough": len(short),
+    }
+    return chosen, heldout, counts
+
+
+def _write_samples(
+    data_dir: Path,
+    chosen: list[Any],
+    heldout: list[Any],
+    counts: dict[str, Any],
+    data: str,
+    seed: int,
+) -> None:
+    """The drawn and held-out samples as JSON lines, and the counts with the settings
+    they came from (so that ``--resume`` can take them instead of generating again)."""
+    from saatt_mj.training.dataset import write_jsonl
+
+    write_jsonl(chosen, data_dir / "train.jsonl")
+    write_jsonl(heldout, data_dir / "heldout.jsonl")
+    meta = {"data": data, "seed": seed, "counts": counts}
+    (data_dir / COUNTS_FILE).write_text(json.dumps(meta, indent=2) + "\n")
+
+
+def _reuse_samples(
+    data_dir: Path, data: str, seed: int
+) -> tuple[list[Any], list[Any], dict[str, Any]] | None:
+    """The samples a stopped run wrote, when they came from the same settings (``data``
+    describes generator, label rules and counts; ``seed`` draws the subset); None when
+    they are absent or came from others. Generation is deterministic in these settings,
+    and the saved state's fingerprint of the encoded samples is checked before a step is
+    taken, so a reused file that differs is refused, never trained on."""
+    from saatt_mj.training.dataset import read_jsonl
+
+    try:
+        meta = json.loads((data_dir / COUNTS_FILE).read_text())
+        if meta.get("data") != data or meta.get("seed") != seed:
+            return None
+        chosen = read_jsonl(data_dir / "train.jsonl")
+        heldout = read_jsonl(data_dir / "heldout.jsonl")
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return chosen, heldout, dict(meta["counts"])
 
 
 def write_model_card(out: Path) -> None:

@@ -596,10 +596,10 @@ def answer_text_for(links):
 
 
 @pytest.mark.slow
-def test_train_command_end_to_end_writes_a_loadable_adapter(tmp_path):
+def test_train_command_end_to_end_writes_a_loadable_adapter(tmp_path, monkeypatch, capsys):
     """``python -m saatt_mj.train`` on one episode and one step: the adapter, curve and
-    manifest (naming its dtype and the prompt version) are written, and the LLM source
-    loads the adapter and answers a scene with it."""
+    manifest (naming its dtype and the prompt version) are written, the LLM source
+    loads the adapter and answers a scene with it, and ``--resume`` reuses the samples."""
     import json
 
     import numpy as np
@@ -624,6 +624,25 @@ def test_train_command_end_to_end_writes_a_loadable_adapter(tmp_path):
     res = src.generate(scene, 2, 0.7, np.random.default_rng(0), use_cache=False)
     assert res.fallbacks == 0 and res.hypotheses
     assert res.record["model_id"].startswith("lora:adapter:")
+    # a resumed run takes the samples it wrote instead of generating episodes again
+    from saatt_mj.training import dataset
+
+    def no_generation(*args, **kwargs):
+        raise AssertionError("episodes generated again on --resume")
+
+    monkeypatch.setattr(dataset, "generate", no_generation)
+    assert train.main(args + ["--labels", "v7", "--resume"]) == 0
+    assert "resuming with the samples in" in capsys.readouterr().out
+    again = json.loads((out / "manifest.json").read_text())
+    assert again["samples_generated"] == manifest["samples_generated"]
+    assert again["resumed_at_step"] == 1
+    # samples that differ from the saved run's are refused, never trained on
+    lines = (out / "data" / "train.jsonl").read_text().splitlines()
+    (out / "data" / "train.jsonl").write_text("\n".join(lines[1:] + lines[:1]) + "\n")
+    assert train.main(args + ["--labels", "v7", "--resume"]) == 2
+    assert "training samples differ" in capsys.readouterr().err
+    # other settings than the samples were drawn with: generated again, not reused
+    assert train._reuse_samples(out / "data", "other settings", 0) is None
     for bad in (["--dtype", "float16"], ["--labels", "v8"]):
         with pytest.raises(SystemExit):
             train.main(["--out", str(out), *bad])
