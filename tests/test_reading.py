@@ -125,14 +125,54 @@ def test_coverage_and_distinct_hypotheses_per_call():
     figs = call_figures(rows, truth)
     assert figs["hypothesis_coverage"] == 0.5
     assert figs["distinct_hypotheses"] == 2.0  # {rush, yield}; {yield, yield+group}
-    assert math.isnan(figs["hypothesis_coverage_seen"])  # no reaction data
-    # the rusher reacts from step 2: the call at 0 may read it either way
-    seen = call_figures(rows, truth, {0: 2})
-    assert seen["hypothesis_coverage_seen"] == 0.5  # at 2, no hypothesis says rush
-    assert call_figures(rows, truth, {0: 5})["hypothesis_coverage_seen"] == 1.0
-    assert call_figures(rows, truth, {})["hypothesis_coverage_seen"] == 1.0  # never reacted
     nan = call_figures([_dec(0, {})], truth)
     assert math.isnan(nan["hypothesis_coverage"]) and math.isnan(nan["distinct_hypotheses"])
+
+
+def test_knowable_figures_score_what_a_reader_could_know_at_each_call():
+    """A rusher reacts at steps 2-3 and walks on steadily (no cue left): it is knowably a
+    rusher from step 2 to 1 s after, a steady walker before and after. A second rusher,
+    reacting throughout, is visible but not answered for, so it is not scored."""
+    from saatt_mj.metrics.reading import knowable_figures
+    from saatt_mj.types import Observation, PedestrianState, WheelchairState
+
+    wc = WheelchairState(5.0, 1.0, 1.57, 0.5)
+    obs = [
+        Observation(
+            k,
+            k * 0.1,
+            wc,
+            (
+                PedestrianState(0, 2.0 + 0.1 * k, 5.0, 1.0, 0.0),
+                PedestrianState(1, 8.0, 8.0, 0.0, -1.0),
+            ),
+            (5, 9),
+            10,
+            10,
+        )
+        for k in range(30)
+    ]
+    reacting = [{1} | ({0} if k in (2, 3) else set()) for k in range(30)]
+    truth = {0: "rush", 1: "rush"}
+    h = lambda i: {"intents": {"0": i, "1": "constant_velocity"}}  # noqa: E731
+    cv, rush = "constant_velocity", "rush"
+    rows = [
+        _dec(0, {"0": rush}, True, [h(rush), h(cv)]),  # before: knowably steady
+        _dec(3, {"0": rush}, True, [h(rush)]),  # reacting: a rusher
+        _dec(12, {"0": cv}, True, [h(cv)]),  # 0.9 s after: still knowably a rusher
+        _dec(25, {"0": cv}, True, [h(rush), h(cv)]),  # 2.2 s after, no cue: steady
+    ]
+    for d in rows:
+        d["llm"]["answered"] = [0]
+    figs = knowable_figures(rows, truth, obs, reacting)
+    assert figs["intent_accuracy_knowable"] == 2 / 4  # right at 3 and 25
+    assert figs["hypothesis_coverage_knowable"] == 3 / 4  # the call at 12 misses
+    # without "answered" every visible pedestrian is scored (P1 reacts throughout)
+    for d in rows:
+        del d["llm"]["answered"]
+    assert knowable_figures(rows, truth, obs, reacting)["hypothesis_coverage_knowable"] == 0.0
+    nan = knowable_figures(rows, truth, obs, [None] * 30)
+    assert math.isnan(nan["intent_accuracy_knowable"])
 
 
 def test_rationale_faithful_share_checks_each_call_against_its_own_scene():
@@ -169,7 +209,8 @@ def test_worlds_expose_who_reacts_and_the_episode_scores_it():
     ex = result.extras
     assert ex["intent_accuracy_reacting"] == 1.0  # the oracle knows the yielder
     assert ex["hypothesis_coverage"] == 1.0 and ex["distinct_hypotheses"] == 1.0
-    assert ex["hypothesis_coverage_seen"] == 1.0
+    # the oracle names the yielder before its reaction can be seen: not what is knowable
+    assert 0.0 < ex["intent_accuracy_knowable"] < 1.0
     assert ex["rationale_faithful"] == 1.0  # "oracle" states nothing false
     method = make_method("saatt", params, make_source("heuristic"))
     result = run_episode(World2D(params.env), method, layout, params)
@@ -193,8 +234,8 @@ def test_report_reading_section_has_every_new_figure():
     ):
         assert col in COLUMNS
     assert "source: oracle" in md and "after reaction" in md and "faithful" in md
-    # calls, coverage, seen, distinct, faithful
-    assert "| C_yield | 0.50 | 0.50 | 0.50 | 0.50 | 0.25 |" in md
+    # calls, coverage, knowable accuracy, knowable coverage, distinct, faithful
+    assert "| C_yield | 0.50 | 0.50 | 0.50 | 0.50 | 0.50 | 0.25 |" in md
     assert "| C_yield | 3 | 0.50 | – |" in md  # undefined after-reaction accuracy shows as –
 
 

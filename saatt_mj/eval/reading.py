@@ -3,12 +3,12 @@
 Per scenario, over the SAATT episodes of a run: the episode columns ``intent_accuracy``,
 ``intent_accuracy_reacting``, ``intent_accuracy_reacting_calls``, ``group_precision``,
 ``group_recall``, ``needless_detours``, ``detour_steps``, ``llm_fallbacks``,
-``source_calls``, ``hypothesis_coverage``, ``hypothesis_coverage_seen``,
-``distinct_hypotheses`` and ``rationale_faithful`` (means over the episodes where they
-are defined; see :mod:`saatt_mj.metrics.reading`), and the hypothesis-quality figures of
-:mod:`saatt_mj.metrics.hypothesis_quality` from the decision logs (how often a call
-names the scenario's pair as a group, how often the chosen hypothesis has a group, the
-intent distribution).
+``source_calls``, ``hypothesis_coverage``, ``intent_accuracy_knowable``,
+``hypothesis_coverage_knowable``, ``distinct_hypotheses`` and ``rationale_faithful``
+(means over the episodes where they are defined; see :mod:`saatt_mj.metrics.reading`),
+and the hypothesis-quality figures of :mod:`saatt_mj.metrics.hypothesis_quality` from
+the decision logs (how often a call names the scenario's pair as a group, how often the
+chosen hypothesis has a group, the intent distribution).
 """
 
 from __future__ import annotations
@@ -35,7 +35,8 @@ COLUMNS = (
     "llm_fallbacks",
     "source_calls",
     "hypothesis_coverage",
-    "hypothesis_coverage_seen",
+    "intent_accuracy_knowable",
+    "hypothesis_coverage_knowable",
     "distinct_hypotheses",
     "rationale_faithful",
 )
@@ -124,22 +125,26 @@ def reading_md(summary: dict[str, Any], source: str) -> list[str]:
     lines += [
         "",
         "Per hypothesis-source call. calls: per episode; coverage: share of calls with the "
-        "true intents among the k hypotheses; seen: the same with only the intents that can "
-        "be seen by then (a yielder or rusher not yet reacting left out); distinct: distinct "
+        "true intents among the k hypotheses; knowable: the reading against what a reader "
+        "can know at the call (a yielder's or rusher's intent while it reacts, 1 s after, "
+        "and while its reaction cue shows; the training labels' rule) on the pedestrians "
+        "the source answered for: accuracy per pedestrian of the chosen hypothesis, and "
+        "coverage; distinct: distinct "
         "hypotheses per call; faithful: share of calls whose chosen rationale names only "
         "visible pedestrians and states only what the observation shows (docs/reading.md); "
         "fallbacks: unusable samples per episode; naming the pair: share of calls grouping "
         "the scenario's pair; chosen has a group: share of decisions.",
         "",
-        "| scenario | calls | coverage | seen | distinct | faithful | fallbacks "
-        "| calls naming the pair | chosen has a group |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| scenario | calls | coverage | knowable accuracy | knowable coverage | distinct "
+        "| faithful | fallbacks | calls naming the pair | chosen has a group |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for scenario, e in summary.items():
         q = e["quality"]
         lines.append(
             f"| {scenario} | {_fmt(e['source_calls'])} | {_fmt(e['hypothesis_coverage'])} "
-            f"| {_fmt(e['hypothesis_coverage_seen'])} | {_fmt(e['distinct_hypotheses'])} "
+            f"| {_fmt(e['intent_accuracy_knowable'])} "
+            f"| {_fmt(e['hypothesis_coverage_knowable'])} | {_fmt(e['distinct_hypotheses'])} "
             f"| {_fmt(e['rationale_faithful'])} "
             f"| {_fmt(e['llm_fallbacks'])} | {_fmt(q.get('pair_named_call_rate'))} "
             f"| {_fmt(q.get('chosen_group_rate'))} |"
@@ -156,7 +161,8 @@ COMPARE_COLUMNS: tuple[tuple[str, str], ...] = (
     ("group_recall", "group rec."),
     ("needless_detours", "needless detours"),
     ("hypothesis_coverage", "coverage"),
-    ("hypothesis_coverage_seen", "coverage (seen)"),
+    ("intent_accuracy_knowable", "knowable acc."),
+    ("hypothesis_coverage_knowable", "knowable coverage"),
     ("distinct_hypotheses", "distinct"),
     ("rationale_faithful", "faithful"),
     ("llm_fallbacks", "fallbacks"),

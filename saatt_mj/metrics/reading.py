@@ -14,20 +14,25 @@ decision logs can be scored too.
   from a call made at or after that moment (``by_call=True``): a reading that could have
   seen the reaction. The decisions in between (at most the trigger's ``dt_min`` steps per
   reaction) still act on a call made before it, when no reader could know.
-* ``hypothesis_coverage``, ``hypothesis_coverage_seen`` (the intents a reader can know
-  by then), ``distinct_hypotheses`` (per source call) and
+* ``hypothesis_coverage``, ``distinct_hypotheses`` (per source call) and
   ``rationale_faithful`` (share of calls whose chosen rationale is faithful to the
   scene, :mod:`saatt_mj.metrics.faithful`): see :func:`episode_reading`.
+* ``intent_accuracy_knowable``, ``hypothesis_coverage_knowable``: the reading against
+  what a reader can know at each call, on the pedestrians the source answered for
+  (:func:`knowable_figures`; the rule the training labels follow).
 NaN where undefined (no decisions, no named groups, no true groups, no reaction, no calls).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping, Sequence
-from typing import Any
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 from saatt_mj.types import Layout, Observation
+
+if TYPE_CHECKING:
+    from saatt_mj.hypotheses.base import Scene
 
 HISTORY_STEPS = 30  # observations before a call the checker's scene holds (SAATT's 3 s)
 
@@ -165,42 +170,36 @@ def _call_hypotheses(d: Mapping[str, Any]) -> list[Mapping[str, Any]]:
 
 
 def call_figures(
-    decisions: Iterable[Mapping[str, Any]],
-    true_intents: Mapping[int, str],
-    onsets: Mapping[int, int] | None = None,
+    decisions: Iterable[Mapping[str, Any]], true_intents: Mapping[int, str]
 ) -> dict[str, float]:
     """``hypothesis_coverage``: share of source calls with at least one hypothesis giving
-    every pedestrian it names its true intent; ``hypothesis_coverage_seen``: the same
-    with only the intents that can be seen at the call (:func:`seen_truth`: a yielder or
-    rusher that has not started reacting is left out, as in
-    :func:`reacting_accuracy`), NaN when ``onsets`` is None; ``distinct_hypotheses``:
-    mean number of distinct (intents, groups) among a call's hypotheses. NaN without
-    calls."""
-    n = covered = covered_seen = distinct = 0
+    every pedestrian it names its true intent; ``distinct_hypotheses``: mean number of
+    distinct (intents, groups) among a call's hypotheses. NaN without calls."""
+    n = covered = distinct = 0
     for d in _calls(decisions):
         hyps = _call_hypotheses(d)
         if not hyps:
             continue
         n += 1
-        seen = seen_truth(true_intents, onsets or {}, int(d.get("step", -1)))
         keys = set()
-        hit = hit_seen = False
+        hit = False
         for h in hyps:
-            intents = {int(k): str(v) for k, v in (h.get("intents") or {}).items()}
+            intents = _intents(h)
             groups = tuple(sorted(tuple(sorted(int(i) for i in g)) for g in h.get("groups") or []))
             keys.add((tuple(sorted(intents.items())), groups))
             hit = hit or all(
                 v == true_intents.get(pid, "constant_velocity") for pid, v in intents.items()
             )
-            hit_seen = hit_seen or all(v == seen[pid] for pid, v in intents.items() if pid in seen)
         covered += hit
-        covered_seen += hit_seen
         distinct += len(keys)
     return {
         "hypothesis_coverage": covered / n if n else math.nan,
-        "hypothesis_coverage_seen": (covered_seen / n if n and onsets is not None else math.nan),
         "distinct_hypotheses": distinct / n if n else math.nan,
     }
+
+
+def _intents(h: Mapping[str, Any]) -> dict[int, str]:
+    return {int(k): str(v) for k, v in (h.get("intents") or {}).items()}
 
 
 def _chosen_rationale(d: Mapping[str, Any]) -> str:
@@ -210,31 +209,94 @@ def _chosen_rationale(d: Mapping[str, Any]) -> str:
     return str(d.get("rationale", "")).split(" -> ")[0]
 
 
-def faithful_share(
-    decisions: Iterable[Mapping[str, Any]],
-    observations: Sequence[Observation],
-    dt_s: float = 0.1,
-) -> float:
-    """``rationale_faithful``: share of source calls whose chosen hypothesis' rationale is
-    faithful to the scene of the call (its observation, the 3 s before it and, for the
-    reaction cue, the ``cues.MEMORY_S`` before it). NaN without
-    calls or observations."""
+def _call_scenes(
+    decisions: Iterable[Mapping[str, Any]], observations: Sequence[Observation], dt_s: float
+) -> Iterator[tuple[Mapping[str, Any], int, Scene]]:
+    """Each source call with the index of its observation and its scene: the observation,
+    the 3 s before it and, for the reaction cue, the ``cues.MEMORY_S`` before it."""
     from saatt_mj.hypotheses.base import Scene
     from saatt_mj.hypotheses.cues import MEMORY_S
-    from saatt_mj.metrics.faithful import is_faithful
 
     at = {o.step: k for k, o in enumerate(observations)}
-    n = ok = 0
     for d in _calls(decisions):
         k = at.get(int(d.get("step", -1)))
         if k is None:
             continue
         history = tuple(observations[max(0, k - HISTORY_STEPS) : k + 1])
         memory = tuple(observations[max(0, k - int(round(MEMORY_S / dt_s))) : k + 1])
-        scene = Scene(obs=observations[k], history=history, dt_s=dt_s, memory=memory)
+        yield d, k, Scene(obs=observations[k], history=history, dt_s=dt_s, memory=memory)
+
+
+def faithful_share(
+    decisions: Iterable[Mapping[str, Any]],
+    observations: Sequence[Observation],
+    dt_s: float = 0.1,
+) -> float:
+    """``rationale_faithful``: share of source calls whose chosen hypothesis' rationale is
+    faithful to the scene of the call (:func:`_call_scenes`). NaN without calls or
+    observations."""
+    from saatt_mj.metrics.faithful import is_faithful
+
+    n = ok = 0
+    for d, _, scene in _call_scenes(decisions, observations, dt_s):
         n += 1
         ok += is_faithful(_chosen_rationale(d), scene)
     return ok / n if n else math.nan
+
+
+def knowable_figures(
+    decisions: Iterable[Mapping[str, Any]],
+    true_intents: Mapping[int, str],
+    observations: Sequence[Observation],
+    reacting: Sequence[Iterable[int] | None] | None,
+    dt_s: float = 0.1,
+) -> dict[str, float]:
+    """The reading against what a reader can know at each call
+    (:func:`saatt_mj.metrics.knowable.knowable_intent`, the training labels' rule: a
+    yielder's or rusher's intent while it reacts, for 1 s after, and while the scene shows
+    its reaction cue; ``constant_velocity`` otherwise), over the pedestrians the source
+    answered for (the trained prompt's listed ones, ``llm.answered``; else every visible
+    one):
+
+    * ``intent_accuracy_knowable``: share of (call, answered pedestrian) pairs whose
+      chosen hypothesis gives that intent (per pedestrian, as the held-out figures of
+      :mod:`saatt_mj.training.heldout` count);
+    * ``hypothesis_coverage_knowable``: share of calls with a hypothesis giving every
+      answered pedestrian that intent.
+
+    NaN without calls or without the world's reaction data (``reacting`` None)."""
+    from saatt_mj.hypotheses.cues import reaction_cues
+    from saatt_mj.metrics.knowable import knowable_intent
+
+    nan = {"intent_accuracy_knowable": math.nan, "hypothesis_coverage_knowable": math.nan}
+    if not reacting or any(r is None for r in reacting):
+        return nan
+    flags = {pid: [pid in (r or ()) for r in reacting] for pid in true_intents}
+    n_ped = ok_ped = n_calls = covered = 0
+    for d, k, scene in _call_scenes(decisions, observations, dt_s):
+        hyps = _call_hypotheses(d)
+        plan = d.get("plan") or {}
+        if not hyps or "chosen_intents" not in plan:
+            continue
+        answered = (d.get("llm") or {}).get("answered")
+        if isinstance(answered, list):
+            ids = [int(i) for i in answered]
+        else:
+            ids = sorted(int(p.id) for p in scene.obs.pedestrians)
+        ids = [i for i in ids if i in true_intents]
+        cue = reaction_cues(scene)
+        know = {i: knowable_intent(true_intents[i], flags[i], k, dt_s, cue.get(i, "")) for i in ids}
+        chosen = {int(i): str(v) for i, v in plan["chosen_intents"].items()}
+        n_calls += 1
+        n_ped += len(ids)
+        ok_ped += sum(chosen.get(i, "constant_velocity") == know[i] for i in ids)
+        covered += any(
+            all(_intents(h).get(i, "constant_velocity") == know[i] for i in ids) for h in hyps
+        )
+    return {
+        "intent_accuracy_knowable": ok_ped / n_ped if n_ped else math.nan,
+        "hypothesis_coverage_knowable": covered / n_calls if n_calls else math.nan,
+    }
 
 
 def episode_reading(
@@ -257,6 +319,7 @@ def episode_reading(
     out["intent_accuracy_reacting_calls"] = reacting_accuracy(
         decisions, truth, onsets, by_call=True
     )
-    out.update(call_figures(decisions, truth, onsets))
+    out.update(call_figures(decisions, truth))
+    out.update(knowable_figures(decisions, truth, observations, reacting, dt_s))
     out["rationale_faithful"] = faithful_share(decisions, observations, dt_s)
     return out

@@ -2,11 +2,13 @@
 
 Intent labels (per listed pedestrian, from the script's true behaviour and the
 pedestrian's reaction over the episode, ``reacting[t]`` of
-:class:`~saatt_mj.scenarios.motion.PedestrianMotion`):
+:class:`~saatt_mj.scenarios.motion.PedestrianMotion`; the rule,
+:func:`saatt_mj.metrics.knowable.knowable_intent`, also scores the evaluation's
+``*_knowable`` figures):
 
 * a ``constant_velocity`` person, or a still one: ``constant_velocity``;
-* a yielder or rusher that has reacted to the chair within the last ``PAST_S``
-  (``[t - PAST_S, t]``): its true intent. While it reacts, the speed trend and W's place
+* a yielder or rusher that has reacted to the chair within the last ``knowable.PAST_S``
+  (``[t - PAST_S, t]``, 1 s): its true intent. While it reacts, the speed trend and W's place
   ahead of it reveal which one it is. Before its reaction starts it looks like any walker
   heading for W's path and is labelled ``constant_velocity`` (v4 labelled the 2 s before
   a reaction with the true intent, to teach a spread of k samples; with Eq. 7's max-score
@@ -50,14 +52,14 @@ from saatt_mj.hypotheses.cues import (
     SceneCues,
     connected_groups,
 )
+from saatt_mj.metrics.knowable import REACTION_OF, knowable_intent
 from saatt_mj.training import DEFAULT_LABELS, GENERATOR_VERSIONS
 from saatt_mj.types import Layout
 
-PAST_S = 1.0
 MAX_RATIONALE_WORDS = 16
 
-
-REACTION_OF = {"yield": "gave way", "rush": "sped up"}  # behaviour -> its reaction cue
+# a label is what a reader can know (shared with the evaluation's *_knowable figures)
+intent_label = knowable_intent
 
 
 @dataclass(frozen=True)
@@ -87,30 +89,6 @@ def label_rules(name: str | None = None) -> LabelRules:
     if name not in LABEL_RULES:
         raise ValueError(f"unknown label rules {name!r}; valid: {sorted(LABEL_RULES)}")
     return LABEL_RULES[name]
-
-
-def intent_label(
-    behaviour: str,
-    reacting: Sequence[bool],
-    step: int,
-    dt_s: float,
-    reaction: str = "",
-    cue_memory_s: float | None = None,
-) -> str:
-    """The label of one pedestrian at control ``step`` (see the module docstring);
-    ``reaction``: its reaction cue in the scene (``cues.REACTIONS`` or ""); with
-    ``cue_memory_s`` (s, rules v6) the cue counts only if it reacted within that past."""
-    if behaviour == "constant_velocity":
-        return "constant_velocity"
-    lo = max(0, step - int(round(PAST_S / dt_s)))
-    if any(reacting[lo : step + 1]):
-        return behaviour
-    if reaction and reaction == REACTION_OF.get(behaviour):
-        if cue_memory_s is None:
-            return behaviour
-        if any(reacting[max(0, step - int(round(cue_memory_s / dt_s))) : step + 1]):
-            return behaviour
-    return "constant_velocity"
 
 
 def contradicts_cue(intent: str, reaction: str) -> bool:
