@@ -166,6 +166,9 @@ def test_knowable_figures_score_what_a_reader_could_know_at_each_call():
         d["llm"]["answered"] = [0]
     figs = knowable_figures(rows, truth, obs, reacting)
     assert figs["intent_accuracy_knowable"] == 2 / 4  # right at 3 and 25
+    # accuracy scores the source's most frequent reading, not Eq. 7's choice
+    rows[0]["llm"]["hypotheses"] = [{**h(rush), "count": 3}, {**h(cv), "count": 5}]
+    assert knowable_figures(rows, truth, obs, reacting)["intent_accuracy_knowable"] == 3 / 4
     assert figs["hypothesis_coverage_knowable"] == 3 / 4  # the call at 12 misses
     # without "answered" every visible pedestrian is scored (P1 reacts throughout)
     for d in rows:

@@ -202,6 +202,15 @@ def _intents(h: Mapping[str, Any]) -> dict[int, str]:
     return {int(k): str(v) for k, v in (h.get("intents") or {}).items()}
 
 
+def _top_intents(d: Mapping[str, Any]) -> dict[int, str]:
+    """The intents of a call's most frequent hypothesis (the source record's counts; the
+    first of the most frequent), else of the chosen one."""
+    recorded = [h for h in (d.get("llm") or {}).get("hypotheses") or [] if isinstance(h, Mapping)]
+    if recorded:
+        return _intents(max(recorded, key=lambda h: int(h.get("count", 1))))
+    return _intents({"intents": (d.get("plan") or {}).get("chosen_intents")})
+
+
 def _chosen_rationale(d: Mapping[str, Any]) -> str:
     plan = d.get("plan") or {}
     if isinstance(plan.get("chosen_rationale"), str):
@@ -259,8 +268,9 @@ def knowable_figures(
     one):
 
     * ``intent_accuracy_knowable``: share of (call, answered pedestrian) pairs whose
-      chosen hypothesis gives that intent (per pedestrian, as the held-out figures of
-      :mod:`saatt_mj.training.heldout` count);
+      most frequent hypothesis (the source's own reading; Eq. 7 may choose another) gives
+      that intent, per pedestrian, as the held-out figures of
+      :mod:`saatt_mj.training.heldout` count;
     * ``hypothesis_coverage_knowable``: share of calls with a hypothesis giving every
       answered pedestrian that intent.
 
@@ -286,10 +296,10 @@ def knowable_figures(
         ids = [i for i in ids if i in true_intents]
         cue = reaction_cues(scene)
         know = {i: knowable_intent(true_intents[i], flags[i], k, dt_s, cue.get(i, "")) for i in ids}
-        chosen = {int(i): str(v) for i, v in plan["chosen_intents"].items()}
+        top = _top_intents(d)
         n_calls += 1
         n_ped += len(ids)
-        ok_ped += sum(chosen.get(i, "constant_velocity") == know[i] for i in ids)
+        ok_ped += sum(top.get(i, "constant_velocity") == know[i] for i in ids)
         covered += any(
             all(_intents(h).get(i, "constant_velocity") == know[i] for i in ids) for h in hyps
         )
