@@ -144,6 +144,13 @@ class PursuitParams:
     # Unnamed in the paper: a power wheelchair's acceleration limits (m/s^2).
     a_min_mps2: float = -1.5
     a_max_mps2: float = 1.0
+    # Unnamed in the paper: a waypoint more than turn_in_place_deg off the heading is
+    # behind the chair, which then turns on the spot (v_ref 0) instead of driving a wide
+    # arc into what is ahead of it (a start facing a wall, a goal overshot). With
+    # slow_turn_deg below it, v_ref falls linearly from there to 0 at turn_in_place_deg
+    # (measured and left off by default: docs/rooms.md). Both 180: Eqs. 10-11 as written.
+    slow_turn_deg: float = 90.0
+    turn_in_place_deg: float = 90.0
 
 
 @dataclass(frozen=True)
@@ -229,6 +236,8 @@ PARAM_LIMITS: dict[str, tuple[float, float, bool]] = {
     "pursuit.omega_min_radps": (-10.0, 0.0, False),
     "pursuit.omega_max_radps": (0.0, 10.0, False),
     "pursuit.a_min_mps2": (-20.0, 0.0, False),
+    "pursuit.slow_turn_deg": (0.0, 180.0, False),
+    "pursuit.turn_in_place_deg": (0.0, 180.0, True),
     "pursuit.a_max_mps2": (0.0, 20.0, True),
     "astar.resolution_m": (0.01, 1.0, True),
     "astar.ped_inflation_m": (0.0, 10.0, False),

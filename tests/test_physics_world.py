@@ -97,6 +97,30 @@ def test_a_chair_driven_into_a_wall_backs_off_and_turns_away(world: MujocoWorld)
     assert world.failure_reason() is None
 
 
+def test_a_chair_facing_a_wall_at_its_start_turns_on_the_spot_first(world: MujocoWorld) -> None:
+    """Started 1.1 m from the west wall, facing the south-west corner with the goal
+    behind it: pure pursuit turns the chair on the spot, and A* drives to the goal
+    without touching a wall. Driving the arc instead (Eqs. 10-11 as written) runs it into
+    the wall, where A*, which never reverses, stays."""
+    from dataclasses import replace
+
+    from saatt_mj.nav import make_method
+
+    layout = _layout(start=(1.07, 1.32, 3.70), goal=(9.0, 9.0))
+    for slow_deg, turn_deg in ((90.0, 90.0), (180.0, 180.0)):
+        params = replace(
+            PARAMS,
+            env=replace(PARAMS.env, max_steps=200),
+            pursuit=replace(PARAMS.pursuit, slow_turn_deg=slow_deg, turn_in_place_deg=turn_deg),
+        )
+        res = run_episode(world, make_method("astar", params), layout, params)
+        if turn_deg == 90.0:
+            assert res.metrics["success"] == 1.0
+            assert res.extras["wall_contact_steps"] == 0
+        else:
+            assert res.extras["wall_contact_steps"] > 20 and res.metrics["success"] == 0.0
+
+
 def test_driving_into_a_pedestrian_registers_contact_and_force(world: MujocoWorld) -> None:
     ped = PedestrianScript(id=0, waypoints=((4.0, 5.0),), facing_rad=math.pi)
     world.reset(_layout(start=(2.0, 5.0, 0.0), peds=[ped]))

@@ -277,6 +277,31 @@ def test_back_off_points_away_from_the_wall():
     assert math.cos(heading) > 0.5 and length >= P.recovery.back_off_m
 
 
+def test_pure_pursuit_turns_on_the_spot_to_a_waypoint_behind():
+    """Up to 90 degrees off the heading Eq. 11 as written; beyond, v_ref is 0 (braking
+    from 0.5 m/s) while the chair turns at full rate. With the slow-down from 45 degrees,
+    at 60 degrees v_ref is 1/3 of the way down to 0. Both limits at 180: Eqs. 10-11 as
+    written."""
+    pp = P.pursuit
+
+    def at(deg, v=0.5, params=pp):
+        r = math.radians(deg)
+        return pure_pursuit(0.0, 0.0, 0.0, v, (math.cos(r), math.sin(r)), 1.5, params)
+
+    assert at(30.0).a == pytest.approx(min(pp.k_v * (1.5 - 0.5), pp.a_max_mps2))
+    assert at(85.0).a == at(30.0).a
+    slowing = replace(pp, slow_turn_deg=45.0)
+    assert at(60.0, params=slowing).a == pytest.approx(pp.k_v * (1.5 * 30.0 / 45.0 - 0.5))
+    behind = at(120.0)
+    assert behind.a == pytest.approx(pp.k_v * (0.0 - 0.5))
+    assert behind.omega == pp.omega_max_radps
+    paper = replace(pp, slow_turn_deg=180.0, turn_in_place_deg=180.0)
+    assert at(120.0, params=paper).a == at(30.0).a
+    # a slow-down start past the turn-in-place angle: a plain switch at the latter
+    switch = replace(pp, slow_turn_deg=120.0)
+    assert at(80.0, params=switch).a == at(30.0).a and at(100.0, params=switch).a < 0.0
+
+
 def test_back_off_drives_clear_of_a_person_the_chair_overlaps():
     """A chair that ran into a still person (0.2 m into their body) can back off: a
     body it already overlaps blocks only the headings that come closer to it."""

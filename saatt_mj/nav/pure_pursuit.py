@@ -18,9 +18,20 @@ def pure_pursuit(
     v_ref: float,
     params: PursuitParams,
 ) -> Command:
-    """omega = k_theta wrap(theta_desired - theta), a = k_v (v_ref - v), both clipped."""
+    """omega = k_theta wrap(theta_desired - theta), a = k_v (v_ref - v), both clipped.
+
+    Not in the paper: a waypoint more than ``params.turn_in_place_deg`` off the heading is
+    behind the chair: v_ref 0, so it brakes and turns on the spot instead of driving a wide
+    arc; with ``params.slow_turn_deg`` below that, v_ref falls linearly between the two."""
     theta_desired = math.atan2(waypoint[1] - y, waypoint[0] - x)
-    omega = params.k_theta * wrap_angle(theta_desired - theta)
+    error = wrap_angle(theta_desired - theta)
+    omega = params.k_theta * error
+    off_deg = abs(math.degrees(error))
+    if off_deg > params.turn_in_place_deg:
+        v_ref = 0.0
+    elif off_deg > params.slow_turn_deg:
+        turn = params.turn_in_place_deg
+        v_ref *= (turn - off_deg) / (turn - params.slow_turn_deg)
     a = params.k_v * (v_ref - v)
     return Command(
         a=min(max(a, params.a_min_mps2), params.a_max_mps2),
