@@ -351,11 +351,12 @@ def _reuse_samples(
         meta = json.loads((data_dir / COUNTS_FILE).read_text())
         if meta.get("data") != data or meta.get("seed") != seed:
             return None
+        counts = dict(meta["counts"])
         chosen = read_jsonl(data_dir / "train.jsonl")
         heldout = read_jsonl(data_dir / "heldout.jsonl")
-    except (OSError, ValueError, KeyError, TypeError):
-        return None
-    return chosen, heldout, dict(meta["counts"])
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return None  # absent or garbled: generate again
+    return chosen, heldout, counts
 
 
 def write_model_card(out: Path) -> None:

@@ -137,3 +137,21 @@ def test_a_garbled_state_file_is_refused_with_one_line(tmp_path, capsys):
     torch.save({"step": 3}, state)  # readable, but not a whole state
     with pytest.raises(ValueError, match="not a training state of this version"):
         lora.load_state(tmp_path)
+
+
+def test_resume_generates_again_when_the_written_samples_are_absent_or_garbled(tmp_path):
+    import json
+
+    from saatt_mj import train
+
+    assert train._reuse_samples(tmp_path, "settings", 0) is None  # nothing written
+    counts = tmp_path / train.COUNTS_FILE
+    for text in ("not json", "[1, 2]", json.dumps({"data": "settings", "seed": 0})):
+        counts.write_text(text)
+        assert train._reuse_samples(tmp_path, "settings", 0) is None
+    counts.write_text(json.dumps({"data": "settings", "seed": 0, "counts": {}}))
+    assert train._reuse_samples(tmp_path, "settings", 0) is None  # no train.jsonl
+    (tmp_path / "train.jsonl").write_text("")
+    (tmp_path / "heldout.jsonl").write_text("")
+    assert train._reuse_samples(tmp_path, "settings", 0) == ([], [], {})
+    assert train._reuse_samples(tmp_path, "settings", 1) is None  # another draw seed
