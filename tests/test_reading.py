@@ -297,3 +297,24 @@ def test_runs_side_by_side_per_scenario(tmp_path):
     with pytest.raises(SaattError, match="hypotheses.json"):
         compare_md([tmp_path / "missing"])
     assert main([str(tmp_path / "missing")]) == 2
+
+
+def test_report_shows_the_committed_adapters_held_out_figures_beside_the_reading():
+    import json
+
+    from saatt_mj.eval.reading import COLUMNS, heldout_figures_of, reading_md
+    from saatt_mj.hypotheses.llm.loader import trained_adapter_dir
+
+    ad = trained_adapter_dir()
+    sha = json.loads((ad / "manifest.json").read_text())["adapter_sha256"]
+    figs = heldout_figures_of(f"lora:{ad.name}:{sha[:16]}@SmolLM2")
+    assert figs is not None and figs["llm"] == "trained" and figs["calls"] > 0
+    # another adapter, another hash, the base model: nothing to show
+    assert heldout_figures_of(f"lora:other:{sha[:16]}@SmolLM2") is None
+    assert heldout_figures_of(f"lora:{ad.name}:0000000000000000@SmolLM2") is None
+    assert heldout_figures_of("SmolLM2-135M-Instruct.Q4_1.gguf") is None
+    entry = {c: 0.5 for c in COLUMNS}
+    entry.update(episodes=3, quality={"chosen_intent_distribution": {}})
+    md = "\n".join(reading_md({"C": entry}, "llm", {"calls": 36, "intent_accuracy": 0.991}))
+    assert "held-out seeds (36 calls" in md and "intent accuracy 0.99" in md
+    assert "held-out" not in "\n".join(reading_md({"C": entry}, "llm"))

@@ -89,8 +89,34 @@ def _fmt(v: Any) -> str:
     return "–" if not isinstance(v, (int, float)) or not math.isfinite(v) else f"{v:.2f}"
 
 
-def reading_md(summary: dict[str, Any], source: str) -> list[str]:
-    """Markdown tables of :func:`reading_summary`: reading people, then the source's calls."""
+def heldout_figures_of(model_id: str | None) -> dict[str, Any] | None:
+    """The held-out figures (``python -m saatt_mj.training.heldout --write-manifest``) of
+    the committed adapter when ``model_id`` names it (``lora:<dir>:<sha256[:16]>@...``),
+    else None (another adapter, the base model, no manifest figures)."""
+    from saatt_mj.hypotheses.llm.loader import trained_adapter_dir
+    from saatt_mj.training.lora import MANIFEST_FILE
+
+    parts = str(model_id or "").split(":", 2)
+    if len(parts) < 3 or parts[0] != "lora":
+        return None
+    ad = trained_adapter_dir()
+    try:
+        man = json.loads((ad / MANIFEST_FILE).read_text())
+    except (OSError, ValueError):
+        return None
+    sha = parts[2].split("@")[0].split("|")[0]
+    if parts[1] != ad.name or not str(man.get("adapter_sha256", "")).startswith(sha):
+        return None
+    models = (man.get("heldout_figures") or {}).get("models") or []
+    return next((m for m in models if m.get("llm") == "trained"), None)
+
+
+def reading_md(
+    summary: dict[str, Any], source: str, heldout: dict[str, Any] | None = None
+) -> list[str]:
+    """Markdown tables of :func:`reading_summary`: reading people, then the source's calls;
+    ``heldout``: the adapter's figures on the generator's held-out seeds, shown beside
+    them (:func:`heldout_figures_of`)."""
     if not summary:
         return []
     lines = [
@@ -149,6 +175,18 @@ def reading_md(summary: dict[str, Any], source: str) -> list[str]:
             f"| {_fmt(e['llm_fallbacks'])} | {_fmt(q.get('pair_named_call_rate'))} "
             f"| {_fmt(q.get('chosen_group_rate'))} |"
         )
+    if heldout:
+        lines += [
+            "",
+            f"The same adapter on the training generator's held-out seeds "
+            f"({heldout.get('calls', '?')} calls, its manifest): intent accuracy "
+            f"{_fmt(heldout.get('intent_accuracy'))} per listed pedestrian (compare "
+            f"knowable accuracy), hypothesis coverage {_fmt(heldout.get('hypothesis_coverage'))} "
+            f"(intents and groups), group precision / recall "
+            f"{_fmt(heldout.get('group_precision'))} / {_fmt(heldout.get('group_recall'))}, "
+            f"faithful {_fmt(heldout.get('rationale_faithful'))}. Figures well below these "
+            "on a scenario show what generated scenes did not teach.",
+        ]
     return lines + [""]
 
 

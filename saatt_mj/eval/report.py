@@ -9,7 +9,7 @@ from typing import Any
 
 from saatt_mj.errors import ConfigError
 from saatt_mj.eval.paper_table import PAPER_TABLE_I, compare
-from saatt_mj.eval.reading import reading_md, reading_summary
+from saatt_mj.eval.reading import heldout_figures_of, reading_md, reading_summary
 from saatt_mj.eval.stats import METRICS, analyze, display
 from saatt_mj.eval.store import ERROR_PREFIX, RunStore, as_float, atomic_write_text, write_json
 
@@ -383,7 +383,8 @@ def write_all(run_dir: Path) -> list[Path]:
     if reading:
         write_json(run_dir / "hypotheses.json", reading)
         written.append(run_dir / "hypotheses.json")
-        md += reading_md(reading, str(cfg.get("hypotheses") or "?"))
+        heldout = heldout_figures_of(cfg.get("llm")) if cfg.get("hypotheses") == "llm" else None
+        md += reading_md(reading, str(cfg.get("hypotheses") or "?"), heldout)
     md += ["## Per method: median [IQR] and mean ± sd", ""]
     md += summary_md(stats)
     md += [
