@@ -180,6 +180,7 @@ def main(argv: list[str] | None = None) -> int:
         f"{rules.generator_version} labels {rules.name}, {a.train_episodes} episodes, "
         f"{a.samples} samples drawn, {a.heldout_episodes} held-out episodes"
     )
+    saved = None
     if a.resume:
         # refuse other settings before the episodes are generated (minutes); the samples
         # are checked once drawn
@@ -192,14 +193,10 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         if saved is None:
             print(f"no saved training state in {out / 'checkpoint'}: starting at step 0")
-    else:
-        saved = None
     train_seeds = range(TRAIN_SEED_BASE, TRAIN_SEED_BASE + a.train_episodes)
     held_seeds = range(HELDOUT_SEED_BASE, HELDOUT_SEED_BASE + a.heldout_episodes)
     data_dir = out / "data"
-    reused = None
-    if a.resume and saved is not None:
-        reused = _reuse_samples(data_dir, cfg.data, a.seed)
+    reused = _reuse_samples(data_dir, cfg.data, a.seed) if saved is not None else None
     if reused is not None:
         chosen, heldout, counts = reused
         print(
