@@ -109,6 +109,14 @@ class PlannerParams:
     # chosen groups that the chosen hypothesis reads as constant_velocity. False: the
     # paper's planner. The Ablation keeps the paper's planner either way.
     pass_still_people: bool = True
+    # SAATT steps aside from a walker it reads as constant velocity who walks at the chair
+    # (beyond the paper, nav/oncoming.py): within oncoming_half_angle_deg of straight
+    # against the chair's heading, meeting it within oncoming_horizon_s, on a path that
+    # passes closer than r_wc + r_ped + oncoming_margin_m. False: Eq. 8's stop only.
+    step_aside_oncoming: bool = True
+    oncoming_half_angle_deg: float = 45.0
+    oncoming_horizon_s: float = 4.0
+    oncoming_margin_m: float = 0.3
 
 
 @dataclass(frozen=True)
@@ -231,6 +239,9 @@ PARAM_LIMITS: dict[str, tuple[float, float, bool]] = {
     "planner.still_speed_mps": (0.0, 3.0, False),
     "planner.waypoint_lookahead_m": (0.0, _M, True),
     "planner.detour_lookahead_m": (0.0, _M, True),
+    "planner.oncoming_half_angle_deg": (0.0, 90.0, False),
+    "planner.oncoming_horizon_s": (0.0, 60.0, False),
+    "planner.oncoming_margin_m": (0.0, 10.0, False),
     "pursuit.k_theta": (0.0, _S, False),
     "pursuit.k_v": (0.0, _S, False),
     "pursuit.omega_min_radps": (-10.0, 0.0, False),

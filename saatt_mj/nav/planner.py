@@ -17,6 +17,7 @@ from saatt_mj.nav.bubbles import avoid_radius as avoid_radius
 from saatt_mj.nav.bubbles import bubble_radius as bubble_radius
 from saatt_mj.nav.bubbles import lone_person_bubbles as lone_person_bubbles
 from saatt_mj.nav.bubbles import make_bubble as make_bubble
+from saatt_mj.nav.oncoming import step_aside
 from saatt_mj.params import IntentThresholds, Params
 
 
@@ -477,7 +478,10 @@ def rule_plan(
     pick the side with room (:func:`plan_detour`); still pedestrians outside the bubbles
     count as bystanders there. ``pass_still`` (SAATT, with ``planner.pass_still_people``):
     a still pedestrian outside the bubbles whom ``intents`` reads as constant velocity is
-    passed like a group, around a bubble of one (:func:`lone_person_bubbles`).
+    passed like a group, around a bubble of one (:func:`lone_person_bubbles`). With
+    ``lateral_steering`` and ``planner.step_aside_oncoming``, the chair steps out of the
+    path of a walker read as constant velocity who walks head-on at it
+    (:func:`saatt_mj.nav.oncoming.step_aside`).
     """
     pl, env = params.planner, params.env
     cos_limit = math.cos(math.radians(pl.ahead_half_angle_deg))
@@ -544,6 +548,15 @@ def rule_plan(
                 (x + ux * reach + nx * offset, y + uy * reach + ny * offset), room, params
             )
             lateral = True
+    aside = None
+    if not lateral and lateral_steering and pl.step_aside_oncoming and intents is not None:
+        aside = step_aside(x, y, theta, peds, intents, list(bubbles) + lone, room, params)
+    if aside is not None:
+        waypoint = aside.waypoint
+        if aside.in_path and not (v_ref == 0.0 and nearest != aside.pid):
+            # standing still in the path of someone who keeps walking is a collision
+            # waiting: keep moving, slowly, out of it (unless another person ahead stops us)
+            v_ref = pl.yield_thresholds.v_slow_mps
 
     parts = []
     if nearest is not None and d_ped < 3.0:
@@ -555,6 +568,8 @@ def rule_plan(
     )
     if lateral:
         parts.append("steering away from the rushing pedestrian")
+    if aside is not None:
+        parts.append(aside.note)
     if dplan is not None:
         parts.append(dplan.note)
     return PlanOutput(

@@ -1,0 +1,187 @@
+"""Stepping aside from a person walking head-on at the chair (SAATT, beyond the paper).
+
+Eq. 8 slows and then stops the chair for a constant-velocity pedestrian ahead. A person
+who keeps walking straight at a stopped chair walks into it: in a 3 m corridor with one
+walker coming head-on that cost ~24 collision steps per episode. SAATT's reading is what
+says the person will keep coming, so for a walker read as ``constant_velocity`` or
+``yield`` (a yielder slows, to alpha_yield of its speed, but keeps coming; a rusher has
+its own lateral steering) whose straight path meets the chair, the planner moves the
+chair out of that path, to the side with room.
+
+Pure functions over plain numbers (positions m, velocities m/s, times s), like the
+planner, so that SAATT's rollouts can call them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from saatt_mj.nav.bubbles import Bubble, Vec
+from saatt_mj.params import Params
+
+AIM_BEYOND_M = 0.15  # the step aside aims this far past the passing distance (m)
+KEEP_M = 0.3  # stay aside until the walker's path is this far past the passing distance (m)
+FREE_GAP_M = 0.1  # the chair's spot beside the path keeps this gap to others (m)
+AIM_STEP_M = 0.05  # where the passing distance does not fit, try this much less each time (m)
+SIDE_AHEAD_M = 1.0  # the waypoint lies this far along the way past the spot beside the path
+
+
+@dataclass(frozen=True)
+class StepAside:
+    """Where the chair goes to let an oncoming walker pass.
+
+    ``waypoint`` (m); ``pid`` the walker; ``miss_m`` how far the walker's straight path
+    passes from the chair's centre now; ``in_path``: ``miss_m`` is under the passing
+    distance (the chair keeps moving, slowly, instead of Eq. 8's stop); ``side`` +1: the
+    chair steps to the walker's left, so the walker passes on the chair's left; -1 the
+    other way; ``note`` says why, for the rationale.
+    """
+
+    waypoint: Vec
+    pid: int
+    miss_m: float
+    in_path: bool
+    side: int
+    note: str
+
+
+def _oncoming(
+    x: float,
+    y: float,
+    theta: float,
+    peds: list[tuple[int, float, float, float, float, float]],
+    intents: dict[int, str],
+    grouped: frozenset[int],
+    params: Params,
+) -> tuple[int, float, float, float, float, float, float] | None:
+    """The walker not read as rushing nor in a bubble (groups are the detour's) who walks
+    against the chair's heading and
+    whose straight path passes within the passing distance + ``KEEP_M`` of the chair's
+    centre, within ``planner.oncoming_horizon_s``; the one met first.
+
+    Returns (id, x, y, radius, ux, uy, signed miss): (ux, uy) the walker's unit direction,
+    miss > 0 when the chair lies to the left of the walker's path."""
+    pl, env = params.planner, params.env
+    hx, hy = math.cos(theta), math.sin(theta)
+    best = None
+    for pid, px, py, pr, vx, vy in peds:
+        if pid in grouped or intents.get(pid, "constant_velocity") == "rush":
+            continue
+        if not _against(theta, vx, vy, params):
+            continue
+        speed = math.hypot(vx, vy)
+        ux, uy = vx / speed, vy / speed
+        rx, ry = x - px, y - py
+        t_meet = (rx * ux + ry * uy) / speed
+        if t_meet <= 0.0 or t_meet > pl.oncoming_horizon_s:
+            continue  # walking away, or met too late to matter now
+        if rx * hx + ry * hy > 0.0:
+            continue  # the walker is behind the chair
+        miss = ux * ry - uy * rx
+        passing = env.r_wc_m + pr + pl.oncoming_margin_m
+        if abs(miss) >= passing + KEEP_M:
+            continue
+        if best is None or t_meet < best[0]:
+            best = (t_meet, (pid, px, py, pr, ux, uy, miss))
+    return None if best is None else best[1]
+
+
+def _against(theta: float, vx: float, vy: float, params: Params) -> bool:
+    """Whether a velocity (m/s) is a walk against the chair's heading ``theta`` (rad):
+    faster than standing and within ``planner.oncoming_half_angle_deg`` of straight at it."""
+    speed = math.hypot(vx, vy)
+    if speed < params.planner.still_speed_mps:
+        return False
+    cos_lim = math.cos(math.radians(params.planner.oncoming_half_angle_deg))
+    return -(vx * math.cos(theta) + vy * math.sin(theta)) / speed >= cos_lim
+
+
+def _free(
+    q: Vec,
+    theta: float,
+    walker: int,
+    peds: list[tuple[int, float, float, float, float, float]],
+    bubbles: list[Bubble],
+    room: tuple[float, float] | None,
+    params: Params,
+) -> bool:
+    """Whether the chair's footprint at ``q`` is inside the walls (with the wall margin),
+    outside every bubble, ``FREE_GAP_M`` clear of every pedestrian but the walker, and as
+    clear of the straight path of every other person walking against the chair's heading
+    ``theta`` (a spot beside one walker of a pair is in the other's way)."""
+    r = params.env.r_wc_m
+    if room is not None:
+        lo = r + params.planner.wall_margin_m
+        if not (lo <= q[0] <= room[0] - lo and lo <= q[1] <= room[1] - lo):
+            return False
+    for pid, px, py, pr, vx, vy in peds:
+        if pid == walker:
+            continue
+        if math.dist(q, (px, py)) < r + pr + FREE_GAP_M:
+            return False
+        if _against(theta, vx, vy, params):
+            speed = math.hypot(vx, vy)
+            rx, ry = q[0] - px, q[1] - py
+            ahead = (rx * vx + ry * vy) / speed  # along their walk, m
+            if ahead > 0.0 and abs(vx * ry - vy * rx) / speed < r + pr + FREE_GAP_M:
+                return False
+    return all(math.dist(q, b.centre) >= b.radius_m for b in bubbles)
+
+
+def step_aside(
+    x: float,
+    y: float,
+    theta: float,
+    peds: list[tuple[int, float, float, float, float, float]],
+    intents: dict[int, str],
+    bubbles: list[Bubble],
+    room: tuple[float, float] | None,
+    params: Params,
+) -> StepAside | None:
+    """The step aside from the first oncoming walker (:func:`_oncoming`), or None: nobody
+    walks at the chair, or neither side of the walker's path has room for the chair
+    (walls, bystanders, bubbles; then Eq. 8's stop stands).
+
+    The chair's spot beside the path is its centre moved across the path to the passing
+    distance + ``AIM_BEYOND_M``, or as far as fits down to a pass ``FREE_GAP_M`` clear of a
+    collision; the side is the one that moves it least, the chair's own side of the path
+    first when both cost the same.
+    """
+    grouped = frozenset(m for b in bubbles for m in b.members)
+    found = _oncoming(x, y, theta, peds, intents, grouped, params)
+    if found is None:
+        return None
+    pid, _, _, pr, ux, uy, miss = found
+    passing = params.env.r_wc_m + pr + params.planner.oncoming_margin_m
+    aim = passing + AIM_BEYOND_M
+    nx, ny = -uy, ux  # left normal of the walker's path
+    own = 1 if miss >= 0.0 else -1
+    least = params.env.r_wc_m + pr + FREE_GAP_M  # the closest pass that is no collision
+    n_aims = max(0, int((aim - least) / AIM_STEP_M)) + 1
+    for side in sorted((own, -own), key=lambda s: abs(s * aim - miss)):
+        # the full passing distance where the room allows, else as much of it as fits
+        for k in range(n_aims):
+            target = aim - k * AIM_STEP_M
+            shift = side * target - miss if side * miss < target else 0.0  # along (nx, ny)
+            spot = (x + nx * shift, y + ny * shift)
+            if _free(spot, theta, pid, peds, bubbles, room, params):
+                break
+        else:
+            continue
+        # along the way: against the walker's direction, past the spot
+        wp = (spot[0] - ux * SIDE_AHEAD_M, spot[1] - uy * SIDE_AHEAD_M)
+        if room is not None:
+            lo = params.env.r_wc_m + params.planner.wall_margin_m
+            wp = (min(max(wp[0], lo), room[0] - lo), min(max(wp[1], lo), room[1] - lo))
+        # the walker's side as the chair sees it, facing against the walker
+        hand = "left" if side > 0 else "right"
+        # not yet at the spot (or the full passing distance): still in the walker's way
+        in_path = side * miss < min(passing, target - AIM_STEP_M)
+        note = (
+            f"pedestrian {pid} walks head-on at the chair: "
+            + ("stepping aside" if in_path else "keeping aside")
+            + f", passing with them on the {hand}"
+        )
+        return StepAside(wp, pid, abs(miss), in_path, side, note)
+    return None

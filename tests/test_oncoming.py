@@ -1,0 +1,119 @@
+"""SAATT steps aside from a walker coming head-on (saatt_mj/nav/oncoming.py): which
+walkers count, which side the chair takes, and whole episodes in a corridor."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+from saatt_mj.episode import run_episode
+from saatt_mj.hypotheses.oracle import OracleSource
+from saatt_mj.nav.oncoming import step_aside
+from saatt_mj.nav.planner import make_bubble, rule_plan
+from saatt_mj.nav.saatt import AblationMethod, SAATTMethod
+from saatt_mj.params import Params
+from saatt_mj.types import Layout, PedestrianScript
+from saatt_mj.world2d.world import World2D
+
+P = Params()
+UP = math.pi / 2
+ROOM = (10.0, 10.0)
+
+
+def _walker(x=5.0, y=4.0, vx=0.0, vy=-1.0, pid=0):
+    return (pid, x, y, 0.3, vx, vy)
+
+
+def test_a_walker_coming_head_on_is_stepped_aside_from():
+    """Chair at (5, 1) facing +y, a person walking down at it 3 m ahead: the chair's spot
+    lies off the walker's path by the passing distance, and it keeps moving (slowly)
+    where Eq. 8 alone stops it in the walker's way."""
+    peds = [_walker(5.1, 3.0)]
+    aside = step_aside(5.0, 1.0, UP, peds, {0: "constant_velocity"}, [], ROOM, P)
+    assert aside is not None and aside.pid == 0 and aside.in_path
+    passing = P.env.r_wc_m + 0.3 + P.planner.oncoming_margin_m
+    assert abs(aside.waypoint[0] - 5.1) >= passing  # off the walker's line
+    assert aside.waypoint[1] > 1.0  # still along the way
+    assert "walks head-on" in aside.note
+    plan = rule_plan(5.0, 1.0, UP, (5.0, 9.0), peds, {0: "constant_velocity"}, [], True, P, ROOM)
+    assert plan.d_ped_m < P.planner.d_stop_m + 2.0
+    assert plan.waypoint == aside.waypoint and "walks head-on" in plan.reason
+    # 0.4 m clearance: Eq. 8 stops (d_stop 0.6); the step aside keeps moving
+    close = [_walker(5.1, 2.1)]
+    plan = rule_plan(5.0, 1.0, UP, (5.0, 9.0), close, {0: "yield"}, [], True, P, ROOM)
+    assert plan.v_ref == P.planner.yield_thresholds.v_slow_mps > 0.0
+    off = replace(P, planner=replace(P.planner, step_aside_oncoming=False))
+    assert rule_plan(5.0, 1.0, UP, (5.0, 9.0), close, {0: "yield"}, [], True, off, ROOM).v_ref == 0.0
+    # the Ablation (no lateral steering, no reading) keeps the paper's stop
+    assert rule_plan(5.0, 1.0, UP, (5.0, 9.0), close, None, [], False, P, ROOM).v_ref == 0.0
+
+
+def test_who_is_not_stepped_aside_from():
+    """Walking away, crossing, behind the chair, far off the chair's line, too far ahead
+    in time, standing, or read as rushing (the rush steering's case): no step aside."""
+    cv = {0: "constant_velocity"}
+    cases = {
+        "walking away": _walker(5.0, 3.0, 0.0, 1.0),
+        "crossing": _walker(4.0, 3.0, 1.0, 0.0),
+        "behind": _walker(5.0, 0.5, 0.0, 1.0),
+        "off the line": _walker(7.0, 4.0),
+        "met after the horizon": _walker(5.0, 9.5, 0.0, -0.5),
+        "standing": _walker(5.0, 3.0, 0.0, 0.0),
+    }
+    for what, ped in cases.items():
+        assert step_aside(5.0, 1.0, UP, [ped], cv, [], ROOM, P) is None, what
+    assert step_aside(5.0, 1.0, UP, [_walker(5.0, 3.0)], {0: "rush"}, [], ROOM, P) is None
+
+
+def test_the_side_with_room_is_taken():
+    """The chair's own side of the walker's path first; a wall, a bystander or a group's
+    bubble there sends it to the other; no room on either side: None (Eq. 8 stands)."""
+    cv = {0: "constant_velocity"}
+
+    def side(x_chair, walker_x, room=ROOM, others=(), bubbles=()):
+        peds = [_walker(walker_x, 4.0), *others]
+        aside = step_aside(x_chair, 1.0, UP, peds, cv, list(bubbles), room, P)
+        return None if aside is None else (1 if aside.waypoint[0] > walker_x else -1)
+
+    assert side(5.2, 5.0) == 1 and side(4.8, 5.0) == -1
+    assert side(8.8, 8.9) == -1  # the east wall leaves no room on the chair's own side
+    bystander = (1, 6.2, 1.0, 0.3, 0.0, 0.0)
+    assert side(5.2, 5.0, others=(bystander,)) == -1
+    bubble = make_bubble([(5, (6.3, 0.6)), (6, (6.3, 1.6))], P)
+    assert side(5.2, 5.0, bubbles=(bubble,)) == -1
+    # a pair walking abreast: beside one walker is in the other's way
+    partner = _walker(5.8, 4.0, pid=2)
+    assert side(5.3, 5.0, others=(partner,)) == -1
+    assert side(5.3, 5.0) == 1
+    # a walker inside a chosen group's bubble is the detour's, not the step aside's
+    pair = make_bubble([(0, (5.0, 4.0)), (2, (5.8, 4.0))], P)
+    assert side(5.3, 5.0, others=(partner,), bubbles=(pair,)) is None
+    # a 1.6 m corridor: a chair (0.8 m) and a person (0.6 m) cannot pass each other
+    assert side(0.8, 0.8, room=(1.6, 10.0)) is None
+    # a 3 m corridor has room for a tighter pass than the full passing distance
+    aside = step_aside(1.5, 1.0, UP, [_walker(1.4, 4.5)], cv, [], (3.0, 10.0), P)
+    assert aside is not None
+    assert abs(aside.waypoint[0] - 1.4) >= P.env.r_wc_m + 0.3 + 0.1 - 1e-9
+    assert aside.waypoint[0] <= 3.0 - P.env.r_wc_m - P.planner.wall_margin_m + 1e-9
+
+
+def _corridor(seed_x=1.45):
+    """A 3 x 16 m corridor; a person walks the length of it head-on at 1 m/s."""
+    walker = PedestrianScript(0, ((1.4, 13.5), (1.5, 1.0)), 1.0)
+    return Layout("corridor", 0, 3.0, 16.0, (seed_x, 0.9, UP), (seed_x, 15.0), (walker,))
+
+
+def test_saatt_passes_a_walker_head_on_in_a_corridor():
+    """Whole 2D episodes with the truth as the reading: SAATT passes beside the walker
+    with no contact; with the step aside off it stops in the walker's way and is hit,
+    as the Ablation is."""
+    layout = _corridor()
+    res = run_episode(World2D(P.env), SAATTMethod(P, OracleSource()), layout, P)
+    assert res.metrics["success"] == 1.0
+    assert res.metrics["collision_count"] == 0.0
+    assert res.extras["wall_contact_steps"] == 0.0
+    off = replace(P, planner=replace(P.planner, step_aside_oncoming=False))
+    stopped = run_episode(World2D(P.env), SAATTMethod(off, OracleSource()), layout, off)
+    assert stopped.metrics["collision_count"] > 0.0
+    ablation = run_episode(World2D(P.env), AblationMethod(P), layout, P)
+    assert ablation.metrics["collision_count"] > 0.0
