@@ -43,9 +43,10 @@ def test_a_walker_coming_head_on_is_stepped_aside_from():
     plan = rule_plan(5.0, 1.0, UP, (5.0, 9.0), close, {0: "yield"}, [], True, P, ROOM)
     assert plan.v_ref == P.planner.yield_thresholds.v_slow_mps > 0.0
     off = replace(P, planner=replace(P.planner, step_aside_oncoming=False))
-    assert rule_plan(5.0, 1.0, UP, (5.0, 9.0), close, {0: "yield"}, [], True, off, ROOM).v_ref == 0.0
+    goal = (5.0, 9.0)
+    assert rule_plan(5.0, 1.0, UP, goal, close, {0: "yield"}, [], True, off, ROOM).v_ref == 0.0
     # the Ablation (no lateral steering, no reading) keeps the paper's stop
-    assert rule_plan(5.0, 1.0, UP, (5.0, 9.0), close, None, [], False, P, ROOM).v_ref == 0.0
+    assert rule_plan(5.0, 1.0, UP, goal, close, None, [], False, P, ROOM).v_ref == 0.0
 
 
 def test_who_is_not_stepped_aside_from():
