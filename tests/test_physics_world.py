@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -119,6 +120,24 @@ def test_a_chair_facing_a_wall_at_its_start_turns_on_the_spot_first(world: Mujoc
             assert res.extras["wall_contact_steps"] == 0
         else:
             assert res.extras["wall_contact_steps"] > 20 and res.metrics["success"] == 0.0
+
+
+def test_a_chair_at_a_wall_turns_away_before_it_drives(world: MujocoWorld, monkeypatch) -> None:
+    """Started 0.45 m from the east wall, heading 34 degrees into it, with the goal up
+    and to the west: the rule planner turns the chair on the spot first (v_ref 0), and
+    the Ablation arrives without touching the wall. Driving on instead presses its front
+    against the wall, whose friction pins it until the back-off (D_crowd seed 3, stop 30)."""
+    from saatt_mj.nav import make_method, walls
+
+    layout = _layout(start=(9.55, 4.5, 0.6), goal=(5.0, 9.0))
+    params = replace(PARAMS, env=replace(PARAMS.env, max_steps=300))
+    res = run_episode(world, make_method("ablation", params), layout, params)
+    assert res.metrics["success"] == 1.0 and res.extras["wall_contact_steps"] == 0
+    monkeypatch.setattr(walls, "INTO_WALL", 2.0)  # never "into the wall": drive on
+    monkeypatch.setattr(walls, "INTO_WALL_TOUCHING", 2.0)
+    pinned = run_episode(world, make_method("ablation", params), layout, params)
+    assert pinned.extras["wall_contact_steps"] > 20
+    assert pinned.metrics["travel_time"] > res.metrics["travel_time"] + 5.0
 
 
 def test_driving_into_a_pedestrian_registers_contact_and_force(world: MujocoWorld) -> None:

@@ -302,6 +302,27 @@ def test_pure_pursuit_turns_on_the_spot_to_a_waypoint_behind():
     assert at(80.0, params=switch).a == at(30.0).a and at(100.0, params=switch).a < 0.0
 
 
+def test_a_chair_heading_into_a_wall_turns_on_the_spot_first():
+    """At a wall, heading into it, the waypoint away from it: v_ref 0 (turn first); not
+    when the chair runs along the wall, is clear of it, or the way lies into it."""
+    from saatt_mj.nav.walls import facing_wall
+
+    room = (10.0, 10.0)
+    assert facing_wall(9.55, 4.5, 0.6, (5.0, 9.0), room, P)
+    assert facing_wall(0.45, 4.5, math.pi - 0.6, (5.0, 9.0), room, P)  # the west wall
+    assert not facing_wall(9.55, 4.5, math.pi / 2, (9.5, 9.0), room, P)  # along the wall
+    assert not facing_wall(9.0, 4.5, 0.6, (5.0, 9.0), room, P)  # clear of it
+    assert facing_wall(9.55, 4.5, 0.6, (9.58, 9.0), room, P)  # turn first to run along it
+    assert not facing_wall(9.55, 4.5, 0.6, (9.58, 4.55), room, P)  # the way is the wall
+    assert not facing_wall(9.55, 4.5, 0.6, (5.0, 9.0), None, P)  # no walls known
+    # 17 degrees off parallel: into the wall only once the chair touches it
+    assert facing_wall(9.6, 4.2, math.pi / 2 - 0.3, (9.1, 5.1), room, P)
+    assert not facing_wall(9.5, 4.2, math.pi / 2 - 0.3, (9.1, 5.1), room, P)
+    plan = rule_plan(9.55, 4.5, 0.6, (5.0, 9.0), [], None, [], False, P, room)
+    assert plan.v_ref == 0.0 and "turning away from the wall" in plan.reason
+    assert rule_plan(9.0, 4.5, 0.6, (5.0, 9.0), [], None, [], False, P, room).v_ref > 0.0
+
+
 def test_back_off_drives_clear_of_a_person_the_chair_overlaps():
     """A chair that ran into a still person (0.2 m into their body) can back off: a
     body it already overlaps blocks only the headings that come closer to it."""

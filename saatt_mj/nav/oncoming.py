@@ -18,6 +18,7 @@ import math
 from dataclasses import dataclass
 
 from saatt_mj.nav.bubbles import Bubble, Vec
+from saatt_mj.nav.walls import clamp_into_room
 from saatt_mj.params import Params
 
 AIM_BEYOND_M = 0.15  # the step aside aims this far past the passing distance (m)
@@ -171,9 +172,7 @@ def step_aside(
             continue
         # along the way: against the walker's direction, past the spot
         wp = (spot[0] - ux * SIDE_AHEAD_M, spot[1] - uy * SIDE_AHEAD_M)
-        if room is not None:
-            lo = params.env.r_wc_m + params.planner.wall_margin_m
-            wp = (min(max(wp[0], lo), room[0] - lo), min(max(wp[1], lo), room[1] - lo))
+        wp = clamp_into_room(wp, room, params)
         # the walker's side as the chair sees it, facing against the walker
         hand = "left" if side > 0 else "right"
         # not yet at the spot (or the full passing distance): still in the walker's way

@@ -18,6 +18,7 @@ from saatt_mj.nav.bubbles import bubble_radius as bubble_radius
 from saatt_mj.nav.bubbles import lone_person_bubbles as lone_person_bubbles
 from saatt_mj.nav.bubbles import make_bubble as make_bubble
 from saatt_mj.nav.oncoming import step_aside
+from saatt_mj.nav.walls import clamp_into_room, facing_wall
 from saatt_mj.params import IntentThresholds, Params
 
 
@@ -34,6 +35,7 @@ class PlanOutput:
     lateral: bool
     reason: str
     detour_plan: DetourPlan | None = None
+    brake: bool = False  # brake at a_min: turning on the spot away from a wall
 
 
 def thresholds_for(intent: str, params: Params) -> IntentThresholds | None:
@@ -183,13 +185,6 @@ def _toward_orbit(p: Vec, c: Vec, radius: float, orbit: int) -> tuple[float, flo
 def _tangent_angle(dist_m: float, radius_m: float) -> float:
     """Angle (rad) at the circle centre between a point at ``dist_m`` and its tangent point."""
     return math.acos(radius_m / dist_m) if dist_m > radius_m else 0.0
-
-
-def _clamp_into_room(q: Vec, room: tuple[float, float] | None, params: Params) -> Vec:
-    if room is None:
-        return q
-    lo = params.env.r_wc_m + params.planner.wall_margin_m
-    return (min(max(q[0], lo), room[0] - lo), min(max(q[1], lo), room[1] - lo))
 
 
 def _members(b: Bubble) -> str:
@@ -371,7 +366,7 @@ def _route(
             wp = (
                 p
                 if hold
-                else _clamp_into_room(
+                else clamp_into_room(
                     (
                         p[0] + (c[0] - p[0]) / d_c * pl.detour_lookahead_m,
                         p[1] + (c[1] - p[1]) / d_c * pl.detour_lookahead_m,
@@ -399,7 +394,7 @@ def _route(
         v_cap = pl.yield_thresholds.v_slow_mps
     dx, dy = _toward_orbit(p, c, radius, orbit)
     reach = pl.detour_lookahead_m
-    wp = _clamp_into_room((p[0] + dx * reach, p[1] + dy * reach), room, params)
+    wp = clamp_into_room((p[0] + dx * reach, p[1] + dy * reach), room, params)
     keep = "left" if orbit > 0 else "right"
     if mode == "around":
         note = f"detouring around {_bubble_words(b)}"
@@ -544,7 +539,7 @@ def rule_plan(
             offset = pl.rush_lateral_offset_m * min(1.0, to_goal / pl.waypoint_lookahead_m)
             # inside the walls by the chair's footprint: a sideways point beyond them
             # drove the chair into the wall by the goal, where it wedged (it cannot reverse)
-            waypoint = _clamp_into_room(
+            waypoint = clamp_into_room(
                 (x + ux * reach + nx * offset, y + uy * reach + ny * offset), room, params
             )
             lateral = True
@@ -558,6 +553,10 @@ def rule_plan(
             # waiting: keep moving, slowly, out of it (unless another person ahead stops us)
             v_ref = pl.yield_thresholds.v_slow_mps
 
+    at_wall = facing_wall(x, y, theta, waypoint, room, params)
+    if at_wall:
+        v_ref = 0.0  # driving on would press the chair's front against the wall
+
     parts = []
     if nearest is not None and d_ped < 3.0:
         parts.append(f"pedestrian {nearest} {intent.replace('_', ' ')} at {d_ped:.1f} m clearance")
@@ -570,8 +569,10 @@ def rule_plan(
         parts.append("steering away from the rushing pedestrian")
     if aside is not None:
         parts.append(aside.note)
+    if at_wall:
+        parts.append("turning away from the wall on the spot")
     if dplan is not None:
         parts.append(dplan.note)
     return PlanOutput(
-        waypoint, v_ref, d_ped, nearest, intent, detour, lateral, "; ".join(parts), dplan
+        waypoint, v_ref, d_ped, nearest, intent, detour, lateral, "; ".join(parts), dplan, at_wall
     )

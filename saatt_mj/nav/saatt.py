@@ -78,9 +78,10 @@ class AblationMethod:
             return recovery_decision(self.name, obs, backing)
         wc = obs.wheelchair
         peds = [(p.id, p.x, p.y, p.radius_m, p.vx, p.vy) for p in obs.pedestrians]
-        plan = rule_plan(wc.x, wc.y, wc.theta, obs.goal, peds, None, [], False, self.params)
+        room = (obs.room_width_m, obs.room_height_m)  # for the walls only: no detours here
+        plan = rule_plan(wc.x, wc.y, wc.theta, obs.goal, peds, None, [], False, self.params, room)
         cmd = pure_pursuit(
-            wc.x, wc.y, wc.theta, wc.v, plan.waypoint, plan.v_ref, self.params.pursuit
+            wc.x, wc.y, wc.theta, wc.v, plan.waypoint, plan.v_ref, self.params.pursuit, plan.brake
         )
         return cmd, Decision(
             step=obs.step,
@@ -222,7 +223,9 @@ class SAATTMethod:
             room,
             pass_still=True,
         )
-        cmd = pure_pursuit(wc.x, wc.y, wc.theta, wc.v, plan.waypoint, plan.v_ref, params.pursuit)
+        cmd = pure_pursuit(
+            wc.x, wc.y, wc.theta, wc.v, plan.waypoint, plan.v_ref, params.pursuit, plan.brake
+        )
         self.detour_steps += plan.detour is not None
         dplan = plan.detour_plan
         if dplan is not None and dplan.hold:

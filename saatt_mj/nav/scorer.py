@@ -94,7 +94,7 @@ def rollout_hypothesis(
             room,
             pass_still=True,
         )
-        cmd = pure_pursuit(x, y, theta, v, plan.waypoint, plan.v_ref, pp)
+        cmd = pure_pursuit(x, y, theta, v, plan.waypoint, plan.v_ref, pp, plan.brake)
         x, y, theta, v, _ = unicycle_step(
             x, y, theta, v, cmd.a, cmd.omega, dt, env.v_max_mps, env.omega_max_radps
         )
