@@ -38,9 +38,9 @@ def facing_wall(
 ) -> bool:
     """Whether the chair at (x, y), heading ``theta``, is at a wall and heading into it
     (its heading's component along the wall's outward normal above ``INTO_WALL``, or
-    above ``INTO_WALL_TOUCHING`` once it touches the wall) while its waypoint lies less into it: then it should
-    turn on the spot before it drives (v_ref 0). Driving on there presses the chair's
-    front against the wall."""
+    above ``INTO_WALL_TOUCHING`` once it touches the wall) while its waypoint lies less
+    into it: then it should turn on the spot, braking, before it drives (v_ref 0).
+    Driving on there presses the chair's front against the wall."""
     if room is None:
         return False
     near = params.env.r_wc_m + WALL_NEAR_M
