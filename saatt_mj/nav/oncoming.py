@@ -56,10 +56,10 @@ def _oncoming(
     grouped: frozenset[int],
     params: Params,
 ) -> tuple[int, float, float, float, float, float, float] | None:
-    """The walker not read as rushing nor in a bubble (groups are the detour's) who walks
-    against the chair's heading and
-    whose straight path passes within the passing distance + ``KEEP_M`` of the chair's
-    centre, within ``planner.oncoming_horizon_s``; the one met first.
+    """The walker, read as anything but rushing and in no bubble (groups are the
+    detour's), who walks against the chair's heading (:func:`_against`) from ahead of it
+    and whose straight path passes within the passing distance + ``KEEP_M`` of the
+    chair's centre within ``planner.oncoming_horizon_s``; the one met first.
 
     Returns (id, x, y, radius, ux, uy, signed miss): (ux, uy) the walker's unit direction,
     miss > 0 when the chair lies to the left of the walker's path."""
@@ -108,9 +108,10 @@ def _free(
     params: Params,
 ) -> bool:
     """Whether the chair's footprint at ``q`` is inside the walls (with the wall margin),
-    outside every bubble, ``FREE_GAP_M`` clear of every pedestrian but the walker, and as
-    clear of the straight path of every other person walking against the chair's heading
-    ``theta`` (a spot beside one walker of a pair is in the other's way)."""
+    outside every bubble, ``FREE_GAP_M`` clear of every pedestrian but the walker, and
+    ``FREE_GAP_M`` clear of the straight path ahead of every other person walking against
+    the chair's heading ``theta`` (a spot beside one walker of a pair is in the other's
+    way)."""
     r = params.env.r_wc_m
     if room is not None:
         lo = r + params.planner.wall_margin_m

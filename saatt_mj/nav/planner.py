@@ -475,8 +475,10 @@ def rule_plan(
     a still pedestrian outside the bubbles whom ``intents`` reads as constant velocity is
     passed like a group, around a bubble of one (:func:`lone_person_bubbles`). With
     ``lateral_steering`` and ``planner.step_aside_oncoming``, the chair steps out of the
-    path of a walker read as constant velocity who walks head-on at it
-    (:func:`saatt_mj.nav.oncoming.step_aside`).
+    path of a walker not read as rushing who walks head-on at it
+    (:func:`saatt_mj.nav.oncoming.step_aside`). At a wall and heading into it, the chair
+    turns on the spot first, braking (:func:`saatt_mj.nav.walls.facing_wall`; needs
+    ``room``).
     """
     pl, env = params.planner, params.env
     cos_limit = math.cos(math.radians(pl.ahead_half_angle_deg))
