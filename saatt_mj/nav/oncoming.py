@@ -32,47 +32,59 @@ SIDE_AHEAD_M = 1.0  # the waypoint lies this far along the way past the spot bes
 class StepAside:
     """Where the chair goes to let an oncoming walker pass.
 
-    ``waypoint`` (m); ``pid`` the walker; ``miss_m`` how far the walker's straight path
-    passes from the chair's centre now; ``in_path``: ``miss_m`` is under the passing
-    distance (the chair keeps moving, slowly, instead of Eq. 8's stop); ``side`` +1: the
-    chair steps to the walker's left, so the walker passes on the chair's left; -1 the
-    other way; ``note`` says why, for the rationale.
+    ``waypoint`` (m); ``pid`` the walker; ``in_path``: the chair is not yet at its spot
+    beside the walker's path (it keeps moving, slowly, instead of Eq. 8's stop); ``note``
+    says why, for the rationale.
     """
 
     waypoint: Vec
     pid: int
-    miss_m: float
     in_path: bool
-    side: int
     note: str
+
+
+# a pedestrian walking against the chair's heading: (id, x, y, radius, ux, uy, speed), with
+# (ux, uy) its unit walking direction and speed in m/s
+Walker = tuple[int, float, float, float, float, float, float]
+
+
+def _walkers_against(
+    theta: float, peds: list[tuple[int, float, float, float, float, float]], params: Params
+) -> list[Walker]:
+    """The pedestrians walking against the chair's heading ``theta`` (rad): faster than
+    standing, within ``planner.oncoming_half_angle_deg`` of straight at the chair."""
+    pl = params.planner
+    hx, hy = math.cos(theta), math.sin(theta)
+    cos_lim = math.cos(math.radians(pl.oncoming_half_angle_deg))
+    out = []
+    for pid, px, py, pr, vx, vy in peds:
+        speed = math.hypot(vx, vy)
+        if speed >= pl.still_speed_mps and -(vx * hx + vy * hy) / speed >= cos_lim:
+            out.append((pid, px, py, pr, vx / speed, vy / speed, speed))
+    return out
 
 
 def _oncoming(
     x: float,
     y: float,
     theta: float,
-    peds: list[tuple[int, float, float, float, float, float]],
+    walkers: list[Walker],
     intents: dict[int, str],
     grouped: frozenset[int],
     params: Params,
-) -> tuple[int, float, float, float, float, float, float] | None:
-    """The walker, read as anything but rushing and in no bubble (groups are the
-    detour's), who walks against the chair's heading (:func:`_against`) from ahead of it
-    and whose straight path passes within the passing distance + ``KEEP_M`` of the
-    chair's centre within ``planner.oncoming_horizon_s``; the one met first.
-
-    Returns (id, x, y, radius, ux, uy, signed miss): (ux, uy) the walker's unit direction,
-    miss > 0 when the chair lies to the left of the walker's path."""
+) -> tuple[Walker, float] | None:
+    """Of ``walkers`` (:func:`_walkers_against`), the one read as anything but rushing and
+    in no bubble (groups are the detour's), ahead of the chair, whose straight path passes
+    within the passing distance + ``KEEP_M`` of the chair's centre within
+    ``planner.oncoming_horizon_s``; the one met first. Returns it and the signed miss (m),
+    > 0 when the chair lies to the left of the walker's path."""
     pl, env = params.planner, params.env
     hx, hy = math.cos(theta), math.sin(theta)
     best = None
-    for pid, px, py, pr, vx, vy in peds:
+    for w in walkers:
+        pid, px, py, pr, ux, uy, speed = w
         if pid in grouped or intents.get(pid, "constant_velocity") == "rush":
             continue
-        if not _against(theta, vx, vy, params):
-            continue
-        speed = math.hypot(vx, vy)
-        ux, uy = vx / speed, vy / speed
         rx, ry = x - px, y - py
         t_meet = (rx * ux + ry * uy) / speed
         if t_meet <= 0.0 or t_meet > pl.oncoming_horizon_s:
@@ -80,54 +92,39 @@ def _oncoming(
         if rx * hx + ry * hy > 0.0:
             continue  # the walker is behind the chair
         miss = ux * ry - uy * rx
-        passing = env.r_wc_m + pr + pl.oncoming_margin_m
-        if abs(miss) >= passing + KEEP_M:
+        if abs(miss) >= env.r_wc_m + pr + pl.oncoming_margin_m + KEEP_M:
             continue
         if best is None or t_meet < best[0]:
-            best = (t_meet, (pid, px, py, pr, ux, uy, miss))
+            best = (t_meet, (w, miss))
     return None if best is None else best[1]
-
-
-def _against(theta: float, vx: float, vy: float, params: Params) -> bool:
-    """Whether a velocity (m/s) is a walk against the chair's heading ``theta`` (rad):
-    faster than standing and within ``planner.oncoming_half_angle_deg`` of straight at it."""
-    speed = math.hypot(vx, vy)
-    if speed < params.planner.still_speed_mps:
-        return False
-    cos_lim = math.cos(math.radians(params.planner.oncoming_half_angle_deg))
-    return -(vx * math.cos(theta) + vy * math.sin(theta)) / speed >= cos_lim
 
 
 def _free(
     q: Vec,
-    theta: float,
     walker: int,
     peds: list[tuple[int, float, float, float, float, float]],
+    walkers: list[Walker],
     bubbles: list[Bubble],
     room: tuple[float, float] | None,
     params: Params,
 ) -> bool:
     """Whether the chair's footprint at ``q`` is inside the walls (with the wall margin),
     outside every bubble, ``FREE_GAP_M`` clear of every pedestrian but the walker, and
-    ``FREE_GAP_M`` clear of the straight path ahead of every other person walking against
-    the chair's heading ``theta`` (a spot beside one walker of a pair is in the other's
-    way)."""
+    ``FREE_GAP_M`` clear of the straight path ahead of every other of ``walkers`` (a spot
+    beside one walker of a pair is in the other's way)."""
     r = params.env.r_wc_m
     if room is not None:
         lo = r + params.planner.wall_margin_m
         if not (lo <= q[0] <= room[0] - lo and lo <= q[1] <= room[1] - lo):
             return False
-    for pid, px, py, pr, vx, vy in peds:
-        if pid == walker:
-            continue
-        if math.dist(q, (px, py)) < r + pr + FREE_GAP_M:
+    for pid, px, py, pr, _, _ in peds:
+        if pid != walker and math.dist(q, (px, py)) < r + pr + FREE_GAP_M:
             return False
-        if _against(theta, vx, vy, params):
-            speed = math.hypot(vx, vy)
-            rx, ry = q[0] - px, q[1] - py
-            ahead = (rx * vx + ry * vy) / speed  # along their walk, m
-            if ahead > 0.0 and abs(vx * ry - vy * rx) / speed < r + pr + FREE_GAP_M:
-                return False
+    for pid, px, py, pr, ux, uy, _ in walkers:
+        rx, ry = q[0] - px, q[1] - py
+        ahead = rx * ux + ry * uy  # along their walk, m
+        if pid != walker and ahead > 0.0 and abs(ux * ry - uy * rx) < r + pr + FREE_GAP_M:
+            return False
     return all(math.dist(q, b.centre) >= b.radius_m for b in bubbles)
 
 
@@ -150,11 +147,12 @@ def step_aside(
     collision; the side is the one that moves it least, the chair's own side of the path
     first when both cost the same.
     """
+    walkers = _walkers_against(theta, peds, params)
     grouped = frozenset(m for b in bubbles for m in b.members)
-    found = _oncoming(x, y, theta, peds, intents, grouped, params)
+    found = _oncoming(x, y, theta, walkers, intents, grouped, params) if walkers else None
     if found is None:
         return None
-    pid, _, _, pr, ux, uy, miss = found
+    (pid, _, _, pr, ux, uy, _), miss = found
     passing = params.env.r_wc_m + pr + params.planner.oncoming_margin_m
     aim = passing + AIM_BEYOND_M
     nx, ny = -uy, ux  # left normal of the walker's path
@@ -167,7 +165,7 @@ def step_aside(
             target = aim - k * AIM_STEP_M
             shift = side * target - miss if side * miss < target else 0.0  # along (nx, ny)
             spot = (x + nx * shift, y + ny * shift)
-            if _free(spot, theta, pid, peds, bubbles, room, params):
+            if _free(spot, pid, peds, walkers, bubbles, room, params):
                 break
         else:
             continue
@@ -183,5 +181,5 @@ def step_aside(
             + ("stepping aside" if in_path else "keeping aside")
             + f", passing with them on the {hand}"
         )
-        return StepAside(wp, pid, abs(miss), in_path, side, note)
+        return StepAside(wp, pid, in_path, note)
     return None
