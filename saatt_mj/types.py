@@ -362,7 +362,7 @@ class HypothesisPlanTrace(PlanTrace):
     scores: tuple[float, ...]
     intent: str
     lateral: bool
-    # The room-aware detour (issue 13, nav/planner.py: DetourPlan): "" when none, else
+    # The room-aware detour (issue 13, nav/detour.py: DetourPlan): "" when none, else
     # around / turn_in / stop_short / blocked; orbit +1 counter-clockwise, -1 clockwise;
     # the circle kept from the bubble centre (m).
     detour_mode: str = ""
