@@ -117,6 +117,12 @@ class PlannerParams:
     oncoming_half_angle_deg: float = 45.0
     oncoming_horizon_s: float = 4.0
     oncoming_margin_m: float = 0.3
+    # Where a bubble leaves no room on either side at the d_stop clearance from its members
+    # and from still bystanders (beyond the paper, nav/detour.py), SAATT passes it slowly
+    # with squeeze_clearance_m between its footprint and their bodies, never entering the
+    # bubble, instead of waiting before people who do not move. False: wait.
+    squeeze_past_groups: bool = True
+    squeeze_clearance_m: float = 0.2
 
 
 @dataclass(frozen=True)
@@ -242,6 +248,7 @@ PARAM_LIMITS: dict[str, tuple[float, float, bool]] = {
     "planner.oncoming_half_angle_deg": (0.0, 90.0, False),
     "planner.oncoming_horizon_s": (0.0, 60.0, False),
     "planner.oncoming_margin_m": (0.0, 10.0, False),
+    "planner.squeeze_clearance_m": (0.0, 2.0, False),
     "pursuit.k_theta": (0.0, _S, False),
     "pursuit.k_v": (0.0, _S, False),
     "pursuit.omega_min_radps": (-10.0, 0.0, False),

@@ -47,6 +47,8 @@ class DetourPlan:
     hold: bool
     note: str
     v_cap_mps: float = math.inf  # speed limit while closing in on a stop (m/s)
+    # passing with planner.squeeze_clearance_m instead of d_stop (no room for more)
+    squeeze: bool = False
 
 
 def _point_free(
@@ -55,15 +57,17 @@ def _point_free(
     room: tuple[float, float] | None,
     others: tuple[tuple[float, float, float], ...],
     params: Params,
+    clear_m: float | None = None,
 ) -> bool:
     """Whether the chair centred at ``q`` keeps its footprint in the room by the wall
-    margin, keeps d_stop clearance from the group's members and from still bystanders."""
+    margin, and ``clear_m`` (default d_stop + 0.05 m) from the bodies of the group's
+    members and of still bystanders."""
     pl, env = params.planner, params.env
     if room is not None:
         lo = env.r_wc_m + pl.wall_margin_m
         if not (lo <= q[0] <= room[0] - lo and lo <= q[1] <= room[1] - lo):
             return False
-    need = env.r_wc_m + pl.d_stop_m + 0.05
+    need = env.r_wc_m + (pl.d_stop_m + 0.05 if clear_m is None else clear_m)
     for m in b.member_xy:
         if math.dist(q, m) < need + env.r_ped_m:
             return False
@@ -79,10 +83,12 @@ def _free_radii(
     room: tuple[float, float] | None,
     others: tuple[tuple[float, float, float], ...],
     params: Params,
+    clear_m: float | None = None,
 ) -> tuple[tuple[float, float], ...]:
     """Per bearing (``DETOUR_ANGLE_SAMPLES`` of them, from +x counter-clockwise): the
     smallest and largest radius (m) on the grid up to the avoidance radius where the chair
-    is free (see :func:`_point_free`) and outside the bubble; (inf, -inf) where none is."""
+    is free (see :func:`_point_free`, with ``clear_m``) and outside the bubble; (inf, -inf)
+    where none is."""
     r_full = avoid_radius(b, params)
     r_low = b.radius_m + GOAL_MARGIN_M
     n_r = max(1, int(math.floor((r_full - r_low) / DETOUR_RADIUS_STEP_M)))
@@ -94,7 +100,9 @@ def _free_radii(
         free = [
             r
             for r in radii
-            if _point_free((b.centre[0] + ex * r, b.centre[1] + ey * r), b, room, others, params)
+            if _point_free(
+                (b.centre[0] + ex * r, b.centre[1] + ey * r), b, room, others, params, clear_m
+            )
         ]
         out.append((min(free), max(free)) if free else (math.inf, -math.inf))
     return tuple(out)
@@ -164,6 +172,7 @@ def plan_detour(
     params: Params,
     room: tuple[float, float] | None = None,
     others: tuple[tuple[float, float, float], ...] = (),
+    movers: tuple[tuple[float, float, float, float, float], ...] = (),
 ) -> DetourPlan | None:
     """The detour around the first bubble that stands in the way to the goal, or None.
 
@@ -182,7 +191,11 @@ def plan_detour(
       then turn in once the straight line to the goal stays outside the circle through
       the goal (``turn_in``). Goal inside the bubble: stop at the free point nearest the
       goal outside the bubble (``stop_short``); the goal cannot be reached socially.
-    * ``room`` (width, height) m; ``others``: (x, y, radius) of still bystanders.
+    * With no room on either side at d_stop from the people, the chair passes closer
+      (``planner.squeeze_clearance_m``), slowly, still never entering the bubble, when
+      nobody walking (``movers``) is heading into the space round it (``squeeze``).
+    * ``room`` (width, height) m; ``others``: (x, y, radius) of still bystanders;
+      ``movers``: (x, y, radius, vx, vy) of the pedestrians walking.
     """
     gx, gy = goal[0] - p[0], goal[1] - p[1]
     seg_len = math.hypot(gx, gy)
@@ -211,7 +224,7 @@ def plan_detour(
     if best is None:
         return None
     _, b, target, mode = best
-    return _route(p, goal, target, mode, b, params, room, others)
+    return _route(p, goal, target, mode, b, params, room, others, movers)
 
 
 def _stop_point(
@@ -252,6 +265,50 @@ def _stop_point(
     return p if best is None else best[1]
 
 
+def _arc_options(
+    arcs: tuple[float, float, float, float],
+    default: int,
+    r_full: float,
+    table: tuple[tuple[float, float], ...] | None,
+) -> list[tuple[int, float, float]]:
+    """(orbit, radius, arc angle) for the default side first, then the other: the arc the
+    chair follows from its tangent point to the target's (``arcs``: the chair's and the
+    target's distance (m) and bearing (rad) from the bubble centre), at the largest radius
+    up to ``r_full`` that ``table`` (:func:`_free_radii`; None: no limit) leaves free on
+    it, -inf where none is."""
+    d_p, phi_p, d_t, phi_t = arcs
+    options = []
+    for orbit in (default, -default):
+        phi_from = phi_p + orbit * _tangent_angle(d_p, r_full)
+        phi_to = phi_t - orbit * _tangent_angle(d_t, r_full)
+        if table is None:
+            radius, span = r_full, ((phi_to - phi_from) * orbit) % (2.0 * math.pi)
+        else:
+            radius, span = _arc_radius(table, phi_from % (2.0 * math.pi), phi_to, orbit)
+            radius = min(radius, r_full)  # no bearing within a short arc: the full circle
+        options.append((orbit, radius, span))
+    return options
+
+
+def _someone_coming(
+    c: Vec,
+    r_full: float,
+    movers: tuple[tuple[float, float, float, float, float], ...],
+    params: Params,
+) -> bool:
+    """Whether one of ``movers`` (x, y, radius, vx, vy) walks, on its straight path within
+    ``planner.oncoming_horizon_s``, into the avoidance circle ``r_full`` round ``c``: the
+    narrow way past the people there is theirs first (a squeeze waits for them)."""
+    horizon = params.planner.oncoming_horizon_s
+    for mx, my, mr, vx, vy in movers:
+        rx, ry = c[0] - mx, c[1] - my
+        speed2 = vx * vx + vy * vy
+        t = 0.0 if speed2 < 1e-12 else min(max((rx * vx + ry * vy) / speed2, 0.0), horizon)
+        if math.hypot(rx - vx * t, ry - vy * t) < r_full + mr:
+            return True
+    return False
+
+
 def _route(
     p: Vec,
     goal: Vec,
@@ -261,6 +318,7 @@ def _route(
     params: Params,
     room: tuple[float, float] | None,
     others: tuple[tuple[float, float, float], ...],
+    movers: tuple[tuple[float, float, float, float, float], ...] = (),
 ) -> DetourPlan:
     pl, env = params.planner, params.env
     c = b.centre
@@ -296,21 +354,24 @@ def _route(
     gx, gy = target[0] - p[0], target[1] - p[1]
     wx, wy = c[0] - p[0], c[1] - p[1]
     default = 1 if (gx * wy - gy * wx) > 0 else -1
-    options = []
-    for orbit in (default, -default):
-        # The arc the chair follows: from its tangent point to the target's.
-        phi_from = phi_p + orbit * _tangent_angle(math.dist(p, c), r_full)
-        phi_to = phi_t - orbit * _tangent_angle(math.dist(target, c), r_full)
-        if table is None:
-            radius, span = r_full, ((phi_to - phi_from) * orbit) % (2.0 * math.pi)
-        else:
-            radius, span = _arc_radius(table, phi_from % (2.0 * math.pi), phi_to, orbit)
-            radius = min(radius, r_full)  # no bearing within a short arc: the full circle
-        options.append((orbit, radius, span))
+    arcs = (math.dist(p, c), phi_p, math.dist(target, c), phi_t)
+    options = _arc_options(arcs, default, r_full, table)
+    squeeze = False
     if mode == "around" and options[0][1] >= r_full - 1e-9:
         chosen = options[0]
     else:
         feasible = [o for o in options if o[1] > -math.inf]
+        if (
+            not feasible
+            and table is not None
+            and pl.squeeze_past_groups
+            and not _someone_coming(c, r_full, movers, params)
+        ):
+            # no room at d_stop from the people: pass closer, slowly, rather than wait
+            # before people who do not move (never into the bubble itself)
+            tight = _free_radii(b, room, others, params, pl.squeeze_clearance_m)
+            feasible = [o for o in _arc_options(arcs, default, r_full, tight) if o[1] > -math.inf]
+            squeeze = bool(feasible)
         if not feasible:
             d_c = math.dist(p, c)
             hold = d_c <= r_full + pl.detour_lookahead_m
@@ -342,7 +403,7 @@ def _route(
             feasible.sort(key=lambda o: (o[2], -o[1]))
         chosen = feasible[0]
     orbit, radius, _ = chosen
-    v_cap = math.inf
+    v_cap = pl.yield_thresholds.v_slow_mps if squeeze else math.inf
     if room is not None and _tight_lane(
         c, radius + pl.tight_lane_m, p, target, orbit, room, params
     ):
@@ -357,11 +418,16 @@ def _route(
         note = f"passing {_bubble_words(b)} before turning in to the goal"
     else:
         note = f"the goal lies inside {_bubble_words(b)}: going round to stop short at its edge"
-    if radius < r_full - 1e-9 or orbit != default:
+    if squeeze:
+        note += (
+            f" with {_who(b)} on the {keep}: no room to keep d_stop from them, so passing"
+            f" closely and slowly (circle {radius:.2f} m)"
+        )
+    elif radius < r_full - 1e-9 or orbit != default:
         note += f" with {_who(b)} on the {keep}, where there is room (circle {radius:.2f} m)"
-    if v_cap < math.inf:
+    if v_cap < math.inf and not squeeze:
         note += ", slowly: the wall is close"
-    return DetourPlan(wp, b, mode, orbit, radius, False, note, v_cap)
+    return DetourPlan(wp, b, mode, orbit, radius, False, note, v_cap, squeeze)
 
 
 def _tight_lane(

@@ -49,13 +49,17 @@ Walker = tuple[int, float, float, float, float, float, float]
 
 
 def _walkers_against(
-    theta: float, peds: list[tuple[int, float, float, float, float, float]], params: Params
+    theta: float,
+    peds: list[tuple[int, float, float, float, float, float]],
+    params: Params,
+    any_heading: bool = False,
 ) -> list[Walker]:
     """The pedestrians walking against the chair's heading ``theta`` (rad): faster than
-    standing, within ``planner.oncoming_half_angle_deg`` of straight at the chair."""
+    standing, within ``planner.oncoming_half_angle_deg`` of straight at the chair (with
+    ``any_heading``, every pedestrian walking)."""
     pl = params.planner
     hx, hy = math.cos(theta), math.sin(theta)
-    cos_lim = math.cos(math.radians(pl.oncoming_half_angle_deg))
+    cos_lim = -1.0 if any_heading else math.cos(math.radians(pl.oncoming_half_angle_deg))
     out = []
     for pid, px, py, pr, vx, vy in peds:
         speed = math.hypot(vx, vy)
@@ -72,6 +76,7 @@ def _oncoming(
     intents: dict[int, str],
     grouped: frozenset[int],
     params: Params,
+    any_heading: bool = False,
 ) -> tuple[Walker, float] | None:
     """Of ``walkers`` (:func:`_walkers_against`), the one read as anything but rushing and
     in no bubble (groups are the detour's), ahead of the chair, whose straight path passes
@@ -89,7 +94,7 @@ def _oncoming(
         t_meet = (rx * ux + ry * uy) / speed
         if t_meet <= 0.0 or t_meet > pl.oncoming_horizon_s:
             continue  # walking away, or met too late to matter now
-        if rx * hx + ry * hy > 0.0:
+        if rx * hx + ry * hy > 0.0 and not any_heading:
             continue  # the walker is behind the chair
         miss = ux * ry - uy * rx
         if abs(miss) >= env.r_wc_m + pr + pl.oncoming_margin_m + KEEP_M:
@@ -137,19 +142,23 @@ def step_aside(
     bubbles: list[Bubble],
     room: tuple[float, float] | None,
     params: Params,
+    any_heading: bool = False,
 ) -> StepAside | None:
     """The step aside from the first oncoming walker (:func:`_oncoming`), or None: nobody
     walks at the chair, or neither side of the walker's path has room for the chair
-    (walls, bystanders, bubbles; then Eq. 8's stop stands).
+    (walls, bystanders, bubbles; then Eq. 8's stop stands). ``any_heading`` (the chair
+    waits before a group): walkers count whatever the chair's heading, and behind it too.
 
     The chair's spot beside the path is its centre moved across the path to the passing
     distance + ``AIM_BEYOND_M``, or as far as fits down to a pass ``FREE_GAP_M`` clear of a
     collision; the side is the one that moves it least, the chair's own side of the path
     first when both cost the same.
     """
-    walkers = _walkers_against(theta, peds, params)
+    walkers = _walkers_against(theta, peds, params, any_heading)
     grouped = frozenset(m for b in bubbles for m in b.members)
-    found = _oncoming(x, y, theta, walkers, intents, grouped, params) if walkers else None
+    found = (
+        _oncoming(x, y, theta, walkers, intents, grouped, params, any_heading) if walkers else None
+    )
     if found is None:
         return None
     (pid, _, _, pr, ux, uy, _), miss = found
@@ -169,9 +178,12 @@ def step_aside(
                 break
         else:
             continue
-        # along the way: against the walker's direction, past the spot
-        wp = (spot[0] - ux * SIDE_AHEAD_M, spot[1] - uy * SIDE_AHEAD_M)
-        wp = clamp_into_room(wp, room, params)
+        # along the way: against the walker's direction, past the spot, but short of any
+        # bubble (a waypoint inside one steered the chair into a group; the spot is free)
+        for ahead in (SIDE_AHEAD_M, 0.5 * SIDE_AHEAD_M, 0.0):
+            wp = clamp_into_room((spot[0] - ux * ahead, spot[1] - uy * ahead), room, params)
+            if all(math.dist(wp, b.centre) >= b.radius_m for b in bubbles):
+                break
         # the walker's side as the chair sees it, facing against the walker
         hand = "left" if side > 0 else "right"
         # not yet at the spot (or the full passing distance): still in the walker's way

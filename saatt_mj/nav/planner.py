@@ -63,6 +63,49 @@ def v_ref_for(intent: str, d_ped_m: float, params: Params) -> float:
     return pl.v_nom_mps
 
 
+SQUEEZE_FLOOR_M = 0.05  # passing closely, a still person nearer than this still stops it (m)
+SQUEEZE_SIDE_DEG = 60.0  # beyond this bearing from the heading a still person is beside (deg)
+
+
+def _nearest_ahead(
+    x: float,
+    y: float,
+    theta: float,
+    peds: list[tuple[int, float, float, float, float, float]],
+    params: Params,
+    still_floor_m: float = 0.0,
+    still_cos: float | None = None,
+    among: frozenset[int] | None = None,
+) -> tuple[float, int | None, Vec | None]:
+    """(d_ped m, its id, where it will be after ``rush_prediction_s`` at alpha_rush times
+    its velocity) of the nearest pedestrian ahead (``peds`` as in :func:`rule_plan`). With
+    ``still_cos``, a still pedestrian (of ``among``; None: anyone) whose bearing's cosine
+    from the heading is at most ``still_cos`` counts only when their clearance is below
+    ``still_floor_m``."""
+    pl, env = params.planner, params.env
+    cos_limit = math.cos(math.radians(pl.ahead_half_angle_deg))
+    hx, hy = math.cos(theta), math.sin(theta)
+    d_ped, nearest, near_xy = math.inf, None, None
+    for pid, px, py, pr, pvx, pvy in peds:
+        dx, dy = px - x, py - y
+        dist = math.hypot(dx, dy)
+        if dist > 1e-9 and (dx * hx + dy * hy) / dist < cos_limit:
+            continue
+        clearance = dist - env.r_wc_m - pr
+        if (
+            still_cos is not None
+            and clearance >= still_floor_m
+            and (dx * hx + dy * hy) / dist <= still_cos
+            and math.hypot(pvx, pvy) < pl.still_speed_mps
+            and (among is None or pid in among)
+        ):
+            continue
+        if clearance < d_ped:
+            lead = pl.rush_prediction_s * params.rollout.alpha_rush
+            d_ped, nearest, near_xy = clearance, pid, (px + pvx * lead, py + pvy * lead)
+    return d_ped, nearest, near_xy
+
+
 def rule_plan(
     x: float,
     y: float,
@@ -90,30 +133,30 @@ def rule_plan(
     passed like a group, around a bubble of one (:func:`lone_person_bubbles`). With
     ``lateral_steering`` and ``planner.step_aside_oncoming``, the chair steps out of the
     path of a walker not read as rushing who walks head-on at it
-    (:func:`saatt_mj.nav.oncoming.step_aside`). At a wall and heading into it, the chair
-    turns on the spot first, braking (:func:`saatt_mj.nav.walls.facing_wall`; needs
-    ``room``).
+    (:func:`saatt_mj.nav.oncoming.step_aside`; while the chair waits before a group, from
+    any walker coming at it). Where a bubble leaves no room at d_stop, the detour passes
+    it closely and slowly (``planner.squeeze_past_groups``, :func:`plan_detour`); still
+    people it passes that way, and (with ``pass_still``) still people of a bubble beside
+    the chair, then stop it only within ``SQUEEZE_FLOOR_M``. At a wall and heading into
+    it, the chair turns on the spot first, braking
+    (:func:`saatt_mj.nav.walls.facing_wall`; needs ``room``).
     """
-    pl, env = params.planner, params.env
-    cos_limit = math.cos(math.radians(pl.ahead_half_angle_deg))
-    hx, hy = math.cos(theta), math.sin(theta)
-    d_ped, nearest, near_xy = math.inf, None, None
-    for pid, px, py, pr, pvx, pvy in peds:
-        dx, dy = px - x, py - y
-        dist = math.hypot(dx, dy)
-        if dist > 1e-9 and (dx * hx + dy * hy) / dist < cos_limit:
-            continue
-        clearance = dist - env.r_wc_m - pr
-        if clearance < d_ped:
-            lead = pl.rush_prediction_s * params.rollout.alpha_rush
-            d_ped, nearest, near_xy = clearance, pid, (px + pvx * lead, py + pvy * lead)
+    pl = params.planner
+    lone = lone_person_bubbles(peds, intents, bubbles, params, goal) if pass_still else []
+    # SAATT, after a close pass (the squeeze below): a still person of a bubble beside the
+    # chair no longer stops it; Eq. 8 keeps everyone within SQUEEZE_SIDE_DEG of the heading
+    beside, passed = None, frozenset(m for b in list(bubbles) + lone for m in b.members)
+    if pass_still and pl.squeeze_past_groups and passed:
+        beside = math.cos(math.radians(SQUEEZE_SIDE_DEG))
+    d_ped, nearest, near_xy = _nearest_ahead(
+        x, y, theta, peds, params, SQUEEZE_FLOOR_M, beside, passed
+    )
     intent = "constant_velocity"
     if nearest is not None and intents is not None:
         intent = intents.get(nearest, "constant_velocity")
     v_ref = v_ref_for(intent, d_ped, params)
 
     dplan = None
-    lone = lone_person_bubbles(peds, intents, bubbles, params, goal) if pass_still else []
     if bubbles or lone:
         in_groups = {m for b in bubbles for m in b.members}
         still = pl.still_speed_mps
@@ -122,14 +165,29 @@ def rule_plan(
             for q in peds
             if q[0] not in in_groups and math.hypot(q[4], q[5]) < still
         )
-        dplan = plan_detour((x, y), goal, list(bubbles) + lone, params, room, others)
+        movers = tuple(
+            (q[1], q[2], q[3], q[4], q[5]) for q in peds if math.hypot(q[4], q[5]) >= still
+        )
+        dplan = plan_detour((x, y), goal, list(bubbles) + lone, params, room, others, movers)
         # a lone person with no room to pass on either side: no detour round them (the
         # paper's planner: slow, stop, and the recovery), never a wait that lasts as long
         # as they stand there
         while dplan is not None and dplan.mode == "blocked" and dplan.bubble in lone:
             lone.remove(dplan.bubble)
-            dplan = plan_detour((x, y), goal, list(bubbles) + lone, params, room, others)
+            dplan = plan_detour((x, y), goal, list(bubbles) + lone, params, room, others, movers)
     detour = None if dplan is None else dplan.waypoint
+    if dplan is not None and dplan.squeeze:
+        # the squeeze's circle keeps planner.squeeze_clearance_m from the still people it
+        # passes: Eq. 8's stop at d_stop would halt the chair beside them for good
+        d_ped, nearest, near_xy = _nearest_ahead(
+            x, y, theta, peds, params, SQUEEZE_FLOOR_M, 1.0, None
+        )
+        intent = "constant_velocity"
+        if nearest is not None and intents is not None:
+            intent = intents.get(nearest, "constant_velocity")
+        v_ref = v_ref_for(intent, d_ped, params)
+    v_eq8 = v_ref
+    held = dplan is not None and dplan.hold
     if dplan is not None:
         v_ref = 0.0 if dplan.hold else min(v_ref, dplan.v_cap_mps)
     waypoint = detour if detour is not None else goal
@@ -161,10 +219,13 @@ def rule_plan(
             lateral = True
     aside = None
     if not lateral and lateral_steering and pl.step_aside_oncoming and intents is not None:
-        aside = step_aside(x, y, theta, peds, intents, list(bubbles) + lone, room, params)
+        # waiting before a group, the chair's heading says nothing of who walks at it
+        aside = step_aside(
+            x, y, theta, peds, intents, list(bubbles) + lone, room, params, any_heading=held
+        )
     if aside is not None:
         waypoint = aside.waypoint
-        if aside.in_path and not (v_ref == 0.0 and nearest != aside.pid):
+        if aside.in_path and not (v_eq8 == 0.0 and nearest != aside.pid):
             # standing still in the path of someone who keeps walking is a collision
             # waiting: keep moving, slowly, out of it (unless another person ahead stops us)
             v_ref = pl.yield_thresholds.v_slow_mps
