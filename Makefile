@@ -34,7 +34,7 @@ test: setup
 # Train the LLM's LoRA adapter in the simulator, then measure it and the base model on the
 # generator's held-out seeds. Its length follows the CPU (docs/training.md): about 35 min on
 # 2 cores with AMX (bf16), 1-3 h on 2 AVX2 cores (float32). TRAIN_ARGS: more options of
-# `python -m saatt_mj.train`, e.g. TRAIN_ARGS="--labels v7". A stopped run continues where
+# `python -m saatt_mj.train`, e.g. TRAIN_ARGS="--labels v6". A stopped run continues where
 # its last saved state left off (--resume; delete <out>/checkpoint to start again).
 TRAIN_ARGS ?=
 train: setup

@@ -130,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
         default=DEFAULT_LABELS,
         help=f"label rules (default {DEFAULT_LABELS}: the committed adapter's; v7 labels a "
         "reactive person by its reaction cue wherever shown and leaves out samples whose "
-        "label contradicts a cue shown; docs/training.md)",
+        "label contradicts a cue shown, v6 does not; docs/training.md)",
     )
     p.add_argument(
         "--gen-workers",

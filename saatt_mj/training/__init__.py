@@ -30,10 +30,10 @@
 # instead of 1223); v7: a reactive person's label
 # follows its reaction cue wherever the cue is shown, and samples whose label contradicts
 # a reaction cue shown (a steady walker that "gave way") are left out (labels.contradicts_cue)
-# (v7's label rules are a choice, ``python -m saatt_mj.train --labels v7``, until an adapter
-# trained on them is measured: the default stays the committed adapter's, v6)
+# (the committed adapter is v7 since stop 31, docs/training.md; ``--labels v6`` trains the
+# earlier one, kept as saatt_mj/models/smollm2-135m-saatt-lora-v6)
 GENERATOR_VERSIONS = {"v6": "saatt-train-scenes-v6", "v7": "saatt-train-scenes-v7"}
-DEFAULT_LABELS = "v6"  # the label rules of the committed adapter (its manifest's version)
+DEFAULT_LABELS = "v7"  # the label rules of the committed adapter (its manifest's version)
 GENERATOR_VERSION = GENERATOR_VERSIONS[DEFAULT_LABELS]
 # Training and held-out seeds: far from the evaluation seeds (tasks/ use 0-29 and up).
 TRAIN_SEED_BASE = 1_000_000
