@@ -103,7 +103,8 @@ def test_intent_label_reveals_a_reaction_nearby_in_time_or_seen_in_the_scene():
 
 
 def test_label_rules_are_named_and_an_unknown_name_is_refused():
-    assert label_rules().name == DEFAULT_LABELS == "v6"  # the committed adapter's
+    committed = json.loads((loader.trained_adapter_dir() / "manifest.json").read_text())
+    assert label_rules().name == DEFAULT_LABELS == committed["label_rules"] == "v7"
     assert label_rules("v7").generator_version == GENERATOR_VERSIONS["v7"]
     with pytest.raises(ValueError, match="v6"):
         label_rules("v8")
