@@ -65,6 +65,7 @@ def v_ref_for(intent: str, d_ped_m: float, params: Params) -> float:
 
 SQUEEZE_FLOOR_M = 0.05  # passing closely, a still person nearer than this still stops it (m)
 SQUEEZE_SIDE_DEG = 60.0  # beyond this bearing from the heading a still person is beside (deg)
+_BESIDE_COS = math.cos(math.radians(SQUEEZE_SIDE_DEG))
 
 
 def _nearest_ahead(
@@ -89,13 +90,14 @@ def _nearest_ahead(
     for pid, px, py, pr, pvx, pvy in peds:
         dx, dy = px - x, py - y
         dist = math.hypot(dx, dy)
-        if dist > 1e-9 and (dx * hx + dy * hy) / dist < cos_limit:
+        bearing_cos = (dx * hx + dy * hy) / dist if dist > 1e-9 else 1.0
+        if bearing_cos < cos_limit:
             continue
         clearance = dist - env.r_wc_m - pr
         if (
             still_cos is not None
             and clearance >= still_floor_m
-            and (dx * hx + dy * hy) / dist <= still_cos
+            and bearing_cos <= still_cos
             and math.hypot(pvx, pvy) < pl.still_speed_mps
             and (among is None or pid in among)
         ):
@@ -104,6 +106,16 @@ def _nearest_ahead(
             lead = pl.rush_prediction_s * params.rollout.alpha_rush
             d_ped, nearest, near_xy = clearance, pid, (px + pvx * lead, py + pvy * lead)
     return d_ped, nearest, near_xy
+
+
+def _eq8(
+    nearest: int | None, d_ped_m: float, intents: dict[int, str] | None, params: Params
+) -> tuple[str, float]:
+    """The intent read for the nearest pedestrian ahead and Eq. 8's v_ref (m/s) for it."""
+    intent = "constant_velocity"
+    if nearest is not None and intents is not None:
+        intent = intents.get(nearest, "constant_velocity")
+    return intent, v_ref_for(intent, d_ped_m, params)
 
 
 def rule_plan(
@@ -145,16 +157,12 @@ def rule_plan(
     lone = lone_person_bubbles(peds, intents, bubbles, params, goal) if pass_still else []
     # SAATT, after a close pass (the squeeze below): a still person of a bubble beside the
     # chair no longer stops it; Eq. 8 keeps everyone within SQUEEZE_SIDE_DEG of the heading
-    beside, passed = None, frozenset(m for b in list(bubbles) + lone for m in b.members)
-    if pass_still and pl.squeeze_past_groups and passed:
-        beside = math.cos(math.radians(SQUEEZE_SIDE_DEG))
+    passed = frozenset(m for b in list(bubbles) + lone for m in b.members)
+    beside = _BESIDE_COS if pass_still and pl.squeeze_past_groups and passed else None
     d_ped, nearest, near_xy = _nearest_ahead(
         x, y, theta, peds, params, SQUEEZE_FLOOR_M, beside, passed
     )
-    intent = "constant_velocity"
-    if nearest is not None and intents is not None:
-        intent = intents.get(nearest, "constant_velocity")
-    v_ref = v_ref_for(intent, d_ped, params)
+    intent, v_ref = _eq8(nearest, d_ped, intents, params)
 
     dplan = None
     if bubbles or lone:
@@ -182,10 +190,7 @@ def rule_plan(
         d_ped, nearest, near_xy = _nearest_ahead(
             x, y, theta, peds, params, SQUEEZE_FLOOR_M, 1.0, None
         )
-        intent = "constant_velocity"
-        if nearest is not None and intents is not None:
-            intent = intents.get(nearest, "constant_velocity")
-        v_ref = v_ref_for(intent, d_ped, params)
+        intent, v_ref = _eq8(nearest, d_ped, intents, params)
     v_eq8 = v_ref
     held = dplan is not None and dplan.hold
     if dplan is not None:
