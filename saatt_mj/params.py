@@ -45,6 +45,11 @@ class TriggerParams:
     dt_min_steps: int = 15
     k: int = 8
     temperature: float = 0.7
+    # Beyond the paper (nav/saatt.py): a pedestrian's first reaction cue (a change of speed
+    # on a course to meet the chair, hypotheses/cues.py) calls the source at once, whatever
+    # dt_min says, so that no decision acts for up to dt_min steps on a reading made before
+    # the reaction showed. At most one such call per pedestrian. False: the paper's trigger.
+    on_reaction_cue: bool = True
 
 
 @dataclass(frozen=True)
@@ -109,6 +114,12 @@ class PlannerParams:
     # chosen groups that the chosen hypothesis reads as constant_velocity. False: the
     # paper's planner. The Ablation keeps the paper's planner either way.
     pass_still_people: bool = True
+    # With pass_still_people, a still pedestrian read as yielding has stopped for the chair
+    # and waits for it to pass (beyond the paper): SAATT passes them like any still person,
+    # at the yield set's v_slow within its d_slow, and Eq. 8's stop for them is d_stop,
+    # not the yield set's 1 m. False: the paper's yield thresholds, under which the chair
+    # and the yielder each waited for the other until the stuck recovery.
+    pass_stopped_yielders: bool = True
     # SAATT steps aside from a walker it reads as constant velocity who walks at the chair
     # (beyond the paper, nav/oncoming.py): within oncoming_half_angle_deg of straight
     # against the chair's heading, meeting it within oncoming_horizon_s, on a path that

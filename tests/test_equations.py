@@ -451,6 +451,51 @@ def test_saatt_method_calls_source_per_trigger():
     assert src.steps == called
 
 
+def _giving_way_run(params, slow_at):
+    """SAATTMethod over a walker heading at the still chair (at (1, 3), facing +x) from
+    3.6 m off at 0.8 m/s, who from step ``slow_at`` gives way (speed x 0.7 per step).
+    Returns the steps the source was called at and the call records by step."""
+    src = _CountingSource()
+    m = SAATTMethod(params, src)
+    m.reset(Layout("T", 0, 10.0, 10.0, (1.0, 3.0, 0.0), (9.0, 3.0)), np.random.default_rng(0))
+    x, speed, records = 4.6, 0.8, {}
+    for step in range(40):
+        if step >= slow_at:
+            speed *= 0.7
+        x -= speed * 0.1
+        obs = Observation(
+            step=step,
+            t_s=step * 0.1,
+            wheelchair=WheelchairState(1.0, 3.0, 0.0, 0.0),
+            pedestrians=(PedestrianState(0, x, 3.0, -speed, 0.0, 0.3, math.pi),),
+            goal=(9.0, 3.0),
+            room_width_m=10.0,
+            room_height_m=10.0,
+        )
+        _, dec = m.act(obs)
+        if dec.llm_called:
+            records[step] = dec.llm_record or {}
+    return src.steps, records
+
+
+def test_a_reaction_cue_calls_the_source_once_at_once():
+    """The paper's trigger calls at 0 and then, the walker within d_risk, 15 steps later;
+    the reaction cue (hypotheses/cues.py: the speed halved within 1 s) adds one call as
+    soon as it shows (the paper's calls before it are unchanged), and none for the same
+    walker after."""
+    off = replace(P, trigger=replace(P.trigger, on_reaction_cue=False))
+    paper, _ = _giving_way_run(off, slow_at=18)
+    steps, records = _giving_way_run(P, slow_at=18)
+    cue_calls = [s for s in steps if "pedestrian 0" in records[s].get("trigger", "")]
+    assert len(cue_calls) == 1
+    assert paper == [0, 15, 30]
+    # speed x 0.7 per step halves it within 2 steps: the cue shows at step 19 or 20
+    assert 18 < cue_calls[0] <= 21
+    assert [s for s in steps if s < cue_calls[0]] == [s for s in paper if s < cue_calls[0]]
+    steady, _ = _giving_way_run(P, slow_at=99)  # no reaction: the paper's calls exactly
+    assert steady == _giving_way_run(off, slow_at=99)[0]
+
+
 def test_detour_from_inside_the_avoidance_ring():
     # chair 2.01 m from the centre of a 2.1 m bubble (+0.3 clearance): it moves along the
     # ring on its own side (left) and outwards, away from the centre

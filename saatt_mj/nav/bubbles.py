@@ -67,7 +67,9 @@ def lone_person_bubbles(
     goal: Vec,
 ) -> list[Bubble]:
     """A bubble of one per still pedestrian outside ``bubbles`` whom ``intents`` reads as
-    constant velocity (``peds`` as in :func:`rule_plan`): the planner passes a person
+    constant velocity, or as yielding (``planner.pass_stopped_yielders``: a yielder who
+    has stopped waits for the chair to pass) (``peds`` as in :func:`rule_plan`): the
+    planner passes a person
     standing in its way, with the clearance it keeps from a group's outermost member,
     instead of stopping before them. The bubble (r_ped + r_wc + m_personal) is where the
     chair's centre may not go even where walls or bystanders shrink the detour: its
@@ -80,11 +82,12 @@ def lone_person_bubbles(
     if not pl.pass_still_people:
         return []
     in_groups = {m for b in bubbles for m in b.members}
+    passed = ("constant_velocity", "yield") if pl.pass_stopped_yielders else ("constant_velocity",)
     out = []
     for pid, px, py, pr, pvx, pvy in peds:
         if pid in in_groups or math.hypot(pvx, pvy) >= pl.still_speed_mps:
             continue
-        if intents is not None and intents.get(pid, "constant_velocity") != "constant_velocity":
+        if intents is not None and intents.get(pid, "constant_velocity") not in passed:
             continue
         radius = pr + params.env.r_wc_m + pl.m_personal_m
         b = Bubble((px, py), radius, (pid,), 0.0, ((px, py),))

@@ -109,12 +109,23 @@ def _nearest_ahead(
 
 
 def _eq8(
-    nearest: int | None, d_ped_m: float, intents: dict[int, str] | None, params: Params
+    nearest: int | None,
+    d_ped_m: float,
+    intents: dict[int, str] | None,
+    params: Params,
+    stopped: frozenset[int] = frozenset(),
 ) -> tuple[str, float]:
-    """The intent read for the nearest pedestrian ahead and Eq. 8's v_ref (m/s) for it."""
+    """The intent read for the nearest pedestrian ahead and Eq. 8's v_ref (m/s) for it.
+    A yielder among ``stopped`` (still, to be passed: ``planner.pass_stopped_yielders``)
+    is passed slowly: the constant-velocity stop at d_stop, the yield set's v_slow within
+    its d_slow."""
     intent = "constant_velocity"
     if nearest is not None and intents is not None:
         intent = intents.get(nearest, "constant_velocity")
+    if intent == "yield" and nearest in stopped:
+        th = params.planner.yield_thresholds
+        v = v_ref_for("constant_velocity", d_ped_m, params)
+        return intent, min(v, th.v_slow_mps) if d_ped_m < th.d_slow_m else v
     return intent, v_ref_for(intent, d_ped_m, params)
 
 
@@ -162,7 +173,17 @@ def rule_plan(
     d_ped, nearest, near_xy = _nearest_ahead(
         x, y, theta, peds, params, SQUEEZE_FLOOR_M, beside, passed
     )
-    intent, v_ref = _eq8(nearest, d_ped, intents, params)
+    # still yielders, waiting for the chair to pass (SAATT): passed slowly, not waited for
+    stopped = frozenset(
+        q[0]
+        for q in peds
+        if pass_still
+        and pl.pass_stopped_yielders
+        and intents is not None
+        and intents.get(q[0]) == "yield"
+        and math.hypot(q[4], q[5]) < pl.still_speed_mps
+    )
+    intent, v_ref = _eq8(nearest, d_ped, intents, params, stopped)
 
     dplan = None
     if bubbles or lone:
@@ -190,7 +211,7 @@ def rule_plan(
         d_ped, nearest, near_xy = _nearest_ahead(
             x, y, theta, peds, params, SQUEEZE_FLOOR_M, 1.0, None
         )
-        intent, v_ref = _eq8(nearest, d_ped, intents, params)
+        intent, v_ref = _eq8(nearest, d_ped, intents, params, stopped)
     v_eq8 = v_ref
     held = dplan is not None and dplan.hold
     if dplan is not None:

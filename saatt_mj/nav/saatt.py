@@ -18,7 +18,7 @@ from collections import deque
 import numpy as np
 
 from saatt_mj.hypotheses.base import HypothesisSource, Scene, check_result
-from saatt_mj.hypotheses.cues import MEMORY_S
+from saatt_mj.hypotheses.cues import MEMORY_S, REACTION_LAG_S, reaction_cues
 from saatt_mj.nav.planner import Bubble, make_bubble, rule_plan
 from saatt_mj.nav.progress import BackOff, recovery_decision
 from saatt_mj.nav.pure_pursuit import pure_pursuit
@@ -116,6 +116,7 @@ class SAATTMethod:
         memory_steps = max(HISTORY_STEPS, int(round(MEMORY_S / self.params.env.dt_s)))
         self._memory: deque[Observation] = deque(maxlen=memory_steps + 1)
         self._calls = 0
+        self._cued: set[int] = set()  # pedestrians whose reaction cue has called the source
         self.llm_fallbacks = 0
         self.detour_steps = 0
         self.hold_note = ""  # why the planner holds on purpose (blocked, goal in a bubble)
@@ -128,6 +129,19 @@ class SAATTMethod:
         read_truth = getattr(self.source, "reset", None)
         if callable(read_truth):  # a layout-aware source (the oracle) reads the truth here
             read_truth(layout)
+
+    def _new_cues(self, obs: Observation) -> list[int]:
+        """Pedestrians whose first reaction cue shows in the last two reaction lags of the
+        memory (:func:`saatt_mj.hypotheses.cues.reaction_cues`) and has not called the
+        source yet."""
+        dt = self.params.env.dt_s
+        window = tuple(self._memory)[-(2 * max(1, int(round(REACTION_LAG_S / dt))) + 1) :]
+        scene = Scene(
+            obs=obs, history=window, seed=self._seed, call_index=self._calls, dt_s=dt, memory=window
+        )
+        new = sorted(set(reaction_cues(scene)) - self._cued)
+        self._cued.update(new)
+        return new
 
     def _refresh(self, obs: Observation) -> dict | None:
         """Ask the source for k hypotheses; returns the call's record."""
@@ -180,9 +194,13 @@ class SAATTMethod:
         )
         record = None
         called = should_call(obs.step, self._t_last, min_dist, params.trigger)
-        if called:
+        cued = self._new_cues(obs) if params.trigger.on_reaction_cue and obs.pedestrians else []
+        if called or cued:
             record = self._refresh(obs)
             self._t_last = obs.step
+            called = True
+            if cued and record is not None:
+                record["trigger"] = f"reaction cue of pedestrian {', '.join(map(str, cued))}"
 
         detected: list[Bubble] = []
         seen_groups = set()

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -150,6 +150,19 @@ def label_scene(
     )
 
 
+def driving_params() -> Params:
+    """The parameters the training episodes are driven with: the defaults without the two
+    SAATT rules added after adapter v7 was trained (stop 32: ``trigger.on_reaction_cue``
+    and ``planner.pass_stopped_yielders``), so that ``make train`` still generates the
+    scenes the committed adapters were trained on."""
+    p = Params()
+    return replace(
+        p,
+        planner=replace(p.planner, pass_stopped_yielders=False),
+        trigger=replace(p.trigger, on_reaction_cue=False),
+    )
+
+
 def episode_samples(
     seed: int,
     params: Params | None = None,
@@ -172,7 +185,7 @@ def episode_scenes(
     reaction cue shown (``Sample.cue_contradictions``) unless ``keep_contradicting``."""
     rules = label_rules(labels)
     drop = rules.drop_contradicting and not keep_contradicting
-    params = params or Params()
+    params = params or driving_params()
     layout = sample_layout(seed)
     world = World2D(params.env)
     oracle = OracleSource()
