@@ -648,11 +648,15 @@ def test_saatt_passes_a_lone_still_person_in_its_way():
     assert _lone_plan((5.2, 4.0), pass_still=False).waypoint == (5.0, 9.0)
     off = Params(planner=PL.__class__(pass_still_people=False))
     assert _lone_plan((5.2, 4.0), params=off).waypoint == (5.0, 9.0)
-    # not in the way, read as yielding (it waits for the chair), or standing by the goal:
-    # no detour
+    # not in the way, or standing by the goal: no detour
     assert _lone_plan((8.0, 4.0)).detour is None
-    assert _lone_plan((5.2, 4.0), {0: "yield"}).detour is None
     assert _lone_plan((5.2, 8.2)).detour is None
+    # read as yielding, still: they wait for the chair, which passes them
+    # (planner.pass_stopped_yielders; off, the paper's yield thresholds and no detour)
+    assert _lone_plan((5.2, 4.0), {0: "yield"}).detour is not None
+    paper = Params(planner=PL.__class__(pass_stopped_yielders=False))
+    assert _lone_plan((5.2, 4.0), {0: "yield"}, params=paper).detour is None
+    assert _lone_plan((5.2, 4.0), {0: "rush"}).detour is None
 
 
 def test_saatt_episode_round_a_person_standing_on_the_line():

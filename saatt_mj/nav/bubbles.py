@@ -69,10 +69,10 @@ def lone_person_bubbles(
     """A bubble of one per still pedestrian outside ``bubbles`` whom ``intents`` reads as
     constant velocity, or as yielding (``planner.pass_stopped_yielders``: a yielder who
     has stopped waits for the chair to pass) (``peds`` as in :func:`rule_plan`): the
-    planner passes a person
-    standing in its way, with the clearance it keeps from a group's outermost member,
-    instead of stopping before them. The bubble (r_ped + r_wc + m_personal) is where the
-    chair's centre may not go even where walls or bystanders shrink the detour: its
+    planner passes a person standing in its way, with the clearance it keeps from a
+    group's outermost member, instead of stopping before them. The bubble (r_ped + r_wc +
+    m_personal) is where the chair's centre may not go even where walls or bystanders
+    shrink the detour: its
     footprint then keeps m_personal from the person. A person within that avoidance
     circle of the goal gets none: the chair drives up to the goal as the paper's planner
     does (slowing, and stopping d_stop short of them), never holds off it for as long as

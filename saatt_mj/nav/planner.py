@@ -108,6 +108,28 @@ def _nearest_ahead(
     return d_ped, nearest, near_xy
 
 
+def _stopped_yielders(
+    peds: list[tuple[int, float, float, float, float, float]],
+    intents: dict[int, str] | None,
+    bubbles: list[Bubble],
+    params: Params,
+) -> frozenset[int]:
+    """Ids of the still pedestrians outside ``bubbles`` read as yielding: they wait for the
+    chair to pass, which passes them slowly (``planner.pass_stopped_yielders``; empty when
+    off or with no reading)."""
+    pl = params.planner
+    if not (pl.pass_stopped_yielders and pl.pass_still_people) or intents is None:
+        return frozenset()
+    in_groups = {m for b in bubbles for m in b.members}
+    return frozenset(
+        q[0]
+        for q in peds
+        if intents.get(q[0]) == "yield"
+        and q[0] not in in_groups
+        and math.hypot(q[4], q[5]) < pl.still_speed_mps
+    )
+
+
 def _eq8(
     nearest: int | None,
     d_ped_m: float,
@@ -160,7 +182,9 @@ def rule_plan(
     any walker coming at it). Where a bubble leaves no room at d_stop, the detour passes
     it closely and slowly (``planner.squeeze_past_groups``, :func:`plan_detour`); still
     people it passes that way, and (with ``pass_still``) still people of a bubble beside
-    the chair, then stop it only within ``SQUEEZE_FLOOR_M``. At a wall and heading into
+    the chair, then stop it only within ``SQUEEZE_FLOOR_M``. With ``pass_still``, a still
+    pedestrian read as yielding is passed like a still bystander, at the yield set's
+    v_slow within its d_slow (``planner.pass_stopped_yielders``). At a wall and heading into
     it, the chair turns on the spot first, braking
     (:func:`saatt_mj.nav.walls.facing_wall`; needs ``room``).
     """
@@ -173,16 +197,7 @@ def rule_plan(
     d_ped, nearest, near_xy = _nearest_ahead(
         x, y, theta, peds, params, SQUEEZE_FLOOR_M, beside, passed
     )
-    # still yielders, waiting for the chair to pass (SAATT): passed slowly, not waited for
-    stopped = frozenset(
-        q[0]
-        for q in peds
-        if pass_still
-        and pl.pass_stopped_yielders
-        and intents is not None
-        and intents.get(q[0]) == "yield"
-        and math.hypot(q[4], q[5]) < pl.still_speed_mps
-    )
+    stopped = _stopped_yielders(peds, intents, bubbles, params) if pass_still else frozenset()
     intent, v_ref = _eq8(nearest, d_ped, intents, params, stopped)
 
     dplan = None
