@@ -111,22 +111,18 @@ def _nearest_ahead(
 def _stopped_yielders(
     peds: list[tuple[int, float, float, float, float, float]],
     intents: dict[int, str] | None,
-    bubbles: list[Bubble],
     params: Params,
 ) -> frozenset[int]:
-    """Ids of the still pedestrians outside ``bubbles`` read as yielding: they wait for the
-    chair to pass, which passes them slowly (``planner.pass_stopped_yielders``; empty when
-    off or with no reading)."""
+    """Ids of the still pedestrians read as yielding, members of a chosen group too: they
+    wait for the chair to pass, which passes them slowly (``planner.pass_stopped_yielders``;
+    empty when off or with no reading). The detour keeps its clearance from a member."""
     pl = params.planner
     if not (pl.pass_stopped_yielders and pl.pass_still_people) or intents is None:
         return frozenset()
-    in_groups = {m for b in bubbles for m in b.members}
     return frozenset(
         q[0]
         for q in peds
-        if intents.get(q[0]) == "yield"
-        and q[0] not in in_groups
-        and math.hypot(q[4], q[5]) < pl.still_speed_mps
+        if intents.get(q[0]) == "yield" and math.hypot(q[4], q[5]) < pl.still_speed_mps
     )
 
 
@@ -197,7 +193,7 @@ def rule_plan(
     d_ped, nearest, near_xy = _nearest_ahead(
         x, y, theta, peds, params, SQUEEZE_FLOOR_M, beside, passed
     )
-    stopped = _stopped_yielders(peds, intents, bubbles, params) if pass_still else frozenset()
+    stopped = _stopped_yielders(peds, intents, params) if pass_still else frozenset()
     intent, v_ref = _eq8(nearest, d_ped, intents, params, stopped)
 
     dplan = None
