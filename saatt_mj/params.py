@@ -48,7 +48,8 @@ class TriggerParams:
     # Beyond the paper (nav/saatt.py): a pedestrian's first reaction cue (a change of speed
     # on a course to meet the chair, hypotheses/cues.py) calls the source at once, whatever
     # dt_min says, so that no decision acts for up to dt_min steps on a reading made before
-    # the reaction showed. At most one such call per pedestrian. False: the paper's trigger.
+    # the reaction showed. At most one such call per pedestrian, and only for a source that
+    # reads the cues (``reads_reaction_cues``: the LLM). False: the paper's trigger.
     on_reaction_cue: bool = True
 
 

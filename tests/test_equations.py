@@ -451,11 +451,15 @@ def test_saatt_method_calls_source_per_trigger():
     assert src.steps == called
 
 
-def _giving_way_run(params, slow_at):
+class _CueReadingSource(_CountingSource):
+    reads_reaction_cues = True  # as the LLM source: SAATT calls it when a cue shows
+
+
+def _giving_way_run(params, slow_at, source=_CueReadingSource):
     """SAATTMethod over a walker heading at the still chair (at (1, 3), facing +x) from
     3.6 m off at 0.8 m/s, who from step ``slow_at`` gives way (speed x 0.7 per step).
     Returns the steps the source was called at and the call records by step."""
-    src = _CountingSource()
+    src = source()
     m = SAATTMethod(params, src)
     m.reset(Layout("T", 0, 10.0, 10.0, (1.0, 3.0, 0.0), (9.0, 3.0)), np.random.default_rng(0))
     x, speed, records = 4.6, 0.8, {}
@@ -480,9 +484,9 @@ def _giving_way_run(params, slow_at):
 
 def test_a_reaction_cue_calls_the_source_once_at_once():
     """The paper's trigger calls at 0 and then, the walker within d_risk, 15 steps later;
-    the reaction cue (hypotheses/cues.py: the speed halved within 1 s) adds one call as
-    soon as it shows (the paper's calls before it are unchanged), and none for the same
-    walker after."""
+    for a source that reads the cues, the reaction cue (hypotheses/cues.py: the speed
+    halved within 1 s) adds one call as soon as it shows (the paper's calls before it are
+    unchanged), and none for the same walker after."""
     off = replace(P, trigger=replace(P.trigger, on_reaction_cue=False))
     paper, _ = _giving_way_run(off, slow_at=18)
     steps, records = _giving_way_run(P, slow_at=18)
@@ -494,6 +498,8 @@ def test_a_reaction_cue_calls_the_source_once_at_once():
     assert [s for s in steps if s < cue_calls[0]] == [s for s in paper if s < cue_calls[0]]
     steady, _ = _giving_way_run(P, slow_at=99)  # no reaction: the paper's calls exactly
     assert steady == _giving_way_run(off, slow_at=99)[0]
+    # a source that does not read the cues (the heuristic, the oracle): the paper's calls
+    assert _giving_way_run(P, slow_at=18, source=_CountingSource)[0] == paper
 
 
 def test_detour_from_inside_the_avoidance_ring():

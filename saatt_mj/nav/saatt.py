@@ -106,6 +106,10 @@ class SAATTMethod:
             use_params(params)
         self._rng = np.random.default_rng(0)
         self._seed = 0
+        # a source whose reading follows the reaction cues is called when one shows
+        # (trigger.on_reaction_cue): the LLM; not the heuristic, whose every call re-draws
+        # its random perturbations, nor the oracle, whose truth never changes
+        self._cue_calls = bool(getattr(source, "reads_reaction_cues", False))
         self.recovery = BackOff(params, params.recovery.saatt)
         self._reset_state()
 
@@ -194,7 +198,8 @@ class SAATTMethod:
         )
         record = None
         called = should_call(obs.step, self._t_last, min_dist, params.trigger)
-        cued = self._new_cues(obs) if params.trigger.on_reaction_cue and obs.pedestrians else []
+        cue_calls = params.trigger.on_reaction_cue and self._cue_calls and obs.pedestrians
+        cued = self._new_cues(obs) if cue_calls else []
         if called or cued:
             record = self._refresh(obs)
             self._t_last = obs.step

@@ -121,6 +121,9 @@ class LLMSource:
     """
 
     name = "llm"
+    # its prompt shows the reaction cues ("gave way", "sped up"): SAATT calls it as soon as
+    # one shows (trigger.on_reaction_cue)
+    reads_reaction_cues = True
 
     def __init__(
         self,
