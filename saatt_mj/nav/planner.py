@@ -115,7 +115,8 @@ def _stopped_yielders(
 ) -> frozenset[int]:
     """Ids of the still pedestrians read as yielding, members of a chosen group too: they
     wait for the chair to pass, which passes them slowly (``planner.pass_stopped_yielders``;
-    empty when off or with no reading). The detour keeps its clearance from a member."""
+    empty when off or with no reading). For a member only Eq. 8's stop changes: the
+    detour round the group keeps its clearance from every member."""
     pl = params.planner
     if not (pl.pass_stopped_yielders and pl.pass_still_people) or intents is None:
         return frozenset()

@@ -1,7 +1,9 @@
 """SAATT Nav (Algorithm 1) and its Ablation.
 
-SAATT: the trigger policy (Eqs. 1-3) asks the hypothesis source for k hypotheses; every
-step each distinct hypothesis is rolled out and scored (Eqs. 4-7); the best one drives
+SAATT: the trigger policy (Eqs. 1-3; beyond the paper, also a pedestrian's first reaction
+cue for a source that reads the cues, ``trigger.on_reaction_cue``) asks the hypothesis
+source for k hypotheses; every step each distinct hypothesis is rolled out and scored
+(Eqs. 4-7); the best one drives
 the rule planner (Eq. 8 thresholds per intent, lateral steering under rush, bubble
 detour around its groups, Eq. 9); pure pursuit turns the waypoint into a command.
 Ablation: the same planner with every pedestrian constant velocity, no hypotheses, no
