@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from itertools import islice
 
 import numpy as np
 
@@ -112,6 +113,8 @@ class SAATTMethod:
         # (trigger.on_reaction_cue): the LLM; not the heuristic, whose every call re-draws
         # its random perturbations, nor the oracle, whose truth never changes
         self._cue_calls = bool(getattr(source, "reads_reaction_cues", False))
+        # the memory a first reaction cue is looked for in: two reaction lags (frames)
+        self._cue_frames = 2 * max(1, int(round(REACTION_LAG_S / params.env.dt_s))) + 1
         self.recovery = BackOff(params, params.recovery.saatt)
         self._reset_state()
 
@@ -140,8 +143,11 @@ class SAATTMethod:
         """Pedestrians whose first reaction cue shows in the last two reaction lags of the
         memory (:func:`saatt_mj.hypotheses.cues.reaction_cues`) and has not called the
         source yet."""
+        n = min(self._cue_frames, len(self._memory))
+        window = tuple(islice(reversed(self._memory), n))[::-1]
+        if all(p.id in self._cued for o in window for p in o.pedestrians):
+            return []  # everyone seen in the window has called already
         dt = self.params.env.dt_s
-        window = tuple(self._memory)[-(2 * max(1, int(round(REACTION_LAG_S / dt))) + 1) :]
         scene = Scene(
             obs=obs, history=window, seed=self._seed, call_index=self._calls, dt_s=dt, memory=window
         )
@@ -202,10 +208,10 @@ class SAATTMethod:
         called = should_call(obs.step, self._t_last, min_dist, params.trigger)
         cue_calls = params.trigger.on_reaction_cue and self._cue_calls and obs.pedestrians
         cued = self._new_cues(obs) if cue_calls else []
-        if called or cued:
+        called = called or bool(cued)
+        if called:
             record = self._refresh(obs)
             self._t_last = obs.step
-            called = True
             if cued and record is not None:
                 record["trigger"] = f"reaction cue of pedestrian {', '.join(map(str, cued))}"
 
