@@ -65,6 +65,12 @@ class RolloutParams:
     w_s: float = 20.0
     lambda_c: float = 50.0
     lambda_b: float = 100.0
+    # Beyond the paper (its argmax is silent on ties): hypotheses whose S_total is within
+    # tie_margin of the best count as equally good, and of them SAATT takes the one most of
+    # the k samples gave. 0.5 points is 5 % of the goal distance in S_progress (w_p = 10)
+    # or 5 cm of d_min below d_safe in S_safety (w_s = 20); a collision step (lambda_c)
+    # or a bubble intrusion (lambda_b) is never within it. 0: the paper's plain argmax.
+    tie_margin: float = 0.5
 
 
 @dataclass(frozen=True)
@@ -242,6 +248,7 @@ PARAM_LIMITS: dict[str, tuple[float, float, bool]] = {
     "rollout.w_s": (0.0, 1e6, False),
     "rollout.lambda_c": (0.0, 1e6, False),
     "rollout.lambda_b": (0.0, 1e6, False),
+    "rollout.tie_margin": (0.0, 1e6, False),
     "planner.v_nom_mps": (0.0, 3.0, True),
     "planner.d_slow_m": (0.0, _M, False),
     "planner.d_stop_m": (0.0, _M, False),

@@ -31,11 +31,17 @@ class Scene:
 
 @dataclass
 class GenerationResult:
-    """Hypotheses plus what the source wants logged (prompt, raw output, latency...)."""
+    """Hypotheses plus what the source wants logged (prompt, raw output, latency...).
+
+    ``counts``: how many of the k samples gave each hypothesis, in the same order (None:
+    one each, e.g. a source that lists every sample). SAATT's scorer breaks near-ties by
+    it (``rollout.tie_margin``).
+    """
 
     hypotheses: list[Hypothesis]
     record: dict[str, Any] = field(default_factory=dict)
     fallbacks: int = 0
+    counts: list[int] | None = None
 
 
 class HypothesisSource(Protocol):
@@ -90,7 +96,9 @@ def check_result(result: Any, ped_ids: list[int], k: int) -> GenerationResult:
     removed (a group left with fewer than 2 members goes); a fallback count outside
     [0, k] (or not an integer) is refused and replaced by the number of dropped answers;
     a call that yields no usable hypothesis gets the recorded fallback hypothesis and
-    counts k fallbacks. Every change is noted in ``record["checks"]``.
+    counts k fallbacks. ``counts`` that are not one positive integer per hypothesis are
+    dropped (each hypothesis then counts once). Every change is noted in
+    ``record["checks"]``.
     """
     from saatt_mj.hypotheses.llm.schema import RATIONALE_MAX_CHARS
 
@@ -106,12 +114,15 @@ def check_result(result: Any, ped_ids: list[int], k: int) -> GenerationResult:
         fallbacks = 0
     kept: list[Hypothesis] = []
     hyps = result.hypotheses if isinstance(result.hypotheses, (list, tuple)) else []
-    for h in hyps:
+    counts = _checked_counts(result.counts, len(hyps), notes)
+    kept_counts: list[int] = []
+    for h, n in zip(hyps, counts, strict=True):
         problem = hypothesis_problem(h)
         if problem is not None:
             notes.append(f"hypothesis dropped: {problem}")
             fallbacks += 1
             continue
+        kept_counts.append(n)
         intents = {pid: intent for pid, intent in h.intents if pid in visible}
         groups = [[m for m in g if m in visible] for g in h.groups]
         groups = [g for g in groups if len(set(g)) >= 2]
@@ -129,8 +140,26 @@ def check_result(result: Any, ped_ids: list[int], k: int) -> GenerationResult:
     if not kept:
         notes.append("no usable hypothesis: the call counts as a fallback")
         kept = [fallback_hypothesis(sorted(visible), "the source returned no usable hypothesis")]
+        kept_counts = [k]
         fallbacks = k
     fallbacks = min(fallbacks, k)
     if notes:
         record["checks"] = notes
-    return GenerationResult(kept, record, fallbacks)
+    return GenerationResult(kept, record, fallbacks, kept_counts)
+
+
+def _checked_counts(counts: Any, n: int, notes: list[str]) -> list[int]:
+    """A source's per-hypothesis sample counts, or one each where they are not usable."""
+    if counts is None:
+        return [1] * n
+    ok = (
+        isinstance(counts, (list, tuple))
+        and len(counts) == n
+        and all(not isinstance(c, bool) and isinstance(c, int) and c >= 1 for c in counts)
+    )
+    if not ok:
+        notes.append(
+            f"sample counts refused (one positive integer per hypothesis): {counts!r}"[:300]
+        )
+        return [1] * n
+    return [int(c) for c in counts]

@@ -25,7 +25,7 @@ from saatt_mj.hypotheses.cues import MEMORY_S, REACTION_LAG_S, reaction_cues
 from saatt_mj.nav.planner import Bubble, make_bubble, rule_plan
 from saatt_mj.nav.progress import BackOff, recovery_decision
 from saatt_mj.nav.pure_pursuit import pure_pursuit
-from saatt_mj.nav.scorer import rollout_hypothesis
+from saatt_mj.nav.scorer import choose_hypothesis, rollout_hypothesis
 from saatt_mj.params import Params, TriggerParams
 from saatt_mj.types import (
     BubbleTrace,
@@ -121,6 +121,7 @@ class SAATTMethod:
     def _reset_state(self) -> None:
         self._t_last = -math.inf
         self._hypotheses: list[Hypothesis] = []
+        self._counts: list[int] = []  # samples per hypothesis (GenerationResult.counts)
         # the source's history (HISTORY_STEPS) is the tail of this longer memory
         memory_steps = max(HISTORY_STEPS, int(round(MEMORY_S / self.params.env.dt_s)))
         self._memory: deque[Observation] = deque(maxlen=memory_steps + 1)
@@ -162,6 +163,7 @@ class SAATTMethod:
             self._hypotheses = [
                 Hypothesis.make({}, [], "No pedestrians are visible; heading to the goal.")
             ]
+            self._counts = [1]
             return {"source": "none", "note": "no pedestrians visible, source not called"}
         scene = Scene(
             obs=obs,
@@ -178,14 +180,9 @@ class SAATTMethod:
         )
         self._calls += 1
         self.llm_fallbacks += result.fallbacks
-        self._hypotheses = list(result.hypotheses) or [
-            Hypothesis.make(
-                {p.id: "constant_velocity" for p in obs.pedestrians},
-                [],
-                "fallback: the source returned no hypotheses",
-                fallback=True,
-            )
-        ]
+        # check_result gives at least one hypothesis (the recorded fallback) and its counts
+        self._hypotheses = list(result.hypotheses)
+        self._counts = list(result.counts or [1] * len(self._hypotheses))
         return {"source": self.source.name, **result.record}
 
     def act(self, obs: Observation) -> tuple[Command, Decision]:
@@ -236,7 +233,14 @@ class SAATTMethod:
                     h, s.s_safety, s.s_progress, s.n_coll, s.bubble_violation, s.s_total
                 )
             )
-        chosen = int(np.argmax([s.s_total for s in scored]))
+        support: dict[tuple, int] = {}
+        for h, n in zip(self._hypotheses, self._counts, strict=True):
+            support[(h.intents, h.groups)] = support.get((h.intents, h.groups), 0) + n
+        chosen = choose_hypothesis(
+            scored,
+            [support[(s.hypothesis.intents, s.hypothesis.groups)] for s in scored],
+            params.rollout,
+        )
         best = scored[chosen].hypothesis
         own = bubbles_of(best.groups, obs, params)
         peds = [(p.id, p.x, p.y, p.radius_m, p.vx, p.vy) for p in obs.pedestrians]

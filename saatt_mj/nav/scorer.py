@@ -54,6 +54,24 @@ def total_score(
     )
 
 
+def choose_hypothesis(
+    scored: list[ScoredHypothesis], support: list[int], rollout: RolloutParams
+) -> int:
+    """Index of the hypothesis that drives the planner.
+
+    The paper takes the highest S_total (Eq. 7). Beyond it, scores within
+    ``rollout.tie_margin`` of the best are ties, and of them the one most of the k samples
+    gave (``support``, per entry) wins; then the higher score, then the earlier entry. With
+    equal support, or a margin of 0, this is the paper's argmax (its first maximum).
+    """
+    totals = [s.s_total for s in scored]
+    best = max(totals)
+    if rollout.tie_margin <= 0.0:
+        return totals.index(best)
+    near = [i for i, t in enumerate(totals) if t >= best - rollout.tie_margin]
+    return max(near, key=lambda i: (support[i], totals[i], -i))
+
+
 def rollout_hypothesis(
     obs: Observation,
     hypothesis: Hypothesis,

@@ -151,15 +151,16 @@ def label_scene(
 
 
 def driving_params() -> Params:
-    """The parameters the training episodes are driven with: the defaults without the two
+    """The parameters the training episodes are driven with: the defaults without the
     SAATT rules added after adapter v7 was trained (stop 32: ``trigger.on_reaction_cue``
-    and ``planner.pass_stopped_yielders``), so that ``make train`` still generates the
-    scenes the committed adapters were trained on."""
+    and ``planner.pass_stopped_yielders``; stop 33: ``rollout.tie_margin``), so that
+    ``make train`` still generates the scenes the committed adapters were trained on."""
     p = Params()
     return replace(
         p,
         planner=replace(p.planner, pass_stopped_yielders=False),
         trigger=replace(p.trigger, on_reaction_cue=False),
+        rollout=replace(p.rollout, tie_margin=0.0),
     )
 
 

@@ -349,7 +349,7 @@ class LLMSource:
         )
         if self.cache is not None and use_cache and cacheable:
             self.cache.put(key, {"record": record, "prompt_full": prompt.to_dict()})
-        return GenerationResult(hyps, record, fallbacks)
+        return GenerationResult(hyps, record, fallbacks, counts)
 
     def _replay(
         self, entry: dict[str, Any], record: dict[str, Any], ped_ids: list[int], k: int
@@ -359,7 +359,8 @@ class LLMSource:
         stored, hyps, fallbacks = checked_record(entry, ped_ids, k)
         stored["cache"] = "hit"
         stored["replay_latency_s"] = time.perf_counter() - t0
-        return GenerationResult(hyps, stored, fallbacks)
+        counts = [int(d.get("count", 1)) for d in stored["hypotheses"]]  # checked there
+        return GenerationResult(hyps, stored, fallbacks, counts)
 
     def _rejected_fallback(
         self, record: dict[str, Any], ped_ids: list[int], k: int, reason: str
@@ -374,4 +375,4 @@ class LLMSource:
             fallbacks=k,
             errors=[f"replay cache entry rejected: {reason}"],
         )
-        return GenerationResult([hyp], record, k)
+        return GenerationResult([hyp], record, k, [k])
