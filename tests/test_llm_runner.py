@@ -227,3 +227,44 @@ def test_a_call_gives_the_same_answers_under_any_string_hash_seed(tokenizer):
         assert done.returncode == 0, done.stderr[-2000:]
         outs.add(done.stdout.strip().splitlines()[-1])
     assert len(outs) == 1, outs
+
+
+def test_the_output_layer_can_be_computed_for_the_needed_ids_only():
+    """``out_ids``: the logits of the ids named anywhere in the step (as the whole output
+    layer gives them, to float rounding), -inf for every other id; more ids than
+    HEAD_SUBSET_MAX: all logits."""
+    from saatt_mj.hypotheses.llm import runner as runner_mod
+
+    model = _tiny_llama(300, seed=2)
+    lean = LlamaRunner(model, None)
+    prefix = [5, 17, 42, 99, 150, 7]
+    with torch.inference_mode():
+        full, _ = lean.forward([prefix, prefix[:4]], [0, 0], None, _two_rows(lean), [2, 1])
+        ids = [
+            [torch.tensor([3, 42, 299]), torch.tensor([], dtype=torch.long)],
+            [torch.tensor([8])],
+        ]
+        part, _ = lean.forward([prefix, prefix[:4]], [0, 0], None, _two_rows(lean), [2, 1], ids)
+        assert torch.allclose(part[0][0, [3, 42, 299]], full[0][0, [3, 42, 299]], atol=1e-5)
+        assert torch.allclose(part[1][0, 8], full[1][0, 8], atol=1e-5)
+        union = torch.tensor([3, 8, 42, 299])
+        for logits in (part[0][0], part[0][1], part[1][0]):
+            assert torch.equal(torch.isfinite(logits).nonzero().flatten(), union)
+        many = [[torch.arange(300)] * 2, [torch.arange(300)]]
+        old = runner_mod.HEAD_SUBSET_MAX
+        runner_mod.HEAD_SUBSET_MAX = 100
+        try:
+            every, _ = lean.forward(
+                [prefix, prefix[:4]], [0, 0], None, _two_rows(lean), [2, 1], many
+            )
+        finally:
+            runner_mod.HEAD_SUBSET_MAX = old
+        assert all(torch.equal(a, b) for a, b in zip(every, full, strict=True))
+        with pytest.raises(ValueError, match="out_ids name"):
+            lean.forward([prefix], [0], None, lean.new_cache(16), [1], [[]])
+
+
+def _two_rows(runner):
+    cache = runner.new_cache(16)
+    cache.select(torch.tensor([0, 0]))
+    return cache

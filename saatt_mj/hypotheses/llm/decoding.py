@@ -221,6 +221,24 @@ class _Call:
             hit = self.memo[key] = ids[~self.info.is_eos[ids]]
         return hit
 
+    def needed_ids(self, row: _Row) -> list[torch.Tensor]:
+        """The token ids whose logits the next step of ``row`` can read: at its last token
+        and after each draft token (the enforcer's allowed ids there, which
+        :meth:`branch` and :meth:`shared_step` draw from); none after a draft token that
+        is not allowed (the draft is rejected there)."""
+        tokens = list(row.tokens)
+        out: list[torch.Tensor] = []
+        for j in range(len(row.draft) + 1):
+            allowed = self.allowed_ids(tokens)
+            out.append(allowed)
+            if j == len(row.draft):
+                break
+            if not bool((allowed == row.draft[j]).any()):
+                out.extend(allowed[:0] for _ in range(len(row.draft) - j))
+                break
+            tokens.append(row.draft[j])
+        return out
+
     def _feed_forced(self, row: _Row, text: str) -> None:
         for t in self.tok.encode(text, add_special_tokens=False):
             row.tokens.append(t)
@@ -370,13 +388,16 @@ class Decoder:
         attn: torch.Tensor | None,
         cache: Any,
         n_out: list[int] | None = None,
+        out_ids: list[list[torch.Tensor]] | None = None,
     ) -> tuple[list[torch.Tensor], torch.Tensor]:
         """``runner.forward`` on the configured threads, or fewer for a small step."""
         size = len(chunks) * max(len(c) for c in chunks)
         n = self._decode_threads if size <= INVARIANT_ROWS else self.threads
         if torch.get_num_threads() != n:
             torch.set_num_threads(n)
-        return self.runner.forward(chunks, start_pos, attn, cache, n_out)
+        if out_ids is None:
+            return self.runner.forward(chunks, start_pos, attn, cache, n_out)
+        return self.runner.forward(chunks, start_pos, attn, cache, n_out, out_ids=out_ids)
 
     def decode(
         self,
@@ -412,9 +433,14 @@ class Decoder:
             return samples, stats
 
     def _start(
-        self, call: _Call, prefix_ids: list[int], first_chunk: list[int]
+        self,
+        call: _Call,
+        prefix_ids: list[int],
+        first_chunk: list[int],
+        out_ids: list[list[torch.Tensor]] | None = None,
     ) -> tuple[Any, list[torch.Tensor], torch.Tensor]:
-        """Prefill: the cached prefix (computed once) and the rest of the prompt."""
+        """Prefill: the cached prefix (computed once) and the rest of the prompt
+        (``out_ids``: the ids whose logits the first draw reads, None: all)."""
         runner, stats = self.runner, call.stats
         capacity = len(prefix_ids) + len(first_chunk) + call.settings.max_new_tokens + 64
         entry = self._prefix if prefix_ids and self._prefix is not None else None
@@ -433,7 +459,7 @@ class Decoder:
         else:
             cache = runner.new_cache(capacity)
             attn = None
-        logits, attn = self._forward([first_chunk], [len(prefix_ids)], attn, cache)
+        logits, attn = self._forward([first_chunk], [len(prefix_ids)], attn, cache, None, out_ids)
         stats.forward_calls += 1
         return cache, logits, attn
 
@@ -453,16 +479,18 @@ class Decoder:
         stats.prefix_tokens = len(prefix_ids)
 
         t0 = time.perf_counter()
-        first_chunk = suffix_ids + start_ids
-        cache, row_logits, attn = self._start(call, prefix_ids, first_chunk)
-        stats.prefill_s = time.perf_counter() - t0
-
         # Register the forced start with the enforcer, token by token.
         tokens0: list[int] = []
+        first_ids = None
         if call.enforcer is not None:
             for t in start_ids:
                 tokens0.append(t)
                 call.enforcer.get_allowed_tokens(tokens0)
+            first_ids = [[call.allowed_ids(tokens0)]]
+        first_chunk = suffix_ids + start_ids
+        cache, row_logits, attn = self._start(call, prefix_ids, first_chunk, first_ids)
+        stats.prefill_s = time.perf_counter() - t0
+
         rows = [
             _Row(
                 tokens=tokens0,
@@ -519,6 +547,7 @@ class Decoder:
                 attn,
                 cache,
                 [1 + len(c.draft) for c in children],
+                None if call.enforcer is None else [call.needed_ids(c) for c in children],
             )
             stats.forward_calls += 1
             for c in children:

@@ -20,6 +20,7 @@ from __future__ import annotations
 import copy
 import inspect
 import logging
+import math
 from typing import Any
 
 import torch
@@ -28,8 +29,11 @@ import torch.nn.functional as F
 log = logging.getLogger(__name__)
 
 
-# the lean runner's kernels; 2: one-token queries always take the packed-GQA SDPA call
-RUNNER_VERSION = 2
+# the lean runner's kernels; 2: one-token queries always take the packed-GQA SDPA call;
+# 3: decode steps compute the output layer only for the tokens the sampler may draw
+RUNNER_VERSION = 3
+# above this many distinct ids a step computes the whole output layer (free text)
+HEAD_SUBSET_MAX = 4096
 
 
 def _forward_kwarg_name(model: Any) -> str:
@@ -93,8 +97,14 @@ class HFRunner:
         attn: torch.Tensor | None,
         cache: Any,
         n_out: list[int] | None = None,
+        out_ids: list[list[torch.Tensor]] | None = None,
     ) -> tuple[list[torch.Tensor], torch.Tensor]:
-        """Feed each row its chunk; returns (per row: logits at its last ``n_out`` tokens, mask)."""
+        """Feed each row its chunk; returns (per row: logits at its last ``n_out`` tokens, mask).
+
+        ``out_ids`` is accepted and ignored: a model's own output layer may be more than a
+        plain product (a bias, soft-capping), so every logit is computed.
+        """
+        del out_ids
         ids, new_mask, pos = _pad_batch(chunks, start_pos)
         mask = new_mask if attn is None else torch.cat([attn, new_mask], dim=1)
         out = self.decoder(
@@ -262,8 +272,14 @@ class LlamaRunner:
         attn: torch.Tensor | None,
         cache: _StaticKV,
         n_out: list[int] | None = None,
+        out_ids: list[list[torch.Tensor]] | None = None,
     ) -> tuple[list[torch.Tensor], torch.Tensor]:
-        """Feed each row its chunk; returns (per row: logits at its last ``n_out`` tokens, mask)."""
+        """Feed each row its chunk; returns (per row: logits at its last ``n_out`` tokens, mask).
+
+        ``out_ids`` (per row, per output position: the token ids whose logits are needed)
+        lets the output layer, a fifth of the weights, be computed for the ids named
+        anywhere in the step only; the other logits are -inf. None: every logit.
+        """
         ids, new_mask, pos = _pad_batch(chunks, start_pos)
         b, q = ids.shape
         mask2d = new_mask if attn is None else torch.cat([attn, new_mask], dim=1)
@@ -326,8 +342,21 @@ class LlamaRunner:
         h = _rms_norm(h, self.final_norm, self.eps)
         n_out = n_out or [1] * b
         rows_idx, cols_idx = _out_index(chunks, n_out)
-        logits = F.linear(h[rows_idx, cols_idx], self.head_w).float()
+        logits = self._head(h[rows_idx, cols_idx], out_ids)
         return list(torch.split(logits, n_out)), mask2d
+
+    def _head(self, hs: torch.Tensor, out_ids: list[list[torch.Tensor]] | None) -> torch.Tensor:
+        """Logits (float32) of the hidden states ``hs``: all, or those of ``out_ids`` only."""
+        flat = None if out_ids is None else [i for row in out_ids for i in row]
+        if flat is not None and len(flat) != hs.shape[0]:
+            raise ValueError(f"out_ids name {len(flat)} positions, the step has {hs.shape[0]}")
+        union = torch.unique(torch.cat(flat)) if flat else None  # sorted
+        if union is None or union.numel() > HEAD_SUBSET_MAX:
+            return F.linear(hs, self.head_w).float()
+        out = torch.full((hs.shape[0], self.head_w.shape[0]), -math.inf)
+        if union.numel():
+            out[:, union] = F.linear(hs, self.head_w.index_select(0, union)).float()
+        return out
 
 
 def _same_logits(a: Any, b: Any, chunks: list[list[list[int]]]) -> bool:
