@@ -9,8 +9,9 @@ Sections (``--only`` picks some; all run by default) and their fields:
                  stepping from rest, the earlier definition (saatt_mj/benches/physics.py)
   llm            llm_call_p50_s, llm_call_p95_s, llm_tokens_per_s, llm_budget_ratio (the
                  suites' trained model; _base: the few-shot base model, same scenes)
-  llm_speed      llm_forward_ms (one decode step of 1 row, warm; _hf: the model's own
-                 forward, interleaved), llm_call_p95_s_12ped (D_crowd, 12 pedestrians)
+  llm_speed      llm_forward_ms (one decode step of 1 row, warm, output layer for 3 ids;
+                 _full_head: every logit; _hf: the model's own forward; interleaved),
+                 llm_call_p95_s_12ped (D_crowd, 12 pedestrians)
   llm_contention llm_contention_ratio: call p95 with one competing CPU-bound process
                  over p95 without (the bench starts and stops it); _adaptive likewise
   recording      recording_overhead_ratio(_cpu), recording_ms_per_episode,

@@ -4,10 +4,12 @@ Fields (bench sections ``llm_speed`` and ``llm_contention``):
 
 * ``llm_forward_ms``: one decode step of one row (one new token after the fixed prefix
   and a scene, about 1400 cached tokens), warm, with the runner the engine uses (the
-  lean Llama runner where it applies); median of ``steps`` steps. Next to it, measured
-  interleaved in the same loop so both see the same machine load:
-  ``llm_forward_ms_hf`` (the model's own ``transformers`` forward) and the CPU time of
-  each (``*_cpu_ms``, less sensitive to other processes).
+  lean Llama runner where it applies) and, as the engine's constrained steps do, the
+  output layer for the allowed ids only (here the first tokens of the three intents;
+  runner v3); median of ``steps`` steps. Next to it, measured interleaved in the same
+  loop so all see the same machine load: ``llm_forward_ms_full_head`` (the same runner,
+  every logit), ``llm_forward_ms_hf`` (the model's own ``transformers`` forward) and the
+  CPU time of each (``*_cpu_ms``, less sensitive to other processes).
 * ``llm_call_p95_s_12ped``: p95 latency of full calls (k = 8, temperature 0.7) of the
   trained adapter (the suites' model) on scenario D_crowd scenes with 12 visible
   pedestrians; ``..._12ped_base``: the same for the few-shot base model.
@@ -84,7 +86,11 @@ def forward_ms(steps: int = 20, dtype: str = "auto") -> dict[str, Any]:
     prefix, rest, _ = prompt_ids(backend.tokenizer, prompt.prefix_messages(), prompt.user)
     ids = prefix + rest
     engine_runner = decoder_for(backend).runner
-    runners = {"engine": engine_runner, "hf": HFRunner(backend.model, backend.tokenizer)}
+    hf = HFRunner(backend.model, backend.tokenizer)
+    runners = {"engine": engine_runner, "full_head": engine_runner, "hf": hf}
+    intents = ("yield", "rush", "constant_velocity")
+    first = sorted({backend.tokenizer.encode(w, add_special_tokens=False)[0] for w in intents})
+    out_ids = {"engine": [[torch.tensor(first)]], "full_head": None, "hf": None}
     wall: dict[str, list[float]] = {k: [] for k in runners}
     cpu: dict[str, list[float]] = {k: [] for k in runners}
     load0 = os.getloadavg()[0]
@@ -98,7 +104,9 @@ def forward_ms(steps: int = 20, dtype: str = "auto") -> dict[str, Any]:
             for name, r in runners.items():
                 cache, attn = state[name]
                 t0, c0 = time.perf_counter(), time.process_time()
-                _, attn = r.forward([[ids[step % len(ids)]]], [len(ids) + step], attn, cache)
+                _, attn = r.forward(
+                    [[ids[step % len(ids)]]], [len(ids) + step], attn, cache, None, out_ids[name]
+                )
                 if step >= 2:  # two warm-up steps
                     wall[name].append(time.perf_counter() - t0)
                     cpu[name].append(time.process_time() - c0)
@@ -108,6 +116,8 @@ def forward_ms(steps: int = 20, dtype: str = "auto") -> dict[str, Any]:
     return {
         "llm_forward_ms": round(med["engine"], 2),
         "llm_forward_cpu_ms": round(med_cpu["engine"], 2),
+        "llm_forward_ms_full_head": round(med["full_head"], 2),
+        "llm_forward_cpu_ms_full_head": round(med_cpu["full_head"], 2),
         "llm_forward_ms_hf": round(med["hf"], 2),
         "llm_forward_cpu_ms_hf": round(med_cpu["hf"], 2),
         "llm_forward_min_ms": round(1000.0 * min(wall["engine"]), 2),
