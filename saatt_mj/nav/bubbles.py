@@ -72,11 +72,10 @@ def lone_person_bubbles(
     planner passes a person standing in its way, with the clearance it keeps from a
     group's outermost member, instead of stopping before them. The bubble (r_ped + r_wc +
     m_personal) is where the chair's centre may not go even where walls or bystanders
-    shrink the detour: its
-    footprint then keeps m_personal from the person. A person within that avoidance
-    circle of the goal gets none: the chair drives up to the goal as the paper's planner
-    does (slowing, and stopping d_stop short of them), never holds off it for as long as
-    they stand there. Beyond the paper (``planner.pass_still_people``;
+    shrink the detour: its footprint then keeps m_personal from the person. A person
+    within that avoidance circle of the goal gets none: the chair drives up to the goal as
+    the paper's planner does (slowing, and stopping d_stop short of them), never holds off
+    it for as long as they stand there. Beyond the paper (``planner.pass_still_people``;
     docs/paper_mapping.md)."""
     pl = params.planner
     if not pl.pass_still_people:

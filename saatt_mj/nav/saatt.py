@@ -121,7 +121,9 @@ class SAATTMethod:
     def _reset_state(self) -> None:
         self._t_last = -math.inf
         self._hypotheses: list[Hypothesis] = []
-        self._counts: list[int] = []  # samples per hypothesis (GenerationResult.counts)
+        # samples per distinct (intents, groups) of the current set: near-ties go to the
+        # best supported (rollout.tie_margin)
+        self._support: dict[tuple, int] = {}
         # the source's history (HISTORY_STEPS) is the tail of this longer memory
         memory_steps = max(HISTORY_STEPS, int(round(MEMORY_S / self.params.env.dt_s)))
         self._memory: deque[Observation] = deque(maxlen=memory_steps + 1)
@@ -163,7 +165,7 @@ class SAATTMethod:
             self._hypotheses = [
                 Hypothesis.make({}, [], "No pedestrians are visible; heading to the goal.")
             ]
-            self._counts = [1]
+            self._support = {(h.intents, h.groups): 1 for h in self._hypotheses}
             return {"source": "none", "note": "no pedestrians visible, source not called"}
         scene = Scene(
             obs=obs,
@@ -182,7 +184,11 @@ class SAATTMethod:
         self.llm_fallbacks += result.fallbacks
         # check_result gives at least one hypothesis (the recorded fallback) and its counts
         self._hypotheses = list(result.hypotheses)
-        self._counts = list(result.counts or [1] * len(self._hypotheses))
+        self._support = {}
+        counts = result.counts or [1] * len(self._hypotheses)
+        for h, n in zip(self._hypotheses, counts, strict=True):
+            key = (h.intents, h.groups)
+            self._support[key] = self._support.get(key, 0) + n
         return {"source": self.source.name, **result.record}
 
     def act(self, obs: Observation) -> tuple[Command, Decision]:
@@ -233,12 +239,9 @@ class SAATTMethod:
                     h, s.s_safety, s.s_progress, s.n_coll, s.bubble_violation, s.s_total
                 )
             )
-        support: dict[tuple, int] = {}
-        for h, n in zip(self._hypotheses, self._counts, strict=True):
-            support[(h.intents, h.groups)] = support.get((h.intents, h.groups), 0) + n
         chosen = choose_hypothesis(
             scored,
-            [support[(s.hypothesis.intents, s.hypothesis.groups)] for s in scored],
+            [self._support[(s.hypothesis.intents, s.hypothesis.groups)] for s in scored],
             params.rollout,
         )
         best = scored[chosen].hypothesis

@@ -367,7 +367,8 @@ class Decoder:
 
     Args:
         runner: an object with ``new_cache(capacity)`` and ``forward(chunks, start_pos,
-            attn, cache, n_out)`` (see :mod:`.runner`).
+            attn, cache, n_out, out_ids)`` (see :mod:`.runner`; ``out_ids``: the ids whose
+            logits a step needs, None: all).
         tokenizer: the model's tokenizer.
     """
 
@@ -395,9 +396,7 @@ class Decoder:
         n = self._decode_threads if size <= INVARIANT_ROWS else self.threads
         if torch.get_num_threads() != n:
             torch.set_num_threads(n)
-        if out_ids is None:
-            return self.runner.forward(chunks, start_pos, attn, cache, n_out)
-        return self.runner.forward(chunks, start_pos, attn, cache, n_out, out_ids=out_ids)
+        return self.runner.forward(chunks, start_pos, attn, cache, n_out, out_ids)
 
     def decode(
         self,
