@@ -234,6 +234,27 @@ def check_adapter_prompt(d: Path) -> None:
         )
 
 
+def adapter_scene_tokens(d: Path) -> int | None:
+    """The manifest's ``max_scene_tokens``: the longest scene text (tokens) the adapter
+    was trained on, which its prompts keep to (:class:`.prompt.SceneBudget`); None
+    without a manifest or the field. A ModelError when it is not a positive integer."""
+    manifest = d / "manifest.json"
+    if not manifest.is_file():
+        return None
+    try:
+        value = json.loads(manifest.read_text()).get("max_scene_tokens")
+    except (OSError, ValueError, AttributeError) as exc:
+        raise ModelError(f"LoRA adapter {str(d)!r}: unreadable manifest.json ({exc})") from exc
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 < value <= 100_000:
+        raise ModelError(
+            f"LoRA adapter {str(d)!r}: manifest.json max_scene_tokens must be a positive "
+            f"integer, got {_short(value)}"
+        )
+    return value
+
+
 def adapter_sha256(d: Path) -> str:
     """sha256 (hex) of the adapter's weights file: its identity in cache keys and run.json."""
     h = hashlib.sha256()

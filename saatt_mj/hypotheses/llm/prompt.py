@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -271,6 +272,18 @@ MAX_LISTED = 4  # the nearest pedestrians described (plus their close neighbours
 MAX_LISTED_WITH_NEIGHBOURS = 6
 MAX_FACED = 2  # faced pedestrians named per pedestrian
 
+
+
+@dataclass(frozen=True)
+class SceneBudget:
+    """The longest scene text a trained adapter reads: ``max_tokens`` tokens as
+    ``count(text)`` counts them (its manifest's ``max_scene_tokens``: the training
+    scenes were at most that long; docs/training.md)."""
+
+    max_tokens: int
+    count: Callable[[str], int]
+
+
 TRAINED_SYSTEM = (
     "Read the pedestrians near wheelchair W: intent and group of each, then one sentence."
 )
@@ -373,20 +386,54 @@ def _trained_ped_line(p: cues_mod.PedCue, listed: set[int]) -> str:
 
 
 def trained_scene_text(
-    scene: Scene, c: cues_mod.SceneCues | None = None
+    scene: Scene,
+    c: cues_mod.SceneCues | None = None,
+    budget: SceneBudget | None = None,
 ) -> tuple[str, dict[int, tuple[str, str | None]], list[int], dict[int, tuple[int, ...]]]:
     """(scene text, cues of the listed pedestrians, listed ids, their pair partners
     (:func:`listed_partners`)) for the trained prompt.
 
     The text grows with the pedestrians that matter (the nearest and their neighbours)
     and the pairs among them closer than ``cues.GROUP_DISTANCE_M``, not with all pairs.
+    With a ``budget``, people are left out until the text fits it (:func:`_trimmed`), down
+    to one unit.
     """
     c = c if c is not None else cues_mod.scene_cues(scene)
+    listed = listed_pedestrians(scene, c)
+    out = _trained_text(scene, c, listed)
+    while budget is not None and budget.count(out[0]) > budget.max_tokens:
+        fewer = _trimmed(c, listed)
+        if not fewer:  # one unit is left: it is described, whatever its length
+            break
+        listed = fewer
+        out = _trained_text(scene, c, listed)
+    return out
+
+
+def _trimmed(c: cues_mod.SceneCues, listed: list[int]) -> list[int]:
+    """``listed`` less one unit: the farthest person not in a group's cluster listed whole,
+    else the farthest such cluster. A group's members stay described together (their
+    bubble is the planner's to keep), and the nearest people stay longest."""
+    lset = set(listed)
+    groups = [tuple(g) for g in c.clusters if len(g) > 1 and set(g) <= lset]
+    in_group = {i for g in groups for i in g}
+    dist = {i: c.peds[i].dist_w_m for i in listed}
+    singles = [i for i in listed if i not in in_group]
+    if singles:
+        drop: tuple[int, ...] = (max(singles, key=lambda i: (dist[i], i)),)
+    else:
+        drop = max(groups, key=lambda g: (min(dist[i] for i in g), g))
+    return [i for i in listed if i not in drop]
+
+
+def _trained_text(
+    scene: Scene, c: cues_mod.SceneCues, listed: list[int]
+) -> tuple[str, dict[int, tuple[str, str | None]], list[int], dict[int, tuple[int, ...]]]:
+    """:func:`trained_scene_text` for the pedestrians ``listed``."""
     obs = scene.obs
     wc = obs.wheelchair
     goal = obs.goal_xy
     lines = [f"W: {_fmt(wc.v)} m/s, goal {_fmt(float(np.hypot(*(goal - wc.xy))))} m ahead."]
-    listed = listed_pedestrians(scene, c)
     lset = set(listed)
     if not listed:
         lines.append("No pedestrians are visible.")
@@ -413,10 +460,11 @@ def trained_scene_text(
     return "\n".join(lines), out_cues, listed, listed_partners(c, listed)
 
 
-def build_trained_prompt(scene: Scene) -> Prompt:
-    """The trained model's prompt: its system prompt, no few-shot turns, the scene."""
+def build_trained_prompt(scene: Scene, budget: SceneBudget | None = None) -> Prompt:
+    """The trained model's prompt: its system prompt, no few-shot turns, the scene
+    (within ``budget``, see :func:`trained_scene_text`)."""
     scene_cues = cues_mod.scene_cues(scene)
-    text, cues, listed, partners = trained_scene_text(scene, scene_cues)
+    text, cues, listed, partners = trained_scene_text(scene, scene_cues, budget)
     clauses = rationale_clauses(scene_cues, listed, scene)
     return Prompt(
         TRAINED_SYSTEM,

@@ -26,7 +26,7 @@ from saatt_mj.hypotheses.llm import loader
 from saatt_mj.hypotheses.llm.engine import SampleSettings, generate_answers, numerics_key
 from saatt_mj.hypotheses.llm.grounding import GroundedRationale
 from saatt_mj.hypotheses.llm.loader import Backend
-from saatt_mj.hypotheses.llm.prompt import build_prompt, build_trained_prompt
+from saatt_mj.hypotheses.llm.prompt import SceneBudget, build_prompt, build_trained_prompt
 from saatt_mj.hypotheses.llm.rationale import RATIONALE
 from saatt_mj.hypotheses.llm.replay import ReplayCache, ReplayRejected, cache_key, checked_record
 from saatt_mj.hypotheses.llm.schema import answer_schema, parse_answer
@@ -158,6 +158,10 @@ class LLMSource:
         self.adaptive_threads = bool(adaptive_threads)
         self.cache = ReplayCache(llm_cache) if llm_cache else None
         self._backend = backend
+        # the longest scene text the adapter was trained on (None: no limit)
+        ad = loader.adapter_dir(llm_path) if self.trained else None
+        self.max_scene_tokens = loader.adapter_scene_tokens(ad) if ad is not None else None
+        self._budget: SceneBudget | None = None
         self._path_error: ModelError | None = None
         if backend is not None:
             self.model_id = backend.model_id
@@ -178,6 +182,20 @@ class LLMSource:
                 raise self._path_error
             self._backend = loader.load_backend(self.llm_path, self.dtype)
         return self._backend
+
+    def scene_budget(self) -> SceneBudget | None:
+        """The trained prompt's budget (:class:`.prompt.SceneBudget`), counted with the
+        model's tokenizer as the training scenes were; None without one."""
+        if self.max_scene_tokens is None:
+            return None
+        if self._budget is None:
+            tok = (
+                self._backend.tokenizer
+                if self._backend is not None
+                else loader.load_tokenizer(self.llm_path)
+            )
+            self._budget = SceneBudget(self.max_scene_tokens, lambda text: len(tok.encode(text)))
+        return self._budget
 
     def warm_up(self, scene: Scene | None = None) -> None:
         """Load the model and prefill the fixed prompt prefix (for benchmarks)."""
@@ -210,7 +228,11 @@ class LLMSource:
         """Up to ``k`` distinct hypotheses for the visible pedestrians of ``scene``."""
         seed = int(rng.integers(0, 2**63 - 1))
         ped_ids = sorted(int(p.id) for p in scene.obs.pedestrians)
-        prompt = build_trained_prompt(scene) if self.trained else build_prompt(scene)
+        prompt = (
+            build_trained_prompt(scene, self.scene_budget())
+            if self.trained
+            else build_prompt(scene)
+        )
         # the trained prompt answers for the pedestrians that matter; the rest keep
         # constant velocity and no group (see docs/training.md)
         answer_ids = list(prompt.listed) if prompt.listed is not None else ped_ids
@@ -229,6 +251,8 @@ class LLMSource:
         if self.trained:
             record["prompt_version"] = prompt.version
             record["answered"] = answer_ids
+            if self.max_scene_tokens is not None:
+                record["max_scene_tokens"] = self.max_scene_tokens
         if prompt.clauses is not None and self.constrained:
             record["rationale_rule"] = "grounded"  # clauses of the scene's cues only
         if not ped_ids:
