@@ -107,9 +107,12 @@ def test_a_bad_max_scene_tokens_in_the_manifest_is_refused(tmp_path, value):
 def test_the_source_takes_the_budget_from_the_adapters_manifest(tmp_path):
     from saatt_mj.hypotheses.llm import LLMSource
 
-    assert LLMSource(llm_path=_adapter(tmp_path / "a", {"max_scene_tokens": 90})).max_scene_tokens == 90
-    assert LLMSource(llm_path=_adapter(tmp_path / "b", {})).max_scene_tokens is None
-    assert LLMSource(llm_path=_adapter(tmp_path / "c", None)).max_scene_tokens is None
+    def budget(name: str, manifest: object) -> int | None:
+        return LLMSource(llm_path=_adapter(tmp_path / name, manifest)).max_scene_tokens
+
+    assert budget("a", {"max_scene_tokens": 90}) == 90
+    assert budget("b", {}) is None
+    assert budget("c", None) is None
     committed = json.loads((loader.trained_adapter_dir() / "manifest.json").read_text())
     assert LLMSource(llm_path="trained").max_scene_tokens == committed["max_scene_tokens"]
 
