@@ -273,7 +273,6 @@ MAX_LISTED_WITH_NEIGHBOURS = 6
 MAX_FACED = 2  # faced pedestrians named per pedestrian
 
 
-
 @dataclass(frozen=True)
 class SceneBudget:
     """The longest scene text a trained adapter reads: ``max_tokens`` tokens as
