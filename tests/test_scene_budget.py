@@ -129,3 +129,26 @@ def test_the_source_keeps_a_crowds_prompt_within_the_budget(tiny_backend):
     assert len(tiny_backend.tokenizer.encode(cut["prompt"])) <= count - 40
     assert len(cut["answered"]) < len(full["answered"])
     assert cut["max_scene_tokens"] == count - 40 and "max_scene_tokens" not in full
+
+
+def test_trimming_keeps_a_person_who_reacted_to_w_before_nearer_ones_who_did_not():
+    from types import SimpleNamespace
+
+    from saatt_mj.hypotheses.cues import PairCue, SceneCues
+    from saatt_mj.hypotheses.llm.prompt import _trimmed
+
+    dist = {0: 1.0, 1: 1.5, 2: 2.0, 3: 2.5, 4: 3.0, 5: 3.2}
+    reaction = {2: "sped up ahead of W"}
+    peds = {
+        i: SimpleNamespace(id=i, dist_w_m=d, reaction=reaction.get(i, "")) for i, d in dist.items()
+    }
+    cues = SceneCues(peds=peds, pairs=(PairCue(4, 5, 1.2, "face to face"),), clusters=((4, 5),))
+    listed = [0, 1, 2, 3, 4, 5]
+    order = []
+    while len(listed) > 2:
+        fewer = _trimmed(cues, listed)
+        order.append(sorted(set(listed) - set(fewer)))
+        listed = fewer
+    # uncued singles farthest first, then the cued one; the group's pair last, whole
+    assert order == [[3], [1], [0], [2]]
+    assert listed == [4, 5] and _trimmed(cues, listed) == []

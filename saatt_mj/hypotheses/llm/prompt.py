@@ -410,16 +410,18 @@ def trained_scene_text(
 
 
 def _trimmed(c: cues_mod.SceneCues, listed: list[int]) -> list[int]:
-    """``listed`` less one unit: the farthest person not in a group's cluster listed whole,
-    else the farthest such cluster. A group's members stay described together (their
-    bubble is the planner's to keep), and the nearest people stay longest."""
+    """``listed`` less one unit: of the people not in a group's cluster listed whole, the
+    farthest one without a reaction cue, then the farthest with one; else the farthest
+    such cluster. A group's members stay described together (their bubble is the
+    planner's to keep); someone who just reacted to W (and whose cue may have triggered
+    this call) stays before someone who did not; the nearest stay longest."""
     lset = set(listed)
     groups = [tuple(g) for g in c.clusters if len(g) > 1 and set(g) <= lset]
     in_group = {i for g in groups for i in g}
     dist = {i: c.peds[i].dist_w_m for i in listed}
     singles = [i for i in listed if i not in in_group]
     if singles:
-        drop: tuple[int, ...] = (max(singles, key=lambda i: (dist[i], i)),)
+        drop: tuple[int, ...] = (max(singles, key=lambda i: (not c.peds[i].reaction, dist[i], i)),)
     else:
         drop = max(groups, key=lambda g: (min(dist[i] for i in g), g))
     return [i for i in listed if i not in drop]
