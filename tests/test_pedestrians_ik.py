@@ -204,6 +204,22 @@ def test_facing_targets_for_groups_walkers_and_states() -> None:
         facing_targets([object()])
 
 
+@pytest.mark.parametrize("spacing", [0.6, 0.8, 1.1])
+def test_the_middle_of_three_in_a_row_faces_a_neighbour_and_the_ends_face_in(spacing) -> None:
+    # A walking group waiting to start: three in a row along x, the scripts facing +x.
+    # The centre is the middle person's own place, so it gives it no direction.
+    pts = {4: (2.0, 5.0), 5: (2.0 + spacing, 5.0), 6: (2.0 + 2 * spacing, 5.0)}
+    peds = [PedSample(i, np.array(p), np.zeros(2), 0.0) for i, p in pts.items()]
+    f = facing_targets(peds, groups=[(4, 5, 6)])
+    assert f[4].body_yaw == pytest.approx(0.0)  # the ends face the centre: inward
+    assert f[6].body_yaw == pytest.approx(math.pi)
+    assert f[5].body_yaw == pytest.approx(math.pi) == f[5].head_yaw  # to 4, its first tie
+    # off the centre by more than the tolerance: the centre rule as before
+    pts[5] = (2.0 + spacing, 5.0 + 0.45)  # 0.3 m from the centre
+    peds = [PedSample(i, np.array(p), np.zeros(2), 0.0) for i, p in pts.items()]
+    assert facing_targets(peds, groups=[(4, 5, 6)])[5].body_yaw == pytest.approx(-math.pi / 2)
+
+
 @pytest.mark.parametrize("speed", [0.0, 1.3])
 def test_head_turns_to_a_gaze_target_off_the_body_axis(speed: float) -> None:
     poser = PedestrianPoser()

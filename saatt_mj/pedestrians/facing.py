@@ -8,7 +8,9 @@ Pure geometry, no IK, so the 2D world can report the same facing as the MuJoCo w
 * Standing member of a true group (``Layout.groups``) with at least one other member
   present: body and head face the group centre (the mean position of the members;
   from any member that is also the direction of the other members' mean), so in a pair
-  each faces the other.
+  each faces the other. A member standing at the centre (within ``CENTRE_TOL_M``, the
+  middle one of three in a row) faces the nearest other member instead, as a person in
+  the middle of a group turns to one of it: the centre gives it no direction.
 * Any other standing person: the script's facing (``PedestrianScript.facing_rad``, via
   :meth:`PedestrianMotion.yaw`), so a ``back_to_back_pair`` faces away from each other.
 """
@@ -27,6 +29,7 @@ from saatt_mj.scenarios.motion import PedestrianMotion
 from saatt_mj.types import PedestrianState
 
 STILL_SPEED_MPS = 0.05
+CENTRE_TOL_M = 0.25  # a group member this close to the centre faces its nearest member
 
 
 @dataclass(frozen=True)
@@ -134,6 +137,10 @@ def _facings(
             cx += by_id[i][1]
             cy += by_id[i][2]
         dx, dy = cx / len(group) - x, cy / len(group) - y
+        if math.hypot(dx, dy) < CENTRE_TOL_M:  # at the centre: the nearest other member
+            others = [by_id[i] for i in group if i != pid]
+            near = min(others, key=lambda r: math.hypot(r[1] - x, r[2] - y))
+            dx, dy = near[1] - x, near[2] - y
         toward = yaw if math.hypot(dx, dy) < 1e-6 else math.atan2(dy, dx)
         out[pid] = (toward, toward, True)
     return out
