@@ -152,3 +152,21 @@ def test_trimming_keeps_a_person_who_reacted_to_w_before_nearer_ones_who_did_not
     # uncued singles farthest first, then the cued one; the group's pair last, whole
     assert order == [[3], [1], [0], [2]]
     assert listed == [4, 5] and _trimmed(cues, listed) == []
+
+
+def test_a_person_whose_reaction_cue_shows_is_described_before_nearer_walkers():
+    from types import SimpleNamespace
+
+    from saatt_mj.hypotheses.cues import SceneCues
+    from saatt_mj.hypotheses.llm.prompt import MAX_LISTED, listed_pedestrians
+
+    # six walkers; the rusher 5 (its cue shows: it made SAATT call) is the farthest
+    dist = {0: 1.0, 1: 1.5, 2: 2.0, 3: 2.5, 4: 3.0, 5: 3.5}
+    peds = {
+        i: SimpleNamespace(id=i, dist_w_m=d, reaction="sped up ahead of W" if i == 5 else "")
+        for i, d in dist.items()
+    }
+    cues = SceneCues(peds=peds, pairs=(), clusters=())
+    assert MAX_LISTED == 4
+    assert listed_pedestrians(None, cues) == [0, 1, 2, 5]
+    assert listed_pedestrians(None, cues, cued_first=False) == [0, 1, 2, 3]  # prompt v5

@@ -288,14 +288,18 @@ TRAINED_SYSTEM = (
 )
 
 
-def listed_pedestrians(scene: Scene, cues: cues_mod.SceneCues | None = None) -> list[int]:
+def listed_pedestrians(
+    scene: Scene, cues: cues_mod.SceneCues | None = None, cued_first: bool = True
+) -> list[int]:
     """Ids the trained prompt describes, ascending, at most MAX_LISTED_WITH_NEIGHBOURS.
 
     Pedestrians come in *units*: a cluster of pedestrians linked by a group's relation
     (``cues.SceneCues.clusters``: face to face, walking together) is one unit, listed
-    whole or not at all; anyone else is a unit of one. Units are taken nearest to W first
-    (by their nearest member) while they fit, units of one only while fewer than
-    MAX_LISTED of them are listed. Then partners of listed pedestrians in other
+    whole or not at all; anyone else is a unit of one. Units with a person whose reaction
+    cue shows ("gave way to W", "sped up ahead of W": a cue that makes SAATT call, stop
+    34; ``cued_first=False``: prompt v5's order, which the training scenes keep) come
+    first, then the others, each nearest to W first (by their nearest member), while they
+    fit, units of one only while fewer than MAX_LISTED of them are listed. Then partners of listed pedestrians in other
     described pairs (back to back, side by side, walking toward each other) fill the
     places left, nearest pair first. So a conversing pair beyond the four nearest
     walkers of a crowd is still described (v4 described it only when a member was among
@@ -307,7 +311,12 @@ def listed_pedestrians(scene: Scene, cues: cues_mod.SceneCues | None = None) -> 
     whole = [tuple(g) for g in c.clusters if len(g) <= MAX_LISTED_WITH_NEIGHBOURS]
     in_cluster = {i for g in whole for i in g}
     units = whole + [(i,) for i in c.peds if i not in in_cluster]
-    units.sort(key=lambda u: (min(dist[i] for i in u), min(u)))
+
+    def order(u: tuple[int, ...]) -> tuple[bool, float, int]:
+        cued = cued_first and any(c.peds[i].reaction for i in u)
+        return (not cued, min(dist[i] for i in u), min(u))
+
+    units.sort(key=order)
     chosen: list[int] = []
     singles = 0
     for u in units:
@@ -388,9 +397,11 @@ def trained_scene_text(
     scene: Scene,
     c: cues_mod.SceneCues | None = None,
     budget: SceneBudget | None = None,
+    cued_first: bool = True,
 ) -> tuple[str, dict[int, tuple[str, str | None]], list[int], dict[int, tuple[int, ...]]]:
     """(scene text, cues of the listed pedestrians, listed ids, their pair partners
-    (:func:`listed_partners`)) for the trained prompt.
+    (:func:`listed_partners`)) for the trained prompt (``cued_first``: see
+    :func:`listed_pedestrians`).
 
     The text grows with the pedestrians that matter (the nearest and their neighbours)
     and the pairs among them closer than ``cues.GROUP_DISTANCE_M``, not with all pairs.
@@ -398,7 +409,7 @@ def trained_scene_text(
     to one unit.
     """
     c = c if c is not None else cues_mod.scene_cues(scene)
-    listed = listed_pedestrians(scene, c)
+    listed = listed_pedestrians(scene, c, cued_first)
     out = _trained_text(scene, c, listed)
     while budget is not None and budget.count(out[0]) > budget.max_tokens:
         fewer = _trimmed(c, listed)
