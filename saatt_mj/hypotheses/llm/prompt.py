@@ -299,11 +299,11 @@ def listed_pedestrians(
     cue shows ("gave way to W", "sped up ahead of W": a cue that makes SAATT call, stop
     34; ``cued_first=False``: prompt v5's order, which the training scenes keep) come
     first, then the others, each nearest to W first (by their nearest member), while they
-    fit, units of one only while fewer than MAX_LISTED of them are listed. Then partners of listed pedestrians in other
-    described pairs (back to back, side by side, walking toward each other) fill the
-    places left, nearest pair first. So a conversing pair beyond the four nearest
-    walkers of a crowd is still described (v4 described it only when a member was among
-    the four nearest), and a pair is never described by halves.
+    fit, units of one only while fewer than MAX_LISTED of them are listed. Then partners
+    of listed pedestrians in other described pairs (back to back, side by side, walking
+    toward each other) fill the places left, nearest pair first. So a conversing pair
+    beyond the four nearest walkers of a crowd is still described (v4 described it only
+    when a member was among the four nearest), and a pair is never described by halves.
     """
     c = cues or cues_mod.scene_cues(scene)
     dist = {i: p.dist_w_m for i, p in c.peds.items()}
