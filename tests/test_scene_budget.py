@@ -61,11 +61,14 @@ def test_a_crowd_is_described_within_the_budget_by_its_nearest_people_groups_who
     budget = SceneBudget(int(_words(full_text) * 0.7), _words)
     text, _, listed, _ = trained_scene_text(scene, budget=budget)
     assert _words(text) <= budget.max_tokens < _words(full_text)
-    assert 1 <= len(listed) < len(full)
+    assert 1 <= len(listed) < len(full) and set(listed) <= set(full)
     assert f"{12 - len(listed)} more, " in text  # the others are counted
-    assert pair <= set(listed)  # a group's members are described, together
+    assert pair <= set(listed)  # a group's members stay, described together
+    # the singles left out are the farthest of those the full text described
     dist = {i: p.dist_w_m for i, p in scene_cues(scene).peds.items()}
-    assert min(dist, key=dist.get) in listed  # the nearest person is always described
+    kept = [i for i in listed if i not in pair]
+    dropped = [i for i in full if i not in listed]
+    assert kept and max(dist[i] for i in kept) <= min(dist[i] for i in dropped)
 
 
 def test_a_scene_that_fits_is_unchanged_and_a_tiny_budget_keeps_one_unit():
@@ -128,24 +131,24 @@ def test_the_source_keeps_a_crowds_prompt_within_the_budget(tiny_backend):
     assert cut["max_scene_tokens"] == count - 40 and "max_scene_tokens" not in full
 
 
-def test_cued_people_then_groups_then_the_nearest_fill_the_places_and_the_budget():
+def test_trimming_keeps_a_person_who_reacted_to_w_before_nearer_ones_who_did_not():
     from types import SimpleNamespace
 
     from saatt_mj.hypotheses.cues import PairCue, SceneCues
-    from saatt_mj.hypotheses.llm.prompt import MAX_LISTED, listed_pedestrians
+    from saatt_mj.hypotheses.llm.prompt import _trimmed
 
-    # walkers 0-3 nearest; a conversing pair 4-5 beyond them; the rusher 6 (its cue shows:
-    # it made SAATT call) the farthest
-    dist = {0: 1.0, 1: 1.5, 2: 2.0, 3: 2.5, 4: 3.0, 5: 3.2, 6: 3.5}
+    dist = {0: 1.0, 1: 1.5, 2: 2.0, 3: 2.5, 4: 3.0, 5: 3.2}
+    reaction = {2: "sped up ahead of W"}
     peds = {
-        i: SimpleNamespace(id=i, dist_w_m=d, reaction="sped up ahead of W" if i == 6 else "")
-        for i, d in dist.items()
+        i: SimpleNamespace(id=i, dist_w_m=d, reaction=reaction.get(i, "")) for i, d in dist.items()
     }
     cues = SceneCues(peds=peds, pairs=(PairCue(4, 5, 1.2, "face to face"),), clusters=((4, 5),))
-    assert MAX_LISTED == 4
-    assert listed_pedestrians(None, cues) == [0, 1, 2, 4, 5, 6]
-    assert listed_pedestrians(None, cues, v5_order=True) == [0, 1, 2, 3, 4, 5]  # nearest first
-    # a budget of four people: the cued one, the pair, then the nearest walker that fits
-    assert listed_pedestrians(None, cues, fits=lambda ids: len(ids) <= 4) == [0, 4, 5, 6]
-    # a first unit is described even when nothing fits
-    assert listed_pedestrians(None, cues, fits=lambda ids: False) == [6]
+    listed = [0, 1, 2, 3, 4, 5]
+    order = []
+    while len(listed) > 2:
+        fewer = _trimmed(cues, listed)
+        order.append(sorted(set(listed) - set(fewer)))
+        listed = fewer
+    # uncued singles farthest first, then the cued one; the group's pair last, whole
+    assert order == [[3], [1], [0], [2]]
+    assert listed == [4, 5] and _trimmed(cues, listed) == []

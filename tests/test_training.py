@@ -510,7 +510,7 @@ def test_the_prompt_describes_group_looking_partners_before_other_neighbours():
     # ids 0-3 are the nearest four; 5 stands face to face with 0, 3 m apart (a conversing
     # pair); 6 and 7 walk toward 1 and 3, closer pairs that do not look like groups
     dist = {0: 2.8, 1: 2.2, 2: 1.0, 3: 2.1, 5: 5.4, 6: 3.3, 7: 3.2}
-    peds = {i: SimpleNamespace(id=i, dist_w_m=d, reaction="") for i, d in dist.items()}
+    peds = {i: SimpleNamespace(id=i, dist_w_m=d) for i, d in dist.items()}
     pairs = (
         PairCue(1, 6, 1.2, "walking toward each other"),
         PairCue(3, 7, 1.2, "walking toward each other"),
@@ -531,18 +531,18 @@ def test_the_prompt_describes_a_group_whole_even_beyond_the_four_nearest():
 
     # a crowd: walkers 0-4 nearer than the conversing pair 8-9 that stands ahead of W
     dist = {0: 1.0, 1: 1.2, 2: 1.4, 3: 1.6, 4: 1.8, 8: 3.0, 9: 3.4}
-    peds = {i: SimpleNamespace(id=i, dist_w_m=d, reaction="") for i, d in dist.items()}
+    peds = {i: SimpleNamespace(id=i, dist_w_m=d) for i, d in dist.items()}
     pairs = (PairCue(8, 9, 3.0, "face to face"), PairCue(3, 4, 1.0, "walking toward each other"))
     cues = SceneCues(peds=peds, pairs=pairs, clusters=((8, 9),))
     assert listed_pedestrians(None, cues) == [0, 1, 2, 3, 8, 9]
     # a trio beyond four walkers does not fit the six places: it is not described by halves
     dist3 = {**dist, 7: 3.2}
-    peds3 = {i: SimpleNamespace(id=i, dist_w_m=d, reaction="") for i, d in dist3.items()}
+    peds3 = {i: SimpleNamespace(id=i, dist_w_m=d) for i, d in dist3.items()}
     trio = SceneCues(peds=peds3, pairs=pairs, clusters=((7, 8, 9),))
     assert listed_pedestrians(None, trio) == [0, 1, 2, 3, 4]
     # a linked chain longer than the prompt holds is read as single walkers, nearest first
     chain = tuple(range(MAX_LISTED_WITH_NEIGHBOURS + 1))
-    pedsc = {i: SimpleNamespace(id=i, dist_w_m=1.0 + i, reaction="") for i in chain}
+    pedsc = {i: SimpleNamespace(id=i, dist_w_m=1.0 + i) for i in chain}
     long = SceneCues(peds=pedsc, pairs=(), clusters=(chain,))
     assert listed_pedestrians(None, long) == [0, 1, 2, 3]
 

@@ -123,9 +123,7 @@ def label_scene(
     if not obs.pedestrians:
         return None
     cues = scene_cues(scene)
-    # prompt v5's order of the listed people, as adapter v7 was trained (stop 34 lists
-    # people whose reaction cue shows first, then groups; make train writes the same samples)
-    text, cue_values, listed, partners = trained_scene_text(scene, v5_order=True)
+    text, cue_values, listed, partners = trained_scene_text(scene)
     behaviours = {int(s.id): s.behaviour for s in layout.pedestrians}
     intents = {
         i: intent_label(

@@ -288,31 +288,18 @@ TRAINED_SYSTEM = (
 )
 
 
-def listed_pedestrians(
-    scene: Scene,
-    cues: cues_mod.SceneCues | None = None,
-    v5_order: bool = False,
-    fits: Callable[[list[int]], bool] | None = None,
-) -> list[int]:
+def listed_pedestrians(scene: Scene, cues: cues_mod.SceneCues | None = None) -> list[int]:
     """Ids the trained prompt describes, ascending, at most MAX_LISTED_WITH_NEIGHBOURS.
 
     Pedestrians come in *units*: a cluster of pedestrians linked by a group's relation
     (``cues.SceneCues.clusters``: face to face, walking together) is one unit, listed
-    whole or not at all; anyone else is a unit of one. Units are taken in this order
-    while they fit, units of one only while fewer than MAX_LISTED of them are listed:
-
-    * units with a person whose reaction cue shows ("gave way to W", "sped up ahead of
-      W": the cue made SAATT call), then clusters, then units of one, each class nearest
-      to W first (by its nearest member; stop 34);
-    * with ``v5_order`` (prompt v5's, which the training scenes keep): every unit
-      nearest first.
-
-    Then partners of listed pedestrians in other described pairs (back to back, side by
-    side, walking toward each other) fill the places left, nearest pair first. So a
-    conversing pair beyond the four nearest walkers of a crowd is still described, and a
-    pair is never described by halves. ``fits(ids)``: whether the text describing
-    ``ids`` keeps to the adapter's budget (:class:`SceneBudget`); a unit that does not
-    fit is passed over, except the first.
+    whole or not at all; anyone else is a unit of one. Units are taken nearest to W first
+    (by their nearest member) while they fit, units of one only while fewer than
+    MAX_LISTED of them are listed. Then partners of listed pedestrians in other
+    described pairs (back to back, side by side, walking toward each other) fill the
+    places left, nearest pair first. So a conversing pair beyond the four nearest
+    walkers of a crowd is still described (v4 described it only when a member was among
+    the four nearest), and a pair is never described by halves.
     """
     c = cues or cues_mod.scene_cues(scene)
     dist = {i: p.dist_w_m for i, p in c.peds.items()}
@@ -320,38 +307,26 @@ def listed_pedestrians(
     whole = [tuple(g) for g in c.clusters if len(g) <= MAX_LISTED_WITH_NEIGHBOURS]
     in_cluster = {i for g in whole for i in g}
     units = whole + [(i,) for i in c.peds if i not in in_cluster]
-
-    def order(u: tuple[int, ...]) -> tuple[int, float, int]:
-        near = min(dist[i] for i in u)
-        if v5_order:
-            return (0, near, min(u))
-        if any(c.peds[i].reaction for i in u):
-            return (0, near, min(u))
-        return (1 if len(u) > 1 else 2, near, min(u))
-
-    def take(more: tuple[int, ...]) -> bool:
-        return not chosen or fits is None or fits(sorted(chosen + list(more)))
-
-    units.sort(key=order)
+    units.sort(key=lambda u: (min(dist[i] for i in u), min(u)))
     chosen: list[int] = []
     singles = 0
     for u in units:
         if len(chosen) + len(u) > MAX_LISTED_WITH_NEIGHBOURS:
             continue
-        if len(u) == 1 and singles >= MAX_LISTED:
-            continue
-        if not take(u):
-            continue
-        singles += len(u) == 1
+        if len(u) == 1:
+            if singles >= MAX_LISTED:
+                continue
+            singles += 1
         chosen.extend(u)
     for pc in sorted(c.pairs, key=lambda q: (q.distance_m, q.a, q.b)):
         if len(chosen) >= MAX_LISTED_WITH_NEIGHBOURS:
             break
         if not pc.relation:
             continue
-        other = pc.b if pc.a in chosen else pc.a if pc.b in chosen else None
-        if other is not None and other not in chosen and take((other,)):
-            chosen.append(other)
+        if pc.a in chosen and pc.b not in chosen:
+            chosen.append(pc.b)
+        elif pc.b in chosen and pc.a not in chosen:
+            chosen.append(pc.a)
     return sorted(chosen)
 
 
@@ -413,25 +388,43 @@ def trained_scene_text(
     scene: Scene,
     c: cues_mod.SceneCues | None = None,
     budget: SceneBudget | None = None,
-    v5_order: bool = False,
 ) -> tuple[str, dict[int, tuple[str, str | None]], list[int], dict[int, tuple[int, ...]]]:
     """(scene text, cues of the listed pedestrians, listed ids, their pair partners
-    (:func:`listed_partners`)) for the trained prompt (``v5_order``: see
-    :func:`listed_pedestrians`).
+    (:func:`listed_partners`)) for the trained prompt.
 
     The text grows with the pedestrians that matter (the nearest and their neighbours)
     and the pairs among them closer than ``cues.GROUP_DISTANCE_M``, not with all pairs.
-    With a ``budget``, a unit is described only while the text keeps to it (the first
-    unit always is).
+    With a ``budget``, people are left out until the text fits it (:func:`_trimmed`), down
+    to one unit.
     """
     c = c if c is not None else cues_mod.scene_cues(scene)
-    fits = None
-    if budget is not None:
+    listed = listed_pedestrians(scene, c)
+    out = _trained_text(scene, c, listed)
+    while budget is not None and budget.count(out[0]) > budget.max_tokens:
+        fewer = _trimmed(c, listed)
+        if not fewer:  # one unit is left: it is described, whatever its length
+            break
+        listed = fewer
+        out = _trained_text(scene, c, listed)
+    return out
 
-        def fits(ids: list[int]) -> bool:
-            return budget.count(_trained_text(scene, c, ids)[0]) <= budget.max_tokens
 
-    return _trained_text(scene, c, listed_pedestrians(scene, c, v5_order, fits))
+def _trimmed(c: cues_mod.SceneCues, listed: list[int]) -> list[int]:
+    """``listed`` less one unit: of the people not in a group's cluster listed whole, the
+    farthest one without a reaction cue, then the farthest with one; else the farthest
+    such cluster. A group's members stay described together (their bubble is the
+    planner's to keep); someone who just reacted to W (and whose cue may have triggered
+    this call) stays before someone who did not; the nearest stay longest."""
+    lset = set(listed)
+    groups = [tuple(g) for g in c.clusters if len(g) > 1 and set(g) <= lset]
+    in_group = {i for g in groups for i in g}
+    dist = {i: c.peds[i].dist_w_m for i in listed}
+    singles = [i for i in listed if i not in in_group]
+    if singles:
+        drop: tuple[int, ...] = (max(singles, key=lambda i: (not c.peds[i].reaction, dist[i], i)),)
+    else:
+        drop = max(groups, key=lambda g: (min(dist[i] for i in g), g))
+    return [i for i in listed if i not in drop]
 
 
 def _trained_text(
