@@ -413,8 +413,8 @@ def _trimmed(c: cues_mod.SceneCues, listed: list[int]) -> list[int]:
     """``listed`` less one unit: of the people not in a group's cluster listed whole, the
     farthest one without a reaction cue, then the farthest with one; else the farthest
     such cluster. A group's members stay described together (their bubble is the
-    planner's to keep); someone who just reacted to W (and whose cue may have triggered
-    this call) stays before someone who did not; the nearest stay longest."""
+    planner's to keep); someone whose reaction to W shows (the cue may have made SAATT
+    call) stays before someone whose does not; the nearest stay longest."""
     lset = set(listed)
     groups = [tuple(g) for g in c.clusters if len(g) > 1 and set(g) <= lset]
     in_group = {i for g in groups for i in g}
