@@ -213,19 +213,25 @@ def check_adapter(d: Path) -> Path:
     return d
 
 
+def _manifest_field(d: Path, name: str) -> Any:
+    """Field ``name`` of the adapter's ``manifest.json``; None without the file or the
+    field; a ModelError when the file cannot be read as a JSON object."""
+    manifest = d / "manifest.json"
+    if not manifest.is_file():
+        return None
+    try:
+        return json.loads(manifest.read_text()).get(name)
+    except (OSError, ValueError, AttributeError) as exc:
+        raise ModelError(f"LoRA adapter {str(d)!r}: unreadable manifest.json ({exc})") from exc
+
+
 def check_adapter_prompt(d: Path) -> None:
     """A ModelError when the adapter's manifest names a prompt other than the trained
     prompt this code builds (an adapter reads only the prompt it was trained on). An
     adapter without a manifest (trained elsewhere) is taken as it is."""
     from saatt_mj.hypotheses.llm.prompt import TRAINED_PROMPT_VERSION
 
-    manifest = d / "manifest.json"
-    if not manifest.is_file():
-        return
-    try:
-        version = json.loads(manifest.read_text()).get("prompt_version")
-    except (OSError, ValueError, AttributeError) as exc:
-        raise ModelError(f"LoRA adapter {str(d)!r}: unreadable manifest.json ({exc})") from exc
+    version = _manifest_field(d, "prompt_version")
     if version is not None and version != TRAINED_PROMPT_VERSION:
         raise ModelError(
             f"LoRA adapter {str(d)!r} was trained on prompt {version!r}, but this code "
@@ -238,13 +244,7 @@ def adapter_scene_tokens(d: Path) -> int | None:
     """The manifest's ``max_scene_tokens``: the longest scene text (tokens) the adapter
     was trained on, which its prompts keep to (:class:`.prompt.SceneBudget`); None
     without a manifest or the field. A ModelError when it is not a positive integer."""
-    manifest = d / "manifest.json"
-    if not manifest.is_file():
-        return None
-    try:
-        value = json.loads(manifest.read_text()).get("max_scene_tokens")
-    except (OSError, ValueError, AttributeError) as exc:
-        raise ModelError(f"LoRA adapter {str(d)!r}: unreadable manifest.json ({exc})") from exc
+    value = _manifest_field(d, "max_scene_tokens")
     if value is None:
         return None
     if isinstance(value, bool) or not isinstance(value, int) or not 0 < value <= 100_000:

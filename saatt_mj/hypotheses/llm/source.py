@@ -139,11 +139,8 @@ class LLMSource:
     ) -> None:
         llm_dtype = loader.resolve_dtype(llm_dtype)
         # a LoRA adapter ("trained" or its directory) reads the trained prompt
-        self.trained = (
-            loader.adapter_dir(llm_path) is not None
-            if trained_prompt is None
-            else bool(trained_prompt)
-        )
+        adapter = loader.adapter_dir(llm_path)
+        self.trained = adapter is not None if trained_prompt is None else bool(trained_prompt)
         if max_rationale_tokens is None:
             max_rationale_tokens = (
                 TRAINED_MAX_RATIONALE_TOKENS if self.trained else DEFAULT_MAX_RATIONALE_TOKENS
@@ -159,8 +156,9 @@ class LLMSource:
         self.cache = ReplayCache(llm_cache) if llm_cache else None
         self._backend = backend
         # the longest scene text the adapter was trained on (None: no limit)
-        ad = loader.adapter_dir(llm_path) if self.trained else None
-        self.max_scene_tokens = loader.adapter_scene_tokens(ad) if ad is not None else None
+        self.max_scene_tokens = (
+            loader.adapter_scene_tokens(adapter) if self.trained and adapter else None
+        )
         self._budget: SceneBudget | None = None
         self._path_error: ModelError | None = None
         if backend is not None:
