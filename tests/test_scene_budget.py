@@ -137,18 +137,25 @@ def test_trimming_keeps_a_person_who_reacted_to_w_before_nearer_ones_who_did_not
     from saatt_mj.hypotheses.cues import PairCue, SceneCues
     from saatt_mj.hypotheses.llm.prompt import _trimmed
 
-    dist = {0: 1.0, 1: 1.5, 2: 2.0, 3: 2.5, 4: 3.0, 5: 3.2}
-    reaction = {2: "sped up ahead of W"}
+    dist = {0: 1.0, 1: 1.5, 2: 2.0, 3: 2.5, 4: 3.0, 5: 3.2, 6: 3.5}
+    # 2 sped up 6 s ago; 6 gave way 1 s ago (new: SAATT's trigger called for it)
+    reaction = {2: ("sped up", 6.0), 6: ("gave way", 1.0)}
     peds = {
-        i: SimpleNamespace(id=i, dist_w_m=d, reaction=reaction.get(i, "")) for i, d in dist.items()
+        i: SimpleNamespace(
+            id=i,
+            dist_w_m=d,
+            reaction=reaction.get(i, ("", math.inf))[0],
+            reaction_age_s=reaction.get(i, ("", math.inf))[1],
+        )
+        for i, d in dist.items()
     }
     cues = SceneCues(peds=peds, pairs=(PairCue(4, 5, 1.2, "face to face"),), clusters=((4, 5),))
-    listed = [0, 1, 2, 3, 4, 5]
+    listed = [0, 1, 2, 3, 4, 5, 6]
     order = []
-    while len(listed) > 2:
-        fewer = _trimmed(cues, listed)
+    while (fewer := _trimmed(cues, listed)) != []:
         order.append(sorted(set(listed) - set(fewer)))
         listed = fewer
-    # uncued singles farthest first, then the cued one; the group's pair last, whole
-    assert order == [[3], [1], [0], [2]]
-    assert listed == [4, 5] and _trimmed(cues, listed) == []
+    # uncued singles farthest first, then the one whose reaction is older, then the one
+    # whose reaction is new; the group's pair last, whole
+    assert order == [[3], [1], [0], [2], [6]]
+    assert listed == [4, 5]

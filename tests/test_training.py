@@ -328,6 +328,15 @@ def test_reaction_cue_reads_giving_way_and_speeding_up_but_not_a_restart_or_a_di
     assert reaction_cues(_walker_scene(steady + stop + resume)) == {0: "gave way"}
     # stopping near W but off its course (2.5 m beside W's path) is no reaction
     assert reaction_cues(_walker_scene(steady + stop, y=5.5)) == {}
+    # how long ago the first reaction showed: 3 s of walking on after it add 3 s
+    from saatt_mj.hypotheses.cues import scene_cues, timed_reactions
+
+    kind, age = timed_reactions(_walker_scene(steady + stop))[0]
+    kind_later, age_later = timed_reactions(_walker_scene(steady + stop + resume))[0]
+    assert kind == kind_later == "gave way" and 0.0 <= age < 3.0
+    assert age_later == pytest.approx(age + 3.0)
+    assert scene_cues(_walker_scene(steady + stop)).peds[0].reaction_age_s == age
+    assert scene_cues(_walker_scene(steady)).peds[0].reaction_age_s == math.inf
     # a person W touches is pushed, not reacting: no cue while it touched W (0.75 m
     # between centres: 0.05 m from the footprints) in the two lags before the change
     from saatt_mj.hypotheses.cues import W_RADIUS_M
@@ -510,7 +519,9 @@ def test_the_prompt_describes_group_looking_partners_before_other_neighbours():
     # ids 0-3 are the nearest four; 5 stands face to face with 0, 3 m apart (a conversing
     # pair); 6 and 7 walk toward 1 and 3, closer pairs that do not look like groups
     dist = {0: 2.8, 1: 2.2, 2: 1.0, 3: 2.1, 5: 5.4, 6: 3.3, 7: 3.2}
-    peds = {i: SimpleNamespace(id=i, dist_w_m=d) for i, d in dist.items()}
+    peds = {
+        i: SimpleNamespace(id=i, dist_w_m=d, reaction="", ahead_of_w=True) for i, d in dist.items()
+    }
     pairs = (
         PairCue(1, 6, 1.2, "walking toward each other"),
         PairCue(3, 7, 1.2, "walking toward each other"),
@@ -531,20 +542,57 @@ def test_the_prompt_describes_a_group_whole_even_beyond_the_four_nearest():
 
     # a crowd: walkers 0-4 nearer than the conversing pair 8-9 that stands ahead of W
     dist = {0: 1.0, 1: 1.2, 2: 1.4, 3: 1.6, 4: 1.8, 8: 3.0, 9: 3.4}
-    peds = {i: SimpleNamespace(id=i, dist_w_m=d) for i, d in dist.items()}
+    peds = {
+        i: SimpleNamespace(id=i, dist_w_m=d, reaction="", ahead_of_w=True) for i, d in dist.items()
+    }
     pairs = (PairCue(8, 9, 3.0, "face to face"), PairCue(3, 4, 1.0, "walking toward each other"))
     cues = SceneCues(peds=peds, pairs=pairs, clusters=((8, 9),))
     assert listed_pedestrians(None, cues) == [0, 1, 2, 3, 8, 9]
     # a trio beyond four walkers does not fit the six places: it is not described by halves
     dist3 = {**dist, 7: 3.2}
-    peds3 = {i: SimpleNamespace(id=i, dist_w_m=d) for i, d in dist3.items()}
+    peds3 = {
+        i: SimpleNamespace(id=i, dist_w_m=d, reaction="", ahead_of_w=True) for i, d in dist3.items()
+    }
     trio = SceneCues(peds=peds3, pairs=pairs, clusters=((7, 8, 9),))
     assert listed_pedestrians(None, trio) == [0, 1, 2, 3, 4]
     # a linked chain longer than the prompt holds is read as single walkers, nearest first
     chain = tuple(range(MAX_LISTED_WITH_NEIGHBOURS + 1))
-    pedsc = {i: SimpleNamespace(id=i, dist_w_m=1.0 + i) for i in chain}
+    pedsc = {
+        i: SimpleNamespace(id=i, dist_w_m=1.0 + i, reaction="", ahead_of_w=True) for i in chain
+    }
     long = SceneCues(peds=pedsc, pairs=(), clusters=(chain,))
     assert listed_pedestrians(None, long) == [0, 1, 2, 3]
+
+
+def test_the_prompt_describes_a_person_whose_reaction_shows_ahead_of_w_before_nearer_ones():
+    from types import SimpleNamespace
+
+    from saatt_mj.hypotheses.cues import PairCue, SceneCues
+    from saatt_mj.hypotheses.llm.prompt import listed_pedestrians
+
+    # walkers 0-4 nearer than 6, who gave way to W ahead of it, and 7, who sped up and is
+    # behind W now; the conversing pair 8-9 stands farther still
+    dist = {0: 1.0, 1: 1.2, 2: 1.4, 3: 1.6, 4: 1.8, 6: 2.6, 7: 2.0, 8: 3.0, 9: 3.4}
+    react = {6: "gave way", 7: "sped up"}
+    peds = {
+        i: SimpleNamespace(
+            id=i, dist_w_m=d, reaction=react.get(i, ""), reaction_age_s=5.0, ahead_of_w=i != 7
+        )
+        for i, d in dist.items()
+    }
+    cues = SceneCues(peds=peds, pairs=(PairCue(8, 9, 3.0, "face to face"),), clusters=((8, 9),))
+    # 6 takes the place of the fourth nearest walker; the pair keeps its two places; 7's
+    # reaction is over (W has passed it), so it is a single like any other
+    assert listed_pedestrians(None, cues) == [0, 1, 2, 6, 8, 9]
+    # the training scenes' choice (prompt v5): the nearest four
+    assert listed_pedestrians(None, cues, reactions_first=False) == [0, 1, 2, 3, 8, 9]
+    # a reaction seen just now counts wherever the person is (SAATT called for it)
+    peds[7].reaction_age_s = 1.0
+    assert listed_pedestrians(None, cues) == [0, 1, 6, 7, 8, 9]
+    # with more reactions ahead than places, the nearest of them
+    many = {i: SimpleNamespace(**{**vars(p), "reaction": "gave way"}) for i, p in peds.items()}
+    many_cues = SceneCues(peds=many, pairs=cues.pairs, clusters=cues.clusters)
+    assert listed_pedestrians(None, many_cues) == [0, 1, 2, 3, 8, 9]
 
 
 def test_with_may_name_only_a_partner_of_a_listed_pair():

@@ -131,6 +131,7 @@ class PedCue:
     approach_m: float  # closest approach to W driving its path
     approach_s: float
     reaction: str = ""  # one of REACTIONS (seen within MEMORY_S), or ""
+    reaction_age_s: float = math.inf  # how long ago ``reaction`` first showed (s)
     settled: bool = True  # did not walk (REACT_FROM_MPS or faster) within MEMORY_S
     touched: bool = False  # motion and speed are its gait before W's touch (own_gait)
 
@@ -291,7 +292,14 @@ def own_gait(scene: Scene, p: PedestrianState) -> tuple[str, float, float, bool]
 
 def reaction_cues(scene: Scene) -> dict[int, str]:
     """The first reaction (``REACTIONS``) of each pedestrian seen in ``scene.memory``
-    (else ``scene.history``), by id; pedestrians without one are left out.
+    (else ``scene.history``), by id; pedestrians without one are left out
+    (:func:`timed_reactions` without the times)."""
+    return {pid: kind for pid, (kind, _) in timed_reactions(scene).items()}
+
+
+def timed_reactions(scene: Scene) -> dict[int, tuple[str, float]]:
+    """Per pedestrian with a reaction cue: (the first reaction, ``REACTIONS``; how long
+    ago it showed, s: the age of the frame it was first seen in).
 
     A reaction is a change of speed while the person was on a course to meet W (within
     ``COURSE_M`` and ``COURSE_S``, W driving its path) with W near and ahead of it; a
@@ -313,7 +321,7 @@ def reaction_cues(scene: Scene) -> dict[int, str]:
 
     for k in range(min(lag, len(frames))):
         note_touches(k)
-    out: dict[int, str] = {}
+    out: dict[int, tuple[str, float]] = {}
     for j in range(lag, len(states)):
         note_touches(j)
         now, then = states[j], states[j - lag]
@@ -350,7 +358,7 @@ def reaction_cues(scene: Scene) -> dict[int, str]:
                 continue
             d_m, t_s, _, _ = closest_approach(obs_then, q.xy, q.velocity)
             if d_m < COURSE_M and t_s < COURSE_S:
-                out[pid] = kind
+                out[pid] = (kind, (len(frames) - 1 - j) * scene.dt_s)
     return out
 
 
@@ -462,7 +470,7 @@ def scene_cues(scene: Scene) -> SceneCues:
     obs = scene.obs
     wc = obs.wheelchair
     peds = sorted(obs.pedestrians, key=lambda p: p.id)
-    reactions = reaction_cues(scene)
+    reactions = timed_reactions(scene)
     walked = {
         p.id
         for o in (scene.memory or scene.history or ())
@@ -496,7 +504,8 @@ def scene_cues(scene: Scene) -> SceneCues:
             w_ahead=float(rel @ heading) > 0.0,
             approach_m=d_star,
             approach_s=t_star,
-            reaction=reactions.get(p.id, ""),
+            reaction=reactions[p.id][0] if p.id in reactions else "",
+            reaction_age_s=reactions[p.id][1] if p.id in reactions else math.inf,
             settled=p.id not in walked and p.speed < REACT_FROM_MPS,
             touched=touched,
         )

@@ -123,7 +123,8 @@ def label_scene(
     if not obs.pedestrians:
         return None
     cues = scene_cues(scene)
-    text, cue_values, listed, partners = trained_scene_text(scene)
+    # the committed adapters' scenes: the nearest singles described (prompt v5's choice)
+    text, cue_values, listed, partners = trained_scene_text(scene, cues, reactions_first=False)
     behaviours = {int(s.id): s.behaviour for s in layout.pedestrians}
     intents = {
         i: intent_label(

@@ -288,18 +288,42 @@ TRAINED_SYSTEM = (
 )
 
 
-def listed_pedestrians(scene: Scene, cues: cues_mod.SceneCues | None = None) -> list[int]:
+# a reaction first seen this recently is new: SAATT calls for it (two reaction lags, the
+# memory its trigger looks for a first cue in, nav/saatt.py)
+FRESH_REACTION_S = 2.0 * cues_mod.REACTION_LAG_S
+
+
+def fresh_reaction(p: cues_mod.PedCue) -> bool:
+    """Did ``p``'s reaction to W first show within FRESH_REACTION_S? (SAATT's trigger
+    calls the source for it: ``trigger.on_reaction_cue``.)"""
+    return bool(p.reaction) and p.reaction_age_s <= FRESH_REACTION_S + 1e-9
+
+
+def reacted_ahead(p: cues_mod.PedCue) -> bool:
+    """Has ``p``'s reaction to W shown (``PedCue.reaction``, within the cue's memory)
+    while it is still in front of W, or just now? Such a person's line tells the reader
+    its intent; a steady walker's tells what leaving it out says too (constant
+    velocity)."""
+    return bool(p.reaction) and (p.ahead_of_w or fresh_reaction(p))
+
+
+def listed_pedestrians(
+    scene: Scene, cues: cues_mod.SceneCues | None = None, reactions_first: bool = True
+) -> list[int]:
     """Ids the trained prompt describes, ascending, at most MAX_LISTED_WITH_NEIGHBOURS.
 
     Pedestrians come in *units*: a cluster of pedestrians linked by a group's relation
     (``cues.SceneCues.clusters``: face to face, walking together) is one unit, listed
     whole or not at all; anyone else is a unit of one. Units are taken nearest to W first
-    (by their nearest member) while they fit, units of one only while fewer than
-    MAX_LISTED of them are listed. Then partners of listed pedestrians in other
-    described pairs (back to back, side by side, walking toward each other) fill the
-    places left, nearest pair first. So a conversing pair beyond the four nearest
-    walkers of a crowd is still described (v4 described it only when a member was among
-    the four nearest), and a pair is never described by halves.
+    (by their nearest member) while they fit, units of one only if they are among the
+    MAX_LISTED singles chosen: with ``reactions_first``, those whose reaction to W shows
+    while they are ahead of it (:func:`reacted_ahead`) nearest first, then the nearest of
+    the others; without it (prompt v5, the training scenes' choice), the nearest. Then
+    partners of listed pedestrians in other described pairs (back to back, side by side,
+    walking toward each other) fill the places left, nearest pair first. So a conversing
+    pair beyond the four nearest walkers of a crowd is still described, a pair is never
+    described by halves, and the person whose reaction made SAATT call is described
+    though four others are nearer (docs/reading.md).
     """
     c = cues or cues_mod.scene_cues(scene)
     dist = {i: p.dist_w_m for i, p in c.peds.items()}
@@ -308,15 +332,16 @@ def listed_pedestrians(scene: Scene, cues: cues_mod.SceneCues | None = None) -> 
     in_cluster = {i for g in whole for i in g}
     units = whole + [(i,) for i in c.peds if i not in in_cluster]
     units.sort(key=lambda u: (min(dist[i] for i in u), min(u)))
+    singles = [u[0] for u in units if len(u) == 1]
+    if reactions_first:
+        singles.sort(key=lambda i: (not reacted_ahead(c.peds[i]), dist[i], i))
+    chosen_singles = set(singles[:MAX_LISTED])
     chosen: list[int] = []
-    singles = 0
     for u in units:
         if len(chosen) + len(u) > MAX_LISTED_WITH_NEIGHBOURS:
             continue
-        if len(u) == 1:
-            if singles >= MAX_LISTED:
-                continue
-            singles += 1
+        if len(u) == 1 and u[0] not in chosen_singles:
+            continue
         chosen.extend(u)
     for pc in sorted(c.pairs, key=lambda q: (q.distance_m, q.a, q.b)):
         if len(chosen) >= MAX_LISTED_WITH_NEIGHBOURS:
@@ -388,17 +413,19 @@ def trained_scene_text(
     scene: Scene,
     c: cues_mod.SceneCues | None = None,
     budget: SceneBudget | None = None,
+    reactions_first: bool = True,
 ) -> tuple[str, dict[int, tuple[str, str | None]], list[int], dict[int, tuple[int, ...]]]:
     """(scene text, cues of the listed pedestrians, listed ids, their pair partners
     (:func:`listed_partners`)) for the trained prompt.
 
-    The text grows with the pedestrians that matter (the nearest and their neighbours)
-    and the pairs among them closer than ``cues.GROUP_DISTANCE_M``, not with all pairs.
-    With a ``budget``, people are left out until the text fits it (:func:`_trimmed`), down
-    to one unit.
+    The text grows with the pedestrians that matter (the nearest, those whose reaction
+    shows, their neighbours; :func:`listed_pedestrians` with ``reactions_first``) and the
+    pairs among them closer than ``cues.GROUP_DISTANCE_M``, not with all pairs. With a
+    ``budget``, people are left out until the text fits it (:func:`_trimmed`), down to
+    one unit.
     """
     c = c if c is not None else cues_mod.scene_cues(scene)
-    listed = listed_pedestrians(scene, c)
+    listed = listed_pedestrians(scene, c, reactions_first)
     out = _trained_text(scene, c, listed)
     while budget is not None and budget.count(out[0]) > budget.max_tokens:
         fewer = _trimmed(c, listed)
@@ -411,17 +438,24 @@ def trained_scene_text(
 
 def _trimmed(c: cues_mod.SceneCues, listed: list[int]) -> list[int]:
     """``listed`` less one unit: of the people not in a group's cluster listed whole, the
-    farthest one without a reaction cue, then the farthest with one; else the farthest
-    such cluster. A group's members stay described together (their bubble is the
-    planner's to keep); someone whose reaction to W shows (the cue may have made SAATT
-    call) stays before someone whose does not; the nearest stay longest."""
+    farthest one without a reaction cue, then the farthest whose reaction is older than
+    FRESH_REACTION_S, then the farthest whose reaction is new (:func:`fresh_reaction`:
+    SAATT called for it); else the farthest such cluster. A group's members stay
+    described together (their bubble is the planner's to keep); someone whose reaction
+    to W shows stays before someone whose does not, a new reaction before an old one;
+    the nearest stay longest."""
     lset = set(listed)
     groups = [tuple(g) for g in c.clusters if len(g) > 1 and set(g) <= lset]
     in_group = {i for g in groups for i in g}
     dist = {i: c.peds[i].dist_w_m for i in listed}
     singles = [i for i in listed if i not in in_group]
+
+    def keep_rank(i: int) -> int:  # the higher, the sooner left out
+        p = c.peds[i]
+        return 0 if fresh_reaction(p) else 1 if p.reaction else 2
+
     if singles:
-        drop: tuple[int, ...] = (max(singles, key=lambda i: (not c.peds[i].reaction, dist[i], i)),)
+        drop: tuple[int, ...] = (max(singles, key=lambda i: (keep_rank(i), dist[i], i)),)
     else:
         drop = max(groups, key=lambda g: (min(dist[i] for i in g), g))
     return [i for i in listed if i not in drop]
