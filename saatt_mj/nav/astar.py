@@ -96,6 +96,14 @@ def _octile_to(rows: int, cols: int, gr: int, gc: int) -> tuple[float, ...]:
     return tuple(h.ravel().tolist())
 
 
+@functools.lru_cache(maxsize=8)
+def _octile_array(rows: int, cols: int, gr: int, gc: int) -> np.ndarray:
+    """:func:`_octile_to` as a read-only float64 array (the compiled search's input)."""
+    h = np.array(_octile_to(rows, cols, gr, gc))
+    h.flags.writeable = False
+    return h
+
+
 def astar_grid(
     blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int]
 ) -> list[tuple[int, int]]:
@@ -110,14 +118,40 @@ def astar_grid(
 
 def _search(
     blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int]
-) -> tuple[list[int], list[float]]:
+) -> tuple[list[int], np.ndarray]:
     """:func:`astar_grid`'s path as flat cells (row * cols + col), and its per-cell
-    ``g_cost`` list at the end of the search.
+    ``g_cost`` at the end of the search (``inf``: never reached, ``-inf``: closed).
 
     Every cell whose blocked flag the search read ends with a ``g_cost`` other than
     ``inf`` (each read is followed by a relaxation test that leaves the cell finite or
     closed), so a flag changed only at ``inf`` cells cannot change the search.
+
+    Compiled (:mod:`saatt_mj.nav.astar_compiled`, imported on first use: numba's import
+    and cached code take about a second); it makes the pops of :func:`_search_python`,
+    which is kept as the readable reference the tests compare it with.
     """
+    from saatt_mj.nav import astar_compiled as compiled
+
+    rows, cols = blocked.shape
+    path, g_cost = compiled.search(
+        np.ascontiguousarray(blocked, dtype=np.uint8).ravel(),
+        rows,
+        cols,
+        start[0] * cols + start[1],
+        goal[0] * cols + goal[1],
+        _octile_array(rows, cols, int(goal[0]), int(goal[1])),
+        BLOCKED_COST,
+        compiled.MOVE_ROWS,
+        compiled.MOVE_COLS,
+        compiled.MOVE_STEPS,
+    )
+    return path.tolist(), g_cost
+
+
+def _search_python(
+    blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int]
+) -> tuple[list[int], list[float]]:
+    """:func:`_search` in pure Python (heapq), the reference: path and ``g_cost`` list."""
     rows, cols = blocked.shape
     n = rows * cols
     blocked = np.ascontiguousarray(blocked, dtype=bool)
@@ -302,7 +336,7 @@ class AStarMethod:
         if start != last_start or goal != last_goal or blocked.shape != last_blocked.shape:
             return None
         changed = np.flatnonzero(blocked != last_blocked)
-        if any(g_cost[i] != math.inf for i in changed.tolist()):
+        if np.any(np.asarray(g_cost)[changed] != math.inf):
             return None
         return cells, g_cost
 
