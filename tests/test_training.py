@@ -718,6 +718,40 @@ def test_walking_together_needs_walking_abreast(offset, expected):
     assert pair_relation(b, a, "walking steady", "walking steady") == expected
 
 
+def _two_walkers(converge_steps: int, abreast_steps: int) -> Scene:
+    """Walkers 0 and 1 going +x at 1 m/s: 1 crosses in from 2 m to the side for
+    ``converge_steps`` (0.1 s each), then both walk 0.8 m apart for ``abreast_steps``."""
+    frames = []
+    for k in range(converge_steps + abreast_steps):
+        x = 1.0 + 0.1 * k
+        if k < converge_steps:
+            y1, vy1 = 5.0 + 2.0 - 1.2 * k / converge_steps, -1.2 / (converge_steps * 0.1)
+        else:
+            y1, vy1 = 5.8, 0.0
+        a = PedestrianState(0, x, 5.0, 1.0, 0.0, 0.3, 0.0)
+        b = PedestrianState(1, x, y1, 1.0, vy1, 0.3, math.atan2(vy1, 1.0))
+        wc = WheelchairState(5.0, 1.0, math.pi / 2, 0.0)
+        frames.append(Observation(k, k * 0.1, wc, (a, b), (5.0, 9.0), 10.0, 10.0))
+    return Scene(obs=frames[-1], history=tuple(frames[-31:]), dt_s=0.1, memory=tuple(frames))
+
+
+def test_strangers_abreast_for_a_moment_are_not_walking_together():
+    from saatt_mj.hypotheses.cues import WALK_TOGETHER_S, scene_cues
+
+    def relation(scene: Scene, **kw) -> str:
+        (pair,) = scene_cues(scene, **kw).pairs
+        return pair.relation
+
+    assert WALK_TOGETHER_S == 3.0
+    # crossed in 1 s ago, abreast since: two strangers whose ways met
+    crossed = _two_walkers(converge_steps=20, abreast_steps=10)
+    assert relation(crossed) == ""
+    assert relation(crossed, apart_s=0.0) == "walking together"  # the training scenes' rule
+    # abreast for the last 3.5 s (crossed in before that), or all the time seen: a pair
+    assert relation(_two_walkers(converge_steps=20, abreast_steps=35)) == "walking together"
+    assert relation(_two_walkers(converge_steps=0, abreast_steps=5)) == "walking together"
+
+
 def test_generation_in_worker_processes_gives_the_same_samples_in_order():
     seeds = range(TRAIN_SEED_BASE + 50, TRAIN_SEED_BASE + 54)
     one = [s.to_dict() for s in generate(seeds, keep_contradicting=True)]

@@ -69,6 +69,7 @@ SIDE_BY_SIDE_M = 2.0  # side by side (both still): closer than this (m)
 SAME_VELOCITY_MPS = 0.3  # walking together: velocity difference below this (m/s)
 WALK_ABREAST_M = 1.5  # walking together: centres closer than this (m) ...
 ABREAST_ALONG_M = 0.6  # ... and at most this far apart along the walking direction (m)
+WALK_TOGETHER_S = 3.0  # ... and not seen walking apart within this long (s; scene_cues)
 COURSE_M = 1.5  # "heads for W's path": closest approach below this (m) ...
 COURSE_S = 6.0  # ... within this time (s)
 MEMORY_S = 20.0  # the reaction cue looks back this far (s)
@@ -406,10 +407,7 @@ def pair_relation(
     walk_a = motion_a not in ("still", "stopping")
     walk_b = motion_b not in ("still", "stopping")
     if walk_a and walk_b:
-        if (
-            walking_abreast(a, b)
-            and float(np.hypot(*(a.velocity - b.velocity))) < SAME_VELOCITY_MPS
-        ):
+        if _abreast_alike(a, b):
             return "walking together"
         if faces(a.yaw, a.xy, b.xy) and faces(b.yaw, b.xy, a.xy):
             return "walking toward each other"
@@ -427,22 +425,47 @@ def pair_relation(
     return ""
 
 
+def _walking_pair(o: Observation, a: int, b: int) -> tuple[PedestrianState, PedestrianState] | None:
+    """``a`` and ``b`` in observation ``o`` if both are seen there walking, else None."""
+    pa = pb = None
+    for p in o.pedestrians:
+        if p.id == a:
+            pa = p
+        elif p.id == b:
+            pb = p
+    if pa is None or pb is None or pa.speed < STILL_MPS or pb.speed < STILL_MPS:
+        return None
+    return pa, pb
+
+
+def _abreast_alike(pa: PedestrianState, pb: PedestrianState) -> bool:
+    """Walking together at one moment: abreast, velocities within SAME_VELOCITY_MPS."""
+    return (
+        walking_abreast(pa, pb)
+        and float(np.hypot(*(pa.velocity - pb.velocity))) < SAME_VELOCITY_MPS
+    )
+
+
 def walked_together(scene: Scene, a: int, b: int) -> bool:
     """Whether pedestrians ``a`` and ``b`` were seen walking together (abreast, at a
     similar velocity, both walking) at some moment of the memory (or the history)."""
     for o in scene.memory or scene.history or ():
-        pa = pb = None
-        for p in o.pedestrians:
-            if p.id == a:
-                pa = p
-            elif p.id == b:
-                pb = p
-        if pa is None or pb is None or pa.speed < STILL_MPS or pb.speed < STILL_MPS:
-            continue
-        if (
-            walking_abreast(pa, pb)
-            and float(np.hypot(*(pa.velocity - pb.velocity))) < SAME_VELOCITY_MPS
-        ):
+        pair = _walking_pair(o, a, b)
+        if pair is not None and _abreast_alike(*pair):
+            return True
+    return False
+
+
+def walked_apart(scene: Scene, a: int, b: int, within_s: float = WALK_TOGETHER_S) -> bool:
+    """Whether ``a`` and ``b`` were seen both walking but not together within the last
+    ``within_s`` of the memory (or the history): two strangers whose ways cross walk
+    abreast for a moment; a walking group walks so all along (in the training scenes
+    every pair seen walking together that long is a true group)."""
+    frames = scene.memory or scene.history or ()
+    n = int(round(within_s / scene.dt_s))
+    for o in frames[-n - 1 :]:
+        pair = _walking_pair(o, a, b)
+        if pair is not None and not _abreast_alike(*pair):
             return True
     return False
 
@@ -465,8 +488,12 @@ def connected_groups(ids: list[int], links: list[tuple[int, int]]) -> tuple[tupl
     return tuple(sorted(tuple(sorted(c)) for c in comps.values() if len(c) >= 2))
 
 
-def scene_cues(scene: Scene) -> SceneCues:
-    """Every visible pedestrian's cues and the cues of pairs closer than GROUP_DISTANCE_M."""
+def scene_cues(scene: Scene, apart_s: float = WALK_TOGETHER_S) -> SceneCues:
+    """Every visible pedestrian's cues and the cues of pairs closer than GROUP_DISTANCE_M.
+
+    A pair walking together now is shown so only if not seen walking apart within
+    ``apart_s`` (:func:`walked_apart`); 0 shows every pair abreast now (the committed
+    adapters' training scenes, ``training.dataset.label_scene``)."""
     obs = scene.obs
     wc = obs.wheelchair
     peds = sorted(obs.pedestrians, key=lambda p: p.id)
@@ -517,6 +544,12 @@ def scene_cues(scene: Scene) -> SceneCues:
                 continue
             settled = out[a.id].settled and out[b.id].settled
             rel = pair_relation(a, b, out[a.id].motion, out[b.id].motion, settled)
+            if (
+                rel == "walking together"
+                and apart_s > 0
+                and walked_apart(scene, a.id, b.id, apart_s)
+            ):
+                rel = ""  # strangers whose ways cross, abreast for a moment
             still = {out[a.id].motion, out[b.id].motion} <= {"still", "stopping"}
             if not rel and not settled and still and walked_together(scene, a.id, b.id):
                 rel = pair_relation(a, b, out[a.id].motion, out[b.id].motion, True)

@@ -122,8 +122,9 @@ def label_scene(
     obs = scene.obs
     if not obs.pedestrians:
         return None
-    cues = scene_cues(scene)
-    # the committed adapters' scenes: the nearest singles described (prompt v5's choice)
+    # the committed adapters' scenes: every pair abreast now shown walking together, the
+    # nearest singles described (prompt v5's choice); docs/training.md
+    cues = scene_cues(scene, apart_s=0.0)
     text, cue_values, listed, partners = trained_scene_text(scene, cues, reactions_first=False)
     behaviours = {int(s.id): s.behaviour for s in layout.pedestrians}
     intents = {
