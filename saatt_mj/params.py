@@ -132,6 +132,12 @@ class PlannerParams:
     # against the chair's heading, meeting it within oncoming_horizon_s, on a path that
     # passes closer than r_wc + r_ped + oncoming_margin_m. False: Eq. 8's stop only.
     step_aside_oncoming: bool = True
+    # With step_aside_oncoming, a walking group the chosen hypothesis names (every member
+    # walking, none read as rushing) counts as one walker as wide as the group: the chair
+    # steps out of the group's way instead of holding its static bubble's detour while the
+    # group walks into it (beyond the paper, nav/oncoming.py). False: members are the
+    # detour's only.
+    step_aside_walking_groups: bool = True
     oncoming_half_angle_deg: float = 45.0
     oncoming_horizon_s: float = 4.0
     oncoming_margin_m: float = 0.3

@@ -86,9 +86,15 @@ def test_the_side_with_room_is_taken():
     partner = _walker(5.8, 4.0, pid=2)
     assert side(5.3, 5.0, others=(partner,)) == -1
     assert side(5.3, 5.0) == 1
-    # a walker inside a chosen group's bubble is the detour's, not the step aside's
+    # a walker inside a chosen group's bubble is not stepped aside from alone: with
+    # planner.step_aside_walking_groups the group is, as one walker, else the detour only
     pair = make_bubble([(0, (5.0, 4.0)), (2, (5.8, 4.0))], P)
-    assert side(5.3, 5.0, others=(partner,), bubbles=(pair,)) is None
+    peds = [_walker(5.0, 4.0), partner]
+    aside = step_aside(5.3, 1.0, UP, peds, cv, [pair], ROOM, P)
+    assert aside is not None and aside.members == (0, 2)
+    assert not 5.0 - 1.0 < aside.waypoint[0] < 5.8 + 1.0  # beside the pair, not the gap
+    off = replace(P, planner=replace(P.planner, step_aside_walking_groups=False))
+    assert step_aside(5.3, 1.0, UP, peds, cv, [pair], ROOM, off) is None
     # a 1.6 m corridor: a chair (0.8 m) and a person (0.6 m) cannot pass each other
     assert side(0.8, 0.8, room=(1.6, 10.0)) is None
     # a 3 m corridor has room for a tighter pass than the full passing distance
@@ -118,3 +124,33 @@ def test_saatt_passes_a_walker_head_on_in_a_corridor():
     assert stopped.metrics["collision_count"] > 0.0
     ablation = run_episode(World2D(P.env), AblationMethod(P), layout, P)
     assert ablation.metrics["collision_count"] > 0.0
+
+
+def test_a_walking_group_coming_head_on_is_stepped_aside_from_as_one_walker():
+    """A pair walking down at the chair side by side (0.8 m apart), named a group: the chair
+    moves off the path of the whole pair, not into the gap beside one member; the rule
+    is off with ``planner.step_aside_walking_groups`` and for a pair read as rushing."""
+    pair = [_walker(4.7, 4.0, pid=0), _walker(5.5, 4.0, pid=1)]
+    bubble = make_bubble([(0, (4.7, 4.0)), (1, (5.5, 4.0))], P)
+    cv = {0: "constant_velocity", 1: "constant_velocity"}
+    aside = step_aside(5.0, 1.0, UP, pair, cv, [bubble], ROOM, P)
+    assert aside is not None and aside.members == (0, 1) and aside.pid == 0
+    assert "walking group of 0+1" in aside.note
+    passing = P.env.r_wc_m + 0.3 + P.planner.oncoming_margin_m
+    # clear of both members' lines by the passing distance, outside the group's bubble
+    assert min(abs(aside.waypoint[0] - 4.7), abs(aside.waypoint[0] - 5.5)) >= passing
+    assert not 4.7 - passing < aside.waypoint[0] < 5.5 + passing
+    assert math.dist(aside.waypoint, bubble.centre) >= bubble.radius_m
+    off = replace(P, planner=replace(P.planner, step_aside_walking_groups=False))
+    assert step_aside(5.0, 1.0, UP, pair, cv, [bubble], ROOM, off) is None
+    rushing = {0: "rush", 1: "constant_velocity"}
+    assert step_aside(5.0, 1.0, UP, pair, rushing, [bubble], ROOM, P) is None
+    # a still group is the detour's, not a walker
+    still = [_walker(4.7, 4.0, 0.0, 0.0, 0), _walker(5.5, 4.0, 0.0, 0.0, 1)]
+    assert step_aside(5.0, 1.0, UP, still, cv, [bubble], ROOM, P) is None
+    # the planner keeps the chair moving out of the group's way where a member ahead
+    # would have stopped it (0.4 m clearance)
+    close = [_walker(4.9, 2.1, pid=0), _walker(5.7, 2.1, pid=1)]
+    near = make_bubble([(0, (4.9, 2.1)), (1, (5.7, 2.1))], P)
+    plan = rule_plan(5.0, 1.0, UP, (5.0, 9.0), close, cv, [near], True, P, ROOM)
+    assert "walking group of 0+1" in plan.reason and plan.v_ref > 0.0

@@ -32,15 +32,17 @@ SIDE_AHEAD_M = 1.0  # the waypoint lies this far along the way past the spot bes
 class StepAside:
     """Where the chair goes to let an oncoming walker pass.
 
-    ``waypoint`` (m); ``pid`` the walker; ``in_path``: the chair is not yet at its spot
-    beside the walker's path (it keeps moving, slowly, instead of Eq. 8's stop); ``note``
-    says why, for the rationale.
+    ``waypoint`` (m); ``pid`` the walker (a walking group: its lowest member);
+    ``in_path``: the chair is not yet at its spot beside the walker's path (it keeps
+    moving, slowly, instead of Eq. 8's stop); ``note`` says why, for the rationale;
+    ``members``: the walker's ids (a walking group's members, else ``(pid,)``).
     """
 
     waypoint: Vec
     pid: int
     in_path: bool
     note: str
+    members: tuple[int, ...] = ()
 
 
 # a pedestrian walking against the chair's heading: (id, x, y, radius, ux, uy, speed), with
@@ -65,6 +67,45 @@ def _walkers_against(
         speed = math.hypot(vx, vy)
         if speed >= pl.still_speed_mps and -(vx * hx + vy * hy) / speed >= cos_lim:
             out.append((pid, px, py, pr, vx / speed, vy / speed, speed))
+    return out
+
+
+def _walking_groups(
+    theta: float,
+    peds: list[tuple[int, float, float, float, float, float]],
+    bubbles: list[Bubble],
+    intents: dict[int, str],
+    params: Params,
+    any_heading: bool = False,
+) -> list[tuple[Walker, tuple[int, ...]]]:
+    """The bubbles of two or more members who all walk, none read as rushing, each as one
+    walker against the chair's heading (as :func:`_walkers_against` takes them): from the
+    members' mean position, at their mean velocity, as wide as the group (the farthest
+    member's distance across the walking direction plus the largest body radius); with
+    the members' ids. Its id is the lowest member's."""
+    pl = params.planner
+    hx, hy = math.cos(theta), math.sin(theta)
+    cos_lim = -1.0 if any_heading else math.cos(math.radians(pl.oncoming_half_angle_deg))
+    by_id = {q[0]: q for q in peds}
+    out = []
+    for b in bubbles:
+        members = [by_id[m] for m in b.members if m in by_id]
+        if len(members) < 2 or len(members) != len(b.members):
+            continue
+        if any(math.hypot(q[4], q[5]) < pl.still_speed_mps for q in members):
+            continue
+        if any(intents.get(q[0], "constant_velocity") == "rush" for q in members):
+            continue
+        n = len(members)
+        cx, cy = sum(q[1] for q in members) / n, sum(q[2] for q in members) / n
+        vx, vy = sum(q[4] for q in members) / n, sum(q[5] for q in members) / n
+        speed = math.hypot(vx, vy)
+        if speed < pl.still_speed_mps or -(vx * hx + vy * hy) / speed < cos_lim:
+            continue
+        ux, uy = vx / speed, vy / speed
+        across = max(abs(ux * (q[2] - cy) - uy * (q[1] - cx)) for q in members)
+        width = across + max(q[3] for q in members)
+        out.append(((min(b.members), cx, cy, width, ux, uy, speed), tuple(sorted(b.members))))
     return out
 
 
@@ -159,9 +200,18 @@ def step_aside(
     found = (
         _oncoming(x, y, theta, walkers, intents, grouped, params, any_heading) if walkers else None
     )
+    members: tuple[int, ...] = ()
+    if params.planner.step_aside_walking_groups:
+        groups = _walking_groups(theta, peds, bubbles, intents, params, any_heading)
+        # a walking group is met as one walker: the one met first of it and the others
+        first = _oncoming(x, y, theta, [g for g, _ in groups], {}, frozenset(), params, any_heading)
+        if first is not None and (found is None or _meets_sooner(x, y, first[0], found[0])):
+            found = first
+            members = dict(groups)[first[0]]
     if found is None:
         return None
     (pid, _, _, pr, ux, uy, _), miss = found
+    members = members or (pid,)
     passing = params.env.r_wc_m + pr + params.planner.oncoming_margin_m
     aim = passing + AIM_BEYOND_M
     nx, ny = -uy, ux  # left normal of the walker's path
@@ -178,20 +228,38 @@ def step_aside(
                 break
         else:
             continue
-        # along the way: against the walker's direction, past the spot, but short of any
-        # bubble (a waypoint inside one steered the chair into a group; the spot is free)
+        # along the way: against the walker's direction (a walking group: the chair's own
+        # heading; a group seen coming at an angle may turn, and against its direction
+        # took the chair across its way), past the spot, but short of any bubble (a
+        # waypoint inside one steered the chair into a group; the spot is free)
+        ax, ay = (-ux, -uy) if len(members) == 1 else (math.cos(theta), math.sin(theta))
         for ahead in (SIDE_AHEAD_M, 0.5 * SIDE_AHEAD_M, 0.0):
-            wp = clamp_into_room((spot[0] - ux * ahead, spot[1] - uy * ahead), room, params)
+            wp = clamp_into_room((spot[0] + ax * ahead, spot[1] + ay * ahead), room, params)
             if all(math.dist(wp, b.centre) >= b.radius_m for b in bubbles):
                 break
         # the walker's side as the chair sees it, facing against the walker
         hand = "left" if side > 0 else "right"
         # not yet at the spot (or the full passing distance): still in the walker's way
         in_path = side * miss < min(passing, target - AIM_STEP_M)
+        who = (
+            f"pedestrian {pid}"
+            if len(members) == 1
+            else "the walking group of " + "+".join(map(str, members))
+        )
         note = (
-            f"pedestrian {pid} walks head-on at the chair: "
+            f"{who} walks head-on at the chair: "
             + ("stepping aside" if in_path else "keeping aside")
             + f", passing with them on the {hand}"
         )
-        return StepAside(wp, pid, in_path, note)
+        return StepAside(wp, pid, in_path, note, members)
     return None
+
+
+def _meets_sooner(x: float, y: float, a: Walker, b: Walker) -> bool:
+    """Whether walker ``a`` reaches the chair at (x, y) before walker ``b`` (s along
+    their walks)."""
+
+    def t_meet(w: Walker) -> float:
+        return ((x - w[1]) * w[4] + (y - w[2]) * w[5]) / w[6]
+
+    return t_meet(a) < t_meet(b)

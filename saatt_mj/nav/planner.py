@@ -263,7 +263,7 @@ def rule_plan(
         )
     if aside is not None:
         waypoint = aside.waypoint
-        if aside.in_path and not (v_eq8 == 0.0 and nearest != aside.pid):
+        if aside.in_path and not (v_eq8 == 0.0 and nearest not in aside.members):
             # standing still in the path of someone who keeps walking is a collision
             # waiting: keep moving, slowly, out of it (unless another person ahead stops us)
             v_ref = pl.yield_thresholds.v_slow_mps
