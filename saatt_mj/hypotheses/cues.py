@@ -33,7 +33,9 @@ Per pair (:class:`PairCue`): the centre distance and the relation (``RELATIONS``
 * ``walking together``: both walking abreast (centres closer than ``WALK_ABREAST_M``, at
   most ``ABREAST_ALONG_M`` apart along their mean walking direction), similar velocity; two
   walkers one behind the other, or diagonally apart, who merely share a heading are not
-  (v6.2: crowds hold many such pairs, and they are rarely groups);
+  (v6.2: crowds hold many such pairs, and they are rarely groups); nor, in
+  :func:`scene_cues`, two seen walking apart within ``WALK_TOGETHER_S`` (strangers whose
+  ways cross walk abreast for a moment; stop 35, not in the training scenes);
 * ``walking toward each other``: both walking, each facing the other;
 * ``back to back``: each facing away from the other;
 * ``side by side``: both still, close, facing the same way;
