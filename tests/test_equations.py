@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from saatt_mj.geometry import wrap_angle
-from saatt_mj.hypotheses.base import GenerationResult
+from saatt_mj.hypotheses.base import GenerationResult, Scene
 from saatt_mj.metrics import bubble_of_group
 from saatt_mj.nav.planner import (
     bubble_radius,
@@ -500,6 +500,51 @@ def test_a_reaction_cue_calls_the_source_once_at_once():
     assert steady == _giving_way_run(off, slow_at=99)[0]
     # a source that does not read the cues (the heuristic, the oracle): the paper's calls
     assert _giving_way_run(P, slow_at=18, source=_CountingSource)[0] == paper
+
+
+def test_a_reaction_cue_calls_only_where_the_prompt_shows_it():
+    """The trigger reads the cue over the whole memory, as the trained prompt does. A
+    walker who picks up speed gradually over 2 s was not walking steadily before the
+    speed-up: no reaction there, and no call, though the last two seconds alone read a
+    reaction (their first second stands in for "before", and it is the speed-up's own
+    start); a walker giving way calls once, at once, and the prompt shows it."""
+    from types import SimpleNamespace
+
+    from saatt_mj.hypotheses.cues import reaction_cues, scene_cues
+
+    def speeds_slow_then_fast(k: int) -> float:
+        if k <= 10:
+            return 0.8
+        if k <= 18:
+            return 0.45  # slowed, not by half, for 0.8 s
+        return min(0.8, 0.45 + 0.025 * (k - 18))  # then up again, to 0.8 by frame 32
+
+    def speeds_giving_way(k: int) -> float:
+        return 0.8 if k < 30 else 0.8 * 0.6 ** (k - 29)
+
+    def run(speed_of) -> tuple[list[int], Scene]:
+        method = SAATTMethod(P, SimpleNamespace(reads_reaction_cues=True, name="reader"))
+        calls = []
+        for k in range(60):
+            ped = PedestrianState(0, 7.0, 3.0, -speed_of(k), 0.0, 0.3, math.pi)
+            wc = WheelchairState(5.0, 3.0, 0.0, 0.0)  # 2 m ahead of the walker, facing it
+            obs = Observation(k, k * 0.1, wc, (ped,), (9.0, 3.0), 10.0, 10.0)
+            method._memory.append(obs)
+            memory = tuple(method._memory)
+            scene = Scene(obs=obs, history=memory[-31:], dt_s=0.1, memory=memory)
+            if method._new_cues(obs):
+                calls.append(k)
+                assert scene_cues(scene).peds[0].reaction  # the prompt shows the cue
+        return calls, scene
+
+    calls, scene = run(speeds_slow_then_fast)
+    assert calls == [] and scene_cues(scene).peds[0].reaction == ""
+    # the two seconds to frame 40 alone read a speed-up (a window trigger called for it)
+    window = scene.memory[20:41]
+    cut = Scene(obs=window[-1], history=window, dt_s=0.1, memory=window)
+    assert reaction_cues(cut) == {0: "sped up"}
+    calls, _ = run(speeds_giving_way)
+    assert calls == [31]  # the first frame the speed is at most half of 1 s before
 
 
 def test_detour_from_inside_the_avoidance_ring():

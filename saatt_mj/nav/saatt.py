@@ -21,7 +21,7 @@ from itertools import islice
 import numpy as np
 
 from saatt_mj.hypotheses.base import HypothesisSource, Scene, check_result
-from saatt_mj.hypotheses.cues import MEMORY_S, REACTION_LAG_S, reaction_cues
+from saatt_mj.hypotheses.cues import MEMORY_S, REACTION_LAG_S, reaction_cues, timed_reactions
 from saatt_mj.nav.planner import Bubble, make_bubble, rule_plan
 from saatt_mj.nav.progress import BackOff, recovery_decision
 from saatt_mj.nav.pure_pursuit import pure_pursuit
@@ -143,18 +143,41 @@ class SAATTMethod:
             read_truth(layout)
 
     def _new_cues(self, obs: Observation) -> list[int]:
-        """Pedestrians whose first reaction cue shows in the last two reaction lags of the
-        memory (:func:`saatt_mj.hypotheses.cues.reaction_cues`) and has not called the
-        source yet."""
+        """Visible pedestrians whose first reaction cue showed within the last two
+        reaction lags and has not called the source yet. The cue is read over the whole
+        memory (:func:`saatt_mj.hypotheses.cues.timed_reactions`), as the trained prompt
+        reads it, so the person the source is called for shows that cue in the prompt.
+        The last two lags alone are read first, cheaply: a reaction first seen in the
+        newest frame is read there exactly as over the whole memory (the same frames
+        before it), and the whole memory (~18 ms in a crowd of 12) is read only for the
+        people that window names."""
+        visible = {p.id for p in obs.pedestrians}
+        if visible <= self._cued:
+            return []  # everyone in view has called already
+        dt = self.params.env.dt_s
         n = min(self._cue_frames, len(self._memory))
         window = tuple(islice(reversed(self._memory), n))[::-1]
-        if all(p.id in self._cued for o in window for p in o.pedestrians):
-            return []  # everyone seen in the window has called already
-        dt = self.params.env.dt_s
-        scene = Scene(
+        short = Scene(
             obs=obs, history=window, seed=self._seed, call_index=self._calls, dt_s=dt, memory=window
         )
-        new = sorted(set(reaction_cues(scene)) - self._cued)
+        candidates = (set(reaction_cues(short)) & visible) - self._cued
+        if not candidates:
+            return []
+        memory = tuple(self._memory)
+        scene = Scene(
+            obs=obs,
+            history=memory[-(HISTORY_STEPS + 1) :],
+            seed=self._seed,
+            call_index=self._calls,
+            dt_s=dt,
+            memory=memory,
+        )
+        within_s = (self._cue_frames - 1) * dt
+        new = sorted(
+            pid
+            for pid, (_, age_s) in timed_reactions(scene).items()
+            if pid in candidates and age_s <= within_s + 1e-9
+        )
         self._cued.update(new)
         return new
 
