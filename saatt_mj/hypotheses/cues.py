@@ -76,6 +76,7 @@ COURSE_M = 1.5  # "heads for W's path": closest approach below this (m) ...
 COURSE_S = 6.0  # ... within this time (s)
 MEMORY_S = 20.0  # the reaction cue looks back this far (s)
 REACTION_LAG_S = 1.0  # a reaction: the speed now against this long before (s)
+NEW_REACTION_S = 2.0 * REACTION_LAG_S  # a first reaction seen this recently is new (s)
 REACT_NEAR_M = 4.0  # ... with W ahead, and closer than this after the change (centres, m)
 REACT_FROM_MPS = 0.3  # ... and the pedestrian walking at least this fast before
 GAVE_WAY_SHARE = 0.5  # gave way: the speed fell to at most this share

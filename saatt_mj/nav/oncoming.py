@@ -50,24 +50,35 @@ class StepAside:
 Walker = tuple[int, float, float, float, float, float, float]
 
 
+def _against(
+    walker: tuple[int, float, float, float, float, float],
+    theta: float,
+    params: Params,
+    any_heading: bool = False,
+) -> Walker | None:
+    """``walker`` (id, x, y, radius, vx, vy) as a :data:`Walker` if it walks against the
+    chair's heading ``theta`` (rad): faster than standing, within
+    ``planner.oncoming_half_angle_deg`` of straight at the chair (with ``any_heading``,
+    whenever it walks); else None."""
+    pl = params.planner
+    pid, px, py, pr, vx, vy = walker
+    speed = math.hypot(vx, vy)
+    if speed < pl.still_speed_mps:
+        return None
+    cos_lim = -1.0 if any_heading else math.cos(math.radians(pl.oncoming_half_angle_deg))
+    if -(vx * math.cos(theta) + vy * math.sin(theta)) / speed < cos_lim:
+        return None
+    return (pid, px, py, pr, vx / speed, vy / speed, speed)
+
+
 def _walkers_against(
     theta: float,
     peds: list[tuple[int, float, float, float, float, float]],
     params: Params,
     any_heading: bool = False,
 ) -> list[Walker]:
-    """The pedestrians walking against the chair's heading ``theta`` (rad): faster than
-    standing, within ``planner.oncoming_half_angle_deg`` of straight at the chair (with
-    ``any_heading``, every pedestrian walking)."""
-    pl = params.planner
-    hx, hy = math.cos(theta), math.sin(theta)
-    cos_lim = -1.0 if any_heading else math.cos(math.radians(pl.oncoming_half_angle_deg))
-    out = []
-    for pid, px, py, pr, vx, vy in peds:
-        speed = math.hypot(vx, vy)
-        if speed >= pl.still_speed_mps and -(vx * hx + vy * hy) / speed >= cos_lim:
-            out.append((pid, px, py, pr, vx / speed, vy / speed, speed))
-    return out
+    """The pedestrians walking against the chair's heading ``theta`` (:func:`_against`)."""
+    return [w for q in peds if (w := _against(q, theta, params, any_heading)) is not None]
 
 
 def _walking_groups(
@@ -77,35 +88,33 @@ def _walking_groups(
     intents: dict[int, str],
     params: Params,
     any_heading: bool = False,
-) -> list[tuple[Walker, tuple[int, ...]]]:
+) -> dict[Walker, tuple[int, ...]]:
     """The bubbles of two or more members who all walk, none read as rushing, each as one
-    walker against the chair's heading (as :func:`_walkers_against` takes them): from the
-    members' mean position, at their mean velocity, as wide as the group (the farthest
-    member's distance across the walking direction plus the largest body radius); with
-    the members' ids. Its id is the lowest member's."""
-    pl = params.planner
-    hx, hy = math.cos(theta), math.sin(theta)
-    cos_lim = -1.0 if any_heading else math.cos(math.radians(pl.oncoming_half_angle_deg))
+    walker against the chair's heading (:func:`_against`): from the members' mean
+    position, at their mean velocity, as wide as the group (the farthest member's
+    distance across the walking direction plus the largest body radius); with the
+    members' ids. Its id is the lowest member's."""
+    still = params.planner.still_speed_mps
     by_id = {q[0]: q for q in peds}
-    out = []
+    out = {}
     for b in bubbles:
         members = [by_id[m] for m in b.members if m in by_id]
         if len(members) < 2 or len(members) != len(b.members):
             continue
-        if any(math.hypot(q[4], q[5]) < pl.still_speed_mps for q in members):
+        if any(math.hypot(q[4], q[5]) < still for q in members):
             continue
         if any(intents.get(q[0], "constant_velocity") == "rush" for q in members):
             continue
         n = len(members)
         cx, cy = sum(q[1] for q in members) / n, sum(q[2] for q in members) / n
         vx, vy = sum(q[4] for q in members) / n, sum(q[5] for q in members) / n
-        speed = math.hypot(vx, vy)
-        if speed < pl.still_speed_mps or -(vx * hx + vy * hy) / speed < cos_lim:
+        unit = _against((min(b.members), cx, cy, 0.0, vx, vy), theta, params, any_heading)
+        if unit is None:
             continue
-        ux, uy = vx / speed, vy / speed
+        pid, _, _, _, ux, uy, speed = unit
         across = max(abs(ux * (q[2] - cy) - uy * (q[1] - cx)) for q in members)
         width = across + max(q[3] for q in members)
-        out.append(((min(b.members), cx, cy, width, ux, uy, speed), tuple(sorted(b.members))))
+        out[(pid, cx, cy, width, ux, uy, speed)] = tuple(sorted(b.members))
     return out
 
 
@@ -118,19 +127,25 @@ def _oncoming(
     grouped: frozenset[int],
     params: Params,
     any_heading: bool = False,
+    groups: tuple[Walker, ...] = (),
 ) -> tuple[Walker, float] | None:
-    """Of ``walkers`` (:func:`_walkers_against`), the one read as anything but rushing and
-    in no bubble (groups are the detour's), ahead of the chair, whose straight path passes
-    within the passing distance + ``KEEP_M`` of the chair's centre within
-    ``planner.oncoming_horizon_s``; the one met first. Returns it and the signed miss (m),
-    > 0 when the chair lies to the left of the walker's path."""
+    """Of ``walkers`` (:func:`_walkers_against`) read as anything but rushing and in no
+    bubble (their groups are the detour's), and of the walking ``groups`` (each one
+    walker, :func:`_walking_groups`), the one ahead of the chair whose straight path
+    passes within the passing distance + ``KEEP_M`` of the chair's centre within
+    ``planner.oncoming_horizon_s``; the one met first (a group only if sooner than every
+    single walker). Returns it and the signed miss (m), > 0 when the chair lies to the
+    left of the walker's path."""
     pl, env = params.planner, params.env
     hx, hy = math.cos(theta), math.sin(theta)
     best = None
-    for w in walkers:
+    singles = [
+        w
+        for w in walkers
+        if w[0] not in grouped and intents.get(w[0], "constant_velocity") != "rush"
+    ]
+    for w in singles + list(groups):
         pid, px, py, pr, ux, uy, speed = w
-        if pid in grouped or intents.get(pid, "constant_velocity") == "rush":
-            continue
         rx, ry = x - px, y - py
         t_meet = (rx * ux + ry * uy) / speed
         if t_meet <= 0.0 or t_meet > pl.oncoming_horizon_s:
@@ -197,21 +212,21 @@ def step_aside(
     """
     walkers = _walkers_against(theta, peds, params, any_heading)
     grouped = frozenset(m for b in bubbles for m in b.members)
-    found = (
-        _oncoming(x, y, theta, walkers, intents, grouped, params, any_heading) if walkers else None
+    groups = (
+        _walking_groups(theta, peds, bubbles, intents, params, any_heading)
+        if params.planner.step_aside_walking_groups
+        else {}
     )
-    members: tuple[int, ...] = ()
-    if params.planner.step_aside_walking_groups:
-        groups = _walking_groups(theta, peds, bubbles, intents, params, any_heading)
-        # a walking group is met as one walker: the one met first of it and the others
-        first = _oncoming(x, y, theta, [g for g, _ in groups], {}, frozenset(), params, any_heading)
-        if first is not None and (found is None or _meets_sooner(x, y, first[0], found[0])):
-            found = first
-            members = dict(groups)[first[0]]
+    found = (
+        _oncoming(x, y, theta, walkers, intents, grouped, params, any_heading, tuple(groups))
+        if walkers or groups
+        else None
+    )
     if found is None:
         return None
-    (pid, _, _, pr, ux, uy, _), miss = found
-    members = members or (pid,)
+    walker, miss = found
+    pid, _, _, pr, ux, uy, _ = walker
+    members = groups.get(walker, (pid,))
     passing = params.env.r_wc_m + pr + params.planner.oncoming_margin_m
     aim = passing + AIM_BEYOND_M
     nx, ny = -uy, ux  # left normal of the walker's path
@@ -253,13 +268,3 @@ def step_aside(
         )
         return StepAside(wp, pid, in_path, note, members)
     return None
-
-
-def _meets_sooner(x: float, y: float, a: Walker, b: Walker) -> bool:
-    """Whether walker ``a`` reaches the chair at (x, y) before walker ``b`` (s along
-    their walks)."""
-
-    def t_meet(w: Walker) -> float:
-        return ((x - w[1]) * w[4] + (y - w[2]) * w[5]) / w[6]
-
-    return t_meet(a) < t_meet(b)

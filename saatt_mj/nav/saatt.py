@@ -21,7 +21,13 @@ from itertools import islice
 import numpy as np
 
 from saatt_mj.hypotheses.base import HypothesisSource, Scene, check_result
-from saatt_mj.hypotheses.cues import MEMORY_S, REACTION_LAG_S, reaction_cues, timed_reactions
+from saatt_mj.hypotheses.cues import (
+    MEMORY_S,
+    NEW_REACTION_S,
+    REACTION_LAG_S,
+    reaction_cues,
+    timed_reactions,
+)
 from saatt_mj.nav.planner import Bubble, make_bubble, rule_plan
 from saatt_mj.nav.progress import BackOff, recovery_decision
 from saatt_mj.nav.pure_pursuit import pure_pursuit
@@ -142,11 +148,25 @@ class SAATTMethod:
         if callable(read_truth):  # a layout-aware source (the oracle) reads the truth here
             read_truth(layout)
 
+    def _scene(self, obs: Observation) -> Scene:
+        """What the source reads at ``obs``: the last HISTORY_STEPS of the memory as its
+        history, and the whole memory (the reaction cues' 20 s)."""
+        memory = tuple(self._memory)
+        return Scene(
+            obs=obs,
+            history=memory[-(HISTORY_STEPS + 1) :],
+            seed=self._seed,
+            call_index=self._calls,
+            dt_s=self.params.env.dt_s,
+            memory=memory,
+        )
+
     def _new_cues(self, obs: Observation) -> list[int]:
-        """Visible pedestrians whose first reaction cue showed within the last two
-        reaction lags and has not called the source yet. The cue is read over the whole
-        memory (:func:`saatt_mj.hypotheses.cues.timed_reactions`), as the trained prompt
-        reads it, so the person the source is called for shows that cue in the prompt.
+        """Visible pedestrians whose first reaction cue showed within the last
+        ``NEW_REACTION_S`` (two reaction lags) and has not called the source yet. The cue
+        is read over the whole memory (:func:`saatt_mj.hypotheses.cues.timed_reactions`),
+        as the trained prompt reads it, so the person the source is called for shows that
+        cue in the prompt.
         The last two lags alone are read first, cheaply: a reaction first seen in the
         newest frame is read there exactly as over the whole memory (the same frames
         before it), and the whole memory (~18 ms in a crowd of 12) is read only for the
@@ -163,20 +183,10 @@ class SAATTMethod:
         candidates = (set(reaction_cues(short)) & visible) - self._cued
         if not candidates:
             return []
-        memory = tuple(self._memory)
-        scene = Scene(
-            obs=obs,
-            history=memory[-(HISTORY_STEPS + 1) :],
-            seed=self._seed,
-            call_index=self._calls,
-            dt_s=dt,
-            memory=memory,
-        )
-        within_s = (self._cue_frames - 1) * dt
         new = sorted(
             pid
-            for pid, (_, age_s) in timed_reactions(scene).items()
-            if pid in candidates and age_s <= within_s + 1e-9
+            for pid, (_, age_s) in timed_reactions(self._scene(obs)).items()
+            if pid in candidates and age_s <= NEW_REACTION_S + 1e-9
         )
         self._cued.update(new)
         return new
@@ -190,14 +200,7 @@ class SAATTMethod:
             ]
             self._support = {(h.intents, h.groups): 1 for h in self._hypotheses}
             return {"source": "none", "note": "no pedestrians visible, source not called"}
-        scene = Scene(
-            obs=obs,
-            history=tuple(self._memory)[-(HISTORY_STEPS + 1) :],
-            seed=self._seed,
-            call_index=self._calls,
-            dt_s=self.params.env.dt_s,
-            memory=tuple(self._memory),
-        )
+        scene = self._scene(obs)
         result = check_result(  # unknown intents, absent ids, bad fallback counts refused
             self.source.generate(scene, tr.k, tr.temperature, self._rng),
             [p.id for p in obs.pedestrians],

@@ -288,15 +288,10 @@ TRAINED_SYSTEM = (
 )
 
 
-# a reaction first seen this recently is new: SAATT calls for it (two reaction lags, the
-# memory its trigger looks for a first cue in, nav/saatt.py)
-FRESH_REACTION_S = 2.0 * cues_mod.REACTION_LAG_S
-
-
 def fresh_reaction(p: cues_mod.PedCue) -> bool:
-    """Did ``p``'s reaction to W first show within FRESH_REACTION_S? (SAATT's trigger
-    calls the source for it: ``trigger.on_reaction_cue``.)"""
-    return bool(p.reaction) and p.reaction_age_s <= FRESH_REACTION_S + 1e-9
+    """Did ``p``'s reaction to W first show within ``cues.NEW_REACTION_S``? (SAATT's
+    trigger calls the source for it: ``trigger.on_reaction_cue``, nav/saatt.py.)"""
+    return bool(p.reaction) and p.reaction_age_s <= cues_mod.NEW_REACTION_S + 1e-9
 
 
 def reacted_ahead(p: cues_mod.PedCue) -> bool:
@@ -439,7 +434,7 @@ def trained_scene_text(
 def _trimmed(c: cues_mod.SceneCues, listed: list[int]) -> list[int]:
     """``listed`` less one unit: of the people not in a group's cluster listed whole, the
     farthest one without a reaction cue, then the farthest whose reaction is older than
-    FRESH_REACTION_S, then the farthest whose reaction is new (:func:`fresh_reaction`:
+    ``cues.NEW_REACTION_S``, then the farthest whose reaction is new (:func:`fresh_reaction`:
     SAATT called for it); else the farthest such cluster. A group's members stay
     described together (their bubble is the planner's to keep); someone whose reaction
     to W shows stays before someone whose does not, a new reaction before an old one;
