@@ -154,3 +154,54 @@ def test_a_walking_group_coming_head_on_is_stepped_aside_from_as_one_walker():
     near = make_bubble([(0, (4.9, 2.1)), (1, (5.7, 2.1))], P)
     plan = rule_plan(5.0, 1.0, UP, (5.0, 9.0), close, cv, [near], True, P, ROOM)
     assert "walking group of 0+1" in plan.reason and plan.v_ref > 0.0
+
+
+def test_a_walker_coming_up_behind_is_let_past():
+    """Chair at (5, 3) facing +y at 0.5 m/s, a person 2 m behind walking the same way at
+    1.4 m/s on nearly the same line: the chair moves across that line (relative to the
+    chair) and its waypoint lies ahead along its heading; it does not slow below v_slow.
+    A walker falling behind, walking away, far off the line or standing is not looked at,
+    nor is anyone behind without the chair's speed or with the rule off."""
+    cv = {0: "constant_velocity"}
+    peds = [_walker(5.1, 1.0, 0.0, 1.4)]
+    aside = step_aside(5.0, 3.0, UP, peds, cv, [], ROOM, P, v=0.5)
+    assert aside is not None and aside.behind and aside.in_path and aside.pid == 0
+    passing = P.env.r_wc_m + 0.3 + P.planner.oncoming_margin_m
+    assert abs(aside.waypoint[0] - 5.1) >= passing  # off the walker's line
+    assert aside.waypoint[1] > 3.0  # ahead: the chair drives on
+    assert "comes up behind" in aside.note and "on the right" in aside.note  # chair goes west
+    plan = rule_plan(5.0, 3.0, UP, (5.0, 9.0), peds, cv, [], True, P, ROOM, v=0.5)
+    assert plan.waypoint == aside.waypoint and plan.v_ref == P.planner.v_nom_mps
+    cases = {
+        "slower than the chair": _walker(5.1, 1.0, 0.0, 0.4),
+        "walking away": _walker(5.1, 1.0, 0.0, -1.0),
+        "off the line": _walker(7.0, 1.0, 0.0, 1.4),
+        "standing": _walker(5.1, 2.0, 0.0, 0.0),
+        "met after the horizon": _walker(5.0, -4.0, 0.0, 1.4),
+    }
+    for what, ped in cases.items():
+        assert step_aside(5.0, 3.0, UP, [ped], cv, [], ROOM, P, v=0.5) is None, what
+    assert step_aside(5.0, 3.0, UP, peds, cv, [], ROOM, P) is None  # no speed given
+    off = replace(P, planner=replace(P.planner, step_aside_overtakers=False))
+    assert step_aside(5.0, 3.0, UP, peds, cv, [], ROOM, off, v=0.5) is None
+
+
+def _overtaken(params):
+    """A 3.5 x 16 m corridor; the chair drives at params' v_nom, a person starts 4 m
+    behind it on almost its line and walks the corridor's length at 1.3 m/s."""
+    walker = PedestrianScript(0, ((0.3, 1.6), (15.5, 1.6)), 1.3)
+    layout = Layout("overtaken", 0, 16.0, 3.5, (4.3, 1.75, 0.0), (14.5, 1.75), (walker,))
+    return run_episode(World2D(params.env), SAATTMethod(params, OracleSource()), layout, params)
+
+
+def test_saatt_lets_a_faster_walker_past_in_a_corridor():
+    """Whole 2D episodes with a chair slower than the walker behind it (v_nom 0.6 m/s):
+    SAATT moves aside and the walker passes with no contact; with the rule off the walker
+    walks into the chair's back."""
+    slow = replace(P, planner=replace(P.planner, v_nom_mps=0.6))
+    res = _overtaken(slow)
+    assert res.metrics["success"] == 1.0
+    assert res.metrics["collision_count"] == 0.0
+    assert res.extras["wall_contact_steps"] == 0.0
+    off = replace(slow, planner=replace(slow.planner, step_aside_overtakers=False))
+    assert _overtaken(off).metrics["collision_count"] > 0.0

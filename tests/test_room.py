@@ -687,3 +687,20 @@ def test_a_detour_round_a_lone_person_is_not_a_needless_group_detour():
     false_pair = [[1, 2]]  # the layout's groups: none
     assert reading_scores([row(None, false_pair)], {}, [])["needless_detours"] == 1.0
     assert reading_scores([row(0, false_pair)], {}, [])["needless_detours"] == 0.0
+
+
+def test_a_tight_arc_is_driven_slowly_only_on_the_way_into_it():
+    """A pair by the north wall of a 3.5 m corridor leaves a tight lane beside it: the
+    detour runs at v_slow within STOP_APPROACH_M of its circle, but not from 6 m away
+    (there a walker coming up behind the crawling chair walked into its back)."""
+    from saatt_mj.nav.planner import STOP_APPROACH_M
+
+    b = make_bubble([(0, (10.0, 2.7)), (1, (10.6, 2.7))], P)
+    room, goal = (16.0, 3.5), (14.5, 1.75)
+    for p, slow in (((2.0, 1.7), False), ((6.0, 1.5), False), ((8.0, 1.0), True)):
+        plan = plan_detour(p, goal, [b], P, room)
+        assert plan is not None and plan.mode == "around" and not plan.squeeze
+        near = math.dist(p, b.centre) - plan.radius_m < STOP_APPROACH_M
+        assert near == slow
+        assert plan.v_cap_mps == (PL.yield_thresholds.v_slow_mps if slow else math.inf)
+        assert ("the wall is close" in plan.note) == slow

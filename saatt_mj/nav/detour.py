@@ -20,7 +20,7 @@ DETOUR_ANGLE_SAMPLES = 24  # bearings around a bubble where the free radius is t
 DETOUR_RADIUS_STEP_M = 0.05  # radius grid of that table (m)
 GOAL_MARGIN_M = 0.1  # a goal this far outside the bubble can be reached without entering it
 STOP_MARGIN_M = 0.5  # a stop point lies this far outside the bubble (room to coast)
-STOP_APPROACH_M = 2.0  # slow down this close to a stop point, a turned-in goal or a blocking circle
+STOP_APPROACH_M = 2.0  # slow down this close to a stop point, a turned-in goal, a blocking circle or a tight arc
 
 
 @dataclass(frozen=True)
@@ -404,9 +404,14 @@ def _route(
         chosen = feasible[0]
     orbit, radius, _ = chosen
     v_cap = pl.yield_thresholds.v_slow_mps if squeeze else math.inf
-    if room is not None and _tight_lane(
-        c, radius + pl.tight_lane_m, p, target, orbit, room, params
+    if (
+        room is not None
+        and math.dist(p, c) - radius < STOP_APPROACH_M
+        and _tight_lane(c, radius + pl.tight_lane_m, p, target, orbit, room, params)
     ):
+        # slow on the tight arc and on the way into it, not all the way from afar: 8 m
+        # short of a pair by a corridor's wall the chair crawled at v_slow, and a walker
+        # coming up behind it walked into its back for 10 s
         v_cap = pl.yield_thresholds.v_slow_mps
     dx, dy = _toward_orbit(p, c, radius, orbit)
     reach = pl.detour_lookahead_m

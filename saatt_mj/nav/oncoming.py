@@ -1,4 +1,5 @@
-"""Stepping aside from a person walking head-on at the chair (SAATT, beyond the paper).
+"""Stepping aside from a person walking head-on at the chair, or coming up behind it
+(SAATT, beyond the paper).
 
 Eq. 8 slows and then stops the chair for a constant-velocity pedestrian ahead. A person
 who keeps walking straight at a stopped chair walks into it: in a 3 m corridor with one
@@ -6,7 +7,9 @@ walker coming head-on that cost ~24 collision steps per episode. SAATT's reading
 says the person will keep coming, so for a walker read as ``constant_velocity`` or
 ``yield`` (a yielder slows, to alpha_yield of its speed, but keeps coming; a rusher has
 its own lateral steering) whose straight path meets the chair, the planner moves the
-chair out of that path, to the side with room.
+chair out of that path, to the side with room. Eq. 8 never looks behind the chair, and a
+walker coming up behind a chair that slows (before a group, in a corridor) walked into its
+back: the chair moves across that walker's path as well and drives on.
 
 Pure functions over plain numbers (positions m, velocities m/s, times s), like the
 planner, so that SAATT's rollouts can call them.
@@ -35,7 +38,9 @@ class StepAside:
     ``waypoint`` (m); ``pid`` the walker (a walking group: its lowest member);
     ``in_path``: the chair is not yet at its spot beside the walker's path (it keeps
     moving, slowly, instead of Eq. 8's stop); ``note`` says why, for the rationale;
-    ``members``: the walker's ids (a walking group's members, else ``(pid,)``).
+    ``members``: the walker's ids (a walking group's members, else ``(pid,)``);
+    ``behind``: the walker comes up behind the chair (:func:`_from_behind`), which lets
+    it past and drives on.
     """
 
     waypoint: Vec
@@ -43,6 +48,7 @@ class StepAside:
     in_path: bool
     note: str
     members: tuple[int, ...] = ()
+    behind: bool = False
 
 
 # a pedestrian walking against the chair's heading: (id, x, y, radius, ux, uy, speed), with
@@ -160,6 +166,49 @@ def _oncoming(
     return None if best is None else best[1]
 
 
+def _from_behind(
+    x: float,
+    y: float,
+    theta: float,
+    v: float,
+    peds: list[tuple[int, float, float, float, float, float]],
+    grouped: frozenset[int],
+    params: Params,
+) -> tuple[Walker, float] | None:
+    """Of the walkers in no bubble and behind the chair's centre (outside Eq. 8's ahead
+    cone), whatever they are read as, the one that, walking
+    straight on while the chair drives straight on at ``v`` (m/s), comes within the
+    passing distance + ``KEEP_M`` of the chair's centre soonest, within
+    ``planner.oncoming_horizon_s``. Returned as a :data:`Walker` moving along its velocity
+    relative to the chair (so its path is the line it draws in the chair's frame), with
+    the signed miss (m) as in :func:`_oncoming`. Eq. 8 never sees such a walker, and a
+    chair that slows before a group was walked into from behind for 10 s."""
+    pl, env = params.planner, params.env
+    hx, hy = math.cos(theta), math.sin(theta)
+    best = None
+    for pid, px, py, pr, vx, vy in peds:
+        if pid in grouped or math.hypot(vx, vy) < pl.still_speed_mps:
+            continue
+        dx, dy = px - x, py - y
+        dist = math.hypot(dx, dy)
+        if dist < 1e-9 or dx * hx + dy * hy > 0.0:
+            continue  # ahead of the chair's centre: Eq. 8's and the head-on step aside's
+        rvx, rvy = vx - v * hx, vy - v * hy  # its velocity in the chair's frame
+        speed = math.hypot(rvx, rvy)
+        if speed < pl.still_speed_mps:
+            continue
+        ux, uy = rvx / speed, rvy / speed
+        t_meet = -(dx * ux + dy * uy) / speed
+        if t_meet <= 0.0 or t_meet > pl.oncoming_horizon_s:
+            continue  # falling behind, or too far back to matter now
+        miss = ux * -dy - uy * -dx
+        if abs(miss) >= env.r_wc_m + pr + pl.oncoming_margin_m + KEEP_M:
+            continue
+        if best is None or t_meet < best[0]:
+            best = (t_meet, ((pid, px, py, pr, ux, uy, speed), miss))
+    return None if best is None else best[1]
+
+
 def _free(
     q: Vec,
     walker: int,
@@ -199,11 +248,15 @@ def step_aside(
     room: tuple[float, float] | None,
     params: Params,
     any_heading: bool = False,
+    v: float | None = None,
 ) -> StepAside | None:
     """The step aside from the first oncoming walker (:func:`_oncoming`), or None: nobody
     walks at the chair, or neither side of the walker's path has room for the chair
     (walls, bystanders, bubbles; then Eq. 8's stop stands). ``any_heading`` (the chair
     waits before a group): walkers count whatever the chair's heading, and behind it too.
+    With none oncoming, ``v`` (the chair's speed, m/s) and ``planner.step_aside_overtakers``:
+    the same from a walker coming up behind (:func:`_from_behind`), whose path is its line
+    relative to the chair; the waypoint then lies ahead along the chair's heading.
 
     The chair's spot beside the path is its centre moved across the path to the passing
     distance + ``AIM_BEYOND_M``, or as far as fits down to a pass ``FREE_GAP_M`` clear of a
@@ -222,6 +275,10 @@ def step_aside(
         if walkers or groups
         else None
     )
+    behind = False
+    if found is None and v is not None and params.planner.step_aside_overtakers:
+        found = _from_behind(x, y, theta, v, peds, grouped, params)
+        behind = found is not None
     if found is None:
         return None
     walker, miss = found
@@ -247,13 +304,16 @@ def step_aside(
         # heading; a group seen coming at an angle may turn, and against its direction
         # took the chair across its way), past the spot, but short of any bubble (a
         # waypoint inside one steered the chair into a group; the spot is free)
-        ax, ay = (-ux, -uy) if len(members) == 1 else (math.cos(theta), math.sin(theta))
+        # (a walker from behind: the chair's heading too, driving on as it lets them past)
+        single = len(members) == 1 and not behind
+        ax, ay = (-ux, -uy) if single else (math.cos(theta), math.sin(theta))
         for ahead in (SIDE_AHEAD_M, 0.5 * SIDE_AHEAD_M, 0.0):
             wp = clamp_into_room((spot[0] + ax * ahead, spot[1] + ay * ahead), room, params)
             if all(math.dist(wp, b.centre) >= b.radius_m for b in bubbles):
                 break
-        # the walker's side as the chair sees it, facing against the walker
-        hand = "left" if side > 0 else "right"
+        # the walker's side as the chair sees it, facing against the walker (from behind:
+        # facing their way)
+        hand = "left" if (side > 0) != behind else "right"
         # not yet at the spot (or the full passing distance): still in the walker's way
         in_path = side * miss < min(passing, target - AIM_STEP_M)
         who = (
@@ -261,10 +321,17 @@ def step_aside(
             if len(members) == 1
             else "the walking group of " + "+".join(map(str, members))
         )
-        note = (
-            f"{who} walks head-on at the chair: "
-            + ("stepping aside" if in_path else "keeping aside")
-            + f", passing with them on the {hand}"
-        )
-        return StepAside(wp, pid, in_path, note, members)
+        if behind:
+            note = (
+                f"{who} comes up behind the chair: "
+                + ("moving aside" if in_path else "keeping aside")
+                + f" to let them pass on the {hand}"
+            )
+        else:
+            note = (
+                f"{who} walks head-on at the chair: "
+                + ("stepping aside" if in_path else "keeping aside")
+                + f", passing with them on the {hand}"
+            )
+        return StepAside(wp, pid, in_path, note, members, behind)
     return None
