@@ -20,7 +20,8 @@ DETOUR_ANGLE_SAMPLES = 24  # bearings around a bubble where the free radius is t
 DETOUR_RADIUS_STEP_M = 0.05  # radius grid of that table (m)
 GOAL_MARGIN_M = 0.1  # a goal this far outside the bubble can be reached without entering it
 STOP_MARGIN_M = 0.5  # a stop point lies this far outside the bubble (room to coast)
-STOP_APPROACH_M = 2.0  # slow down this close to a stop point, a turned-in goal, a blocking circle or a tight arc
+# slow down this close to a stop point, a turned-in goal, a blocking circle or a tight arc (m)
+STOP_APPROACH_M = 2.0
 
 
 @dataclass(frozen=True)

@@ -262,9 +262,7 @@ def rule_plan(
     aside = None
     if not lateral and lateral_steering and pl.step_aside_oncoming and intents is not None:
         # waiting before a group, the chair's heading says nothing of who walks at it
-        aside = step_aside(
-            x, y, theta, peds, intents, list(bubbles) + lone, room, params, held, v
-        )
+        aside = step_aside(x, y, theta, peds, intents, list(bubbles) + lone, room, params, held, v)
     if aside is not None and aside.behind:
         waypoint = aside.waypoint
         if aside.in_path and v_eq8 > 0.0:

@@ -156,8 +156,8 @@ def driving_params() -> Params:
     """The parameters the training episodes are driven with: the defaults without the
     SAATT rules added after adapter v7 was trained (stop 32: ``trigger.on_reaction_cue``
     and ``planner.pass_stopped_yielders``; stop 33: ``rollout.tie_margin``; stop 35:
-    ``planner.step_aside_walking_groups``; stop 36: ``planner.step_aside_overtakers``), so that ``make train`` still generates the
-    scenes the committed adapters were trained on."""
+    ``planner.step_aside_walking_groups``; stop 36: ``planner.step_aside_overtakers``), so
+    that ``make train`` still generates the scenes the committed adapters were trained on."""
     p = Params()
     return replace(
         p,
