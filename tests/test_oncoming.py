@@ -170,8 +170,13 @@ def test_a_walker_coming_up_behind_is_let_past():
     assert abs(aside.waypoint[0] - 5.1) >= passing  # off the walker's line
     assert aside.waypoint[1] > 3.0  # ahead: the chair drives on
     assert "comes up behind" in aside.note and "on the right" in aside.note  # chair goes west
-    plan = rule_plan(5.0, 3.0, UP, (5.0, 9.0), peds, cv, [], True, P, ROOM, v=0.5)
-    assert plan.waypoint == aside.waypoint and plan.v_ref == P.planner.v_nom_mps
+    # rule_plan looks behind as the chair will drive, at v_ref: at v_nom (1.5 m/s) nobody
+    # walking at 1.4 m/s catches it up; at 0.5 m/s they do
+    plan = rule_plan(5.0, 3.0, UP, (5.0, 9.0), peds, cv, [], True, P, ROOM, look_behind=True)
+    assert "behind" not in plan.reason
+    slow = replace(P, planner=replace(P.planner, v_nom_mps=0.5))
+    plan = rule_plan(5.0, 3.0, UP, (5.0, 9.0), peds, cv, [], True, slow, ROOM, look_behind=True)
+    assert plan.waypoint == aside.waypoint and plan.v_ref == 0.5
     cases = {
         "slower than the chair": _walker(5.1, 1.0, 0.0, 0.4),
         "walking away": _walker(5.1, 1.0, 0.0, -1.0),
