@@ -159,7 +159,8 @@ def test_a_walking_group_coming_head_on_is_stepped_aside_from_as_one_walker():
 def test_a_walker_coming_up_behind_is_let_past():
     """Chair at (5, 3) facing +y at 0.5 m/s, a person 2 m behind walking the same way at
     1.4 m/s on nearly the same line: the chair moves across that line (relative to the
-    chair) and its waypoint lies ahead along its heading; it does not slow below v_slow.
+    chair) and its waypoint lies ahead along its heading; it does not slow below v_slow
+    while in that path, nor drive faster than v_slow once out of it.
     A walker falling behind, walking away, far off the line or standing is not looked at,
     nor is anyone behind without the chair's speed or with the rule off."""
     cv = {0: "constant_velocity"}
@@ -170,13 +171,17 @@ def test_a_walker_coming_up_behind_is_let_past():
     assert abs(aside.waypoint[0] - 5.1) >= passing  # off the walker's line
     assert aside.waypoint[1] > 3.0  # ahead: the chair drives on
     assert "comes up behind" in aside.note and "on the right" in aside.note  # chair goes west
-    # rule_plan looks behind as the chair will drive, at v_ref: at v_nom (1.5 m/s) nobody
-    # walking at 1.4 m/s catches it up; at 0.5 m/s they do
-    plan = rule_plan(5.0, 3.0, UP, (5.0, 9.0), peds, cv, [], True, P, ROOM, look_behind=True)
-    assert "behind" not in plan.reason
-    slow = replace(P, planner=replace(P.planner, v_nom_mps=0.5))
-    plan = rule_plan(5.0, 3.0, UP, (5.0, 9.0), peds, cv, [], True, slow, ROOM, look_behind=True)
-    assert plan.waypoint == aside.waypoint and plan.v_ref == 0.5
+    plan = rule_plan(5.0, 3.0, UP, (5.0, 9.0), peds, cv, [], True, P, ROOM, v=0.5)
+    assert plan.waypoint == aside.waypoint and plan.v_ref == P.planner.v_nom_mps
+    # at 1.5 m/s nobody walking at 1.4 m/s catches it up
+    assert (
+        "behind"
+        not in rule_plan(5.0, 3.0, UP, (5.0, 9.0), peds, cv, [], True, P, ROOM, v=1.5).reason
+    )
+    # once aside it lets them pass: no faster than v_slow
+    beside = rule_plan(6.3, 3.0, UP, (6.3, 9.0), peds, cv, [], True, P, ROOM, v=0.5)
+    assert "keeping aside" in beside.reason
+    assert beside.v_ref == P.planner.yield_thresholds.v_slow_mps
     cases = {
         "slower than the chair": _walker(5.1, 1.0, 0.0, 0.4),
         "walking away": _walker(5.1, 1.0, 0.0, -1.0),

@@ -254,7 +254,7 @@ def step_aside(
     walks at the chair, or neither side of the walker's path has room for the chair
     (walls, bystanders, bubbles; then Eq. 8's stop stands). ``any_heading`` (the chair
     waits before a group): walkers count whatever the chair's heading, and behind it too.
-    With none oncoming, ``v`` (the speed the chair drives on at, m/s) and
+    With none oncoming, ``v`` (the chair's speed, m/s) and
     ``planner.step_aside_overtakers``: the same from a walker coming up behind
     (:func:`_from_behind`), whose path is its line relative to the chair; the waypoint then
     lies ahead along the chair's heading.

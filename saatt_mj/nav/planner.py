@@ -160,7 +160,7 @@ def rule_plan(
     params: Params,
     room: tuple[float, float] | None = None,
     pass_still: bool = False,
-    look_behind: bool = False,
+    v: float | None = None,
 ) -> PlanOutput:
     """Waypoint and v_ref for the wheelchair at (x, y, theta).
 
@@ -182,10 +182,10 @@ def rule_plan(
     people it passes that way, and (with ``pass_still``) still people of a bubble beside
     the chair, then stop it only within ``SQUEEZE_FLOOR_M``. With ``pass_still``, a still
     pedestrian read as yielding is passed like a still bystander, at the yield set's
-    v_slow within its d_slow (``planner.pass_stopped_yielders``). ``look_behind`` (with
-    ``planner.step_aside_overtakers``): the chair also moves out of the path of a walker
-    coming up behind it, as the chair will drive (at v_ref), and drives on, at least at
-    v_slow while in that path. At a wall and heading into it, the chair turns on the spot
+    v_slow within its d_slow (``planner.pass_stopped_yielders``). ``v`` (the chair's speed,
+    m/s; with ``planner.step_aside_overtakers``): the chair also moves out of the path of a
+    walker coming up behind it, at no less than v_slow, and once out of it drives on at no
+    more than v_slow, so that they pass. At a wall and heading into it, the chair turns on the spot
     first, braking
     (:func:`saatt_mj.nav.walls.facing_wall`; needs ``room``).
     """
@@ -262,16 +262,18 @@ def rule_plan(
     aside = None
     if not lateral and lateral_steering and pl.step_aside_oncoming and intents is not None:
         # waiting before a group, the chair's heading says nothing of who walks at it
-        drives_at = v_ref if look_behind else None  # the speed it heads for, m/s
-        aside = step_aside(
-            x, y, theta, peds, intents, list(bubbles) + lone, room, params, held, drives_at
-        )
+        aside = step_aside(x, y, theta, peds, intents, list(bubbles) + lone, room, params, held, v)
     if aside is not None and aside.behind:
         waypoint = aside.waypoint
-        if aside.in_path and v_eq8 > 0.0:
+        v_slow = pl.yield_thresholds.v_slow_mps
+        if not aside.in_path:
+            # aside: slow, so that they pass soon (side by side at one speed in a
+            # corridor, the chair was pushed past its goal into the end wall)
+            v_ref = min(v_ref, v_slow)
+        elif v_eq8 > 0.0:
             # stopping for them would bring them on sooner: out of their path, not slower
             # than v_slow (Eq. 8's stop for someone ahead stands)
-            v_ref = max(v_ref, pl.yield_thresholds.v_slow_mps)
+            v_ref = max(v_ref, v_slow)
     elif aside is not None:
         waypoint = aside.waypoint
         if aside.in_path and not (v_eq8 == 0.0 and nearest not in aside.members):

@@ -286,7 +286,7 @@ class SAATTMethod:
             params,
             room,
             pass_still=True,
-            look_behind=True,
+            v=wc.v,
         )
         cmd = pure_pursuit(
             wc.x, wc.y, wc.theta, wc.v, plan.waypoint, plan.v_ref, params.pursuit, plan.brake

@@ -111,7 +111,7 @@ def rollout_hypothesis(
             params,
             room,
             pass_still=True,
-            look_behind=True,
+            v=v,
         )
         cmd = pure_pursuit(x, y, theta, v, plan.waypoint, plan.v_ref, pp, plan.brake)
         x, y, theta, v, _ = unicycle_step(
