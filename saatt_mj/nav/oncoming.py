@@ -40,7 +40,9 @@ class StepAside:
     moving, slowly, instead of Eq. 8's stop); ``note`` says why, for the rationale;
     ``members``: the walker's ids (a walking group's members, else ``(pid,)``);
     ``behind``: the walker comes up behind the chair (:func:`_from_behind`), which lets
-    it past and drives on.
+    it past and drives on; ``overtaking``: such a walker walks within
+    ``planner.oncoming_half_angle_deg`` of the chair's heading (it overtakes, rather than
+    crossing behind).
     """
 
     waypoint: Vec
@@ -49,6 +51,7 @@ class StepAside:
     note: str
     members: tuple[int, ...] = ()
     behind: bool = False
+    overtaking: bool = False
 
 
 # a pedestrian walking against the chair's heading: (id, x, y, radius, ux, uy, speed), with
@@ -334,5 +337,11 @@ def step_aside(
                 + ("stepping aside" if in_path else "keeping aside")
                 + f", passing with them on the {hand}"
             )
-        return StepAside(wp, pid, in_path, note, members, behind)
+        overtaking = False
+        if behind:
+            vx, vy = next((q[4], q[5]) for q in peds if q[0] == pid)
+            cos_lim = math.cos(math.radians(params.planner.oncoming_half_angle_deg))
+            heading = vx * math.cos(theta) + vy * math.sin(theta)
+            overtaking = heading >= cos_lim * math.hypot(vx, vy)
+        return StepAside(wp, pid, in_path, note, members, behind, overtaking)
     return None
