@@ -178,14 +178,13 @@ def _from_behind(
     grouped: frozenset[int],
     params: Params,
 ) -> tuple[Walker, float] | None:
-    """Of the walkers in no bubble and behind the chair's centre (outside Eq. 8's ahead
-    cone), whatever they are read as, the one that, walking
-    straight on while the chair drives straight on at ``v`` (m/s), comes within the
-    passing distance + ``KEEP_M`` of the chair's centre soonest, within
-    ``planner.oncoming_horizon_s``. Returned as a :data:`Walker` moving along its velocity
-    relative to the chair (so its path is the line it draws in the chair's frame), with
-    the signed miss (m) as in :func:`_oncoming`. Eq. 8 never sees such a walker, and a
-    chair that slows before a group was walked into from behind for 10 s."""
+    """The walker, whatever it is read as, in no bubble and behind the chair's centre
+    (outside Eq. 8's ahead cone), that comes within the passing distance + ``KEEP_M`` of
+    the chair's centre soonest, within ``planner.oncoming_horizon_s``, walking straight on
+    while the chair drives straight on at ``v`` (m/s). Returned as a :data:`Walker` moving
+    along its velocity relative to the chair (its path is the line it draws in the chair's
+    frame), with the signed miss (m) as in :func:`_oncoming`. Eq. 8 never sees such a
+    walker, and a chair that slowed before a group was walked into from behind for 10 s."""
     pl, env = params.planner, params.env
     hx, hy = math.cos(theta), math.sin(theta)
     best = None
@@ -201,10 +200,11 @@ def _from_behind(
         if speed < pl.still_speed_mps:
             continue
         ux, uy = rvx / speed, rvy / speed
-        t_meet = -(dx * ux + dy * uy) / speed
+        rx, ry = -dx, -dy  # the chair from the walker
+        t_meet = (rx * ux + ry * uy) / speed
         if t_meet <= 0.0 or t_meet > pl.oncoming_horizon_s:
             continue  # falling behind, or too far back to matter now
-        miss = ux * -dy - uy * -dx
+        miss = ux * ry - uy * rx
         if abs(miss) >= env.r_wc_m + pr + pl.oncoming_margin_m + KEEP_M:
             continue
         if best is None or t_meet < best[0]:
