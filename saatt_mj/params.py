@@ -138,10 +138,11 @@ class PlannerParams:
     # group walks into it (beyond the paper, nav/oncoming.py). False: members are the
     # detour's only.
     step_aside_walking_groups: bool = True
-    # With step_aside_oncoming, a walker coming up behind the chair (outside Eq. 8's ahead
-    # cone, closing on it faster than it drives, on a path that meets its footprint within
-    # oncoming_horizon_s) is let past: the chair moves across that path and drives on
-    # (beyond the paper, nav/oncoming.py). False: nobody behind the chair is looked at.
+    # With step_aside_oncoming, a walker overtaking the chair (within
+    # oncoming_half_angle_deg of straight behind it and of its heading, closing on it faster
+    # than it drives, on a path that meets its footprint within oncoming_horizon_s) is let
+    # past: the chair moves across that path and drives on, then slowly (beyond the paper,
+    # nav/oncoming.py). False: nobody behind the chair is looked at.
     step_aside_overtakers: bool = True
     oncoming_half_angle_deg: float = 45.0
     oncoming_horizon_s: float = 4.0

@@ -182,13 +182,10 @@ def test_a_walker_coming_up_behind_is_let_past():
     beside = rule_plan(6.3, 3.0, UP, (6.3, 9.0), peds, cv, [], True, P, ROOM, v=0.5)
     assert "keeping aside" in beside.reason
     assert beside.v_ref == P.planner.yield_thresholds.v_slow_mps
-    # someone crossing behind it (walking 60 degrees off its heading) is let past without
-    # slowing
-    crossing = [_walker(4.1, 1.6, 1.2, 0.7)]
-    aside = step_aside(5.0, 3.0, UP, crossing, cv, [], ROOM, P, v=0.5)
-    assert aside is not None and aside.behind and not aside.overtaking
-    assert aside.waypoint[1] > 3.0
-    assert step_aside(5.0, 3.0, UP, peds, cv, [], ROOM, P, v=0.5).overtaking
+    # someone crossing behind it (walking 60 degrees off its heading), or coming at it
+    # from behind its flank, is not an overtaker
+    for crossing in (_walker(4.1, 1.6, 1.2, 0.7), _walker(3.0, 2.5, 1.2, 0.3)):
+        assert step_aside(5.0, 3.0, UP, [crossing], cv, [], ROOM, P, v=0.5) is None
     cases = {
         "slower than the chair": _walker(5.1, 1.0, 0.0, 0.4),
         "walking away": _walker(5.1, 1.0, 0.0, -1.0),

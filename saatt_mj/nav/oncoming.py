@@ -39,10 +39,8 @@ class StepAside:
     ``in_path``: the chair is not yet at its spot beside the walker's path (it keeps
     moving, slowly, instead of Eq. 8's stop); ``note`` says why, for the rationale;
     ``members``: the walker's ids (a walking group's members, else ``(pid,)``);
-    ``behind``: the walker comes up behind the chair (:func:`_from_behind`), which lets
-    it past and drives on; ``overtaking``: such a walker walks within
-    ``planner.oncoming_half_angle_deg`` of the chair's heading (it overtakes, rather than
-    crossing behind).
+    ``behind``: the walker overtakes the chair (:func:`_from_behind`), which lets it past
+    and drives on.
     """
 
     waypoint: Vec
@@ -51,7 +49,6 @@ class StepAside:
     note: str
     members: tuple[int, ...] = ()
     behind: bool = False
-    overtaking: bool = False
 
 
 # a pedestrian walking against the chair's heading: (id, x, y, radius, ux, uy, speed), with
@@ -178,23 +175,30 @@ def _from_behind(
     grouped: frozenset[int],
     params: Params,
 ) -> tuple[Walker, float] | None:
-    """The walker, whatever it is read as, in no bubble and behind the chair's centre
-    (outside Eq. 8's ahead cone), that comes within the passing distance + ``KEEP_M`` of
-    the chair's centre soonest, within ``planner.oncoming_horizon_s``, walking straight on
-    while the chair drives straight on at ``v`` (m/s). Returned as a :data:`Walker` moving
-    along its velocity relative to the chair (its path is the line it draws in the chair's
-    frame), with the signed miss (m) as in :func:`_oncoming`. Eq. 8 never sees such a
-    walker, and a chair that slowed before a group was walked into from behind for 10 s."""
+    """The overtaker, whatever it is read as: a walker in no bubble, behind the chair
+    (within ``planner.oncoming_half_angle_deg`` of straight behind it) and walking its
+    way (within that angle of its heading), that comes within the passing distance +
+    ``KEEP_M`` of the chair's centre soonest, within ``planner.oncoming_horizon_s``,
+    walking straight on while the chair drives straight on at ``v`` (m/s). Returned as a
+    :data:`Walker` moving along its velocity relative to the chair (its path is the line
+    it draws in the chair's frame), with the signed miss (m) as in :func:`_oncoming`.
+    Eq. 8 never sees such a walker, and a chair that slowed before a group was walked into
+    from behind for 10 s. People crossing behind the chair are left out: in crowds,
+    stepping aside for them too cost travel time and social space."""
     pl, env = params.planner, params.env
     hx, hy = math.cos(theta), math.sin(theta)
+    cos_lim = math.cos(math.radians(pl.oncoming_half_angle_deg))
     best = None
     for pid, px, py, pr, vx, vy in peds:
-        if pid in grouped or math.hypot(vx, vy) < pl.still_speed_mps:
+        walking = math.hypot(vx, vy)
+        if pid in grouped or walking < pl.still_speed_mps:
             continue
         dx, dy = px - x, py - y
         dist = math.hypot(dx, dy)
-        if dist < 1e-9 or dx * hx + dy * hy > 0.0:
-            continue  # ahead of the chair's centre: Eq. 8's and the head-on step aside's
+        if dist < 1e-9 or -(dx * hx + dy * hy) < cos_lim * dist:
+            continue  # not behind the chair
+        if vx * hx + vy * hy < cos_lim * walking:
+            continue  # not walking the chair's way
         rvx, rvy = vx - v * hx, vy - v * hy  # its velocity in the chair's frame
         speed = math.hypot(rvx, rvy)
         if speed < pl.still_speed_mps:
@@ -337,11 +341,5 @@ def step_aside(
                 + ("stepping aside" if in_path else "keeping aside")
                 + f", passing with them on the {hand}"
             )
-        overtaking = False
-        if behind:
-            vx, vy = next((q[4], q[5]) for q in peds if q[0] == pid)
-            cos_lim = math.cos(math.radians(params.planner.oncoming_half_angle_deg))
-            heading = vx * math.cos(theta) + vy * math.sin(theta)
-            overtaking = heading >= cos_lim * math.hypot(vx, vy)
-        return StepAside(wp, pid, in_path, note, members, behind, overtaking)
+        return StepAside(wp, pid, in_path, note, members, behind)
     return None

@@ -184,8 +184,8 @@ def rule_plan(
     pedestrian read as yielding is passed like a still bystander, at the yield set's
     v_slow within its d_slow (``planner.pass_stopped_yielders``). ``v`` (the chair's speed,
     m/s; with ``planner.step_aside_overtakers``): the chair also moves out of the path of a
-    walker coming up behind it, at no less than v_slow, and once out of an overtaker's
-    path drives on at no more than v_slow, so that they pass. At a wall and heading into
+    walker overtaking it, at no less than v_slow, and once out of their path drives on at
+    no more than v_slow, so that they pass. At a wall and heading into
     it, the chair turns on the spot first, braking (:func:`saatt_mj.nav.walls.facing_wall`;
     needs ``room``).
     """
@@ -266,10 +266,9 @@ def rule_plan(
     if aside is not None and aside.behind:
         waypoint = aside.waypoint
         v_slow = pl.yield_thresholds.v_slow_mps
-        if not aside.in_path and aside.overtaking:
+        if not aside.in_path:
             # aside: slow, so that they pass soon (side by side at one speed in a
-            # corridor, the chair was pushed past its goal into the end wall); not for
-            # someone crossing behind it
+            # corridor, the chair was pushed past its goal into the end wall)
             v_ref = min(v_ref, v_slow)
         elif v_eq8 > 0.0:
             # stopping for them would bring them on sooner: out of their path, not slower
