@@ -142,7 +142,7 @@ class PlannerParams:
     # oncoming_half_angle_deg of straight behind it and of its heading, closing on it faster
     # than it drives, on a path that meets its footprint within oncoming_horizon_s) is let
     # past: the chair moves across that path and drives on, then slowly (beyond the paper,
-    # nav/oncoming.py). False: nobody behind the chair is looked at.
+    # nav/oncoming.py). False: Eq. 8 and the head-on step aside only.
     step_aside_overtakers: bool = True
     oncoming_half_angle_deg: float = 45.0
     oncoming_horizon_s: float = 4.0

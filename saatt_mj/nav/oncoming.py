@@ -262,7 +262,7 @@ def step_aside(
     (walls, bystanders, bubbles; then Eq. 8's stop stands). ``any_heading`` (the chair
     waits before a group): walkers count whatever the chair's heading, and behind it too.
     With none oncoming, ``v`` (the chair's speed, m/s) and
-    ``planner.step_aside_overtakers``: the same from a walker coming up behind
+    ``planner.step_aside_overtakers``: the same from a walker overtaking the chair
     (:func:`_from_behind`), whose path is its line relative to the chair; the waypoint then
     lies ahead along the chair's heading.
 

@@ -185,9 +185,8 @@ def rule_plan(
     v_slow within its d_slow (``planner.pass_stopped_yielders``). ``v`` (the chair's speed,
     m/s; with ``planner.step_aside_overtakers``): the chair also moves out of the path of a
     walker overtaking it, at no less than v_slow, and once out of their path drives on at
-    no more than v_slow, so that they pass. At a wall and heading into
-    it, the chair turns on the spot first, braking (:func:`saatt_mj.nav.walls.facing_wall`;
-    needs ``room``).
+    no more than v_slow, so that they pass. At a wall and heading into it, the chair turns
+    on the spot first, braking (:func:`saatt_mj.nav.walls.facing_wall`; needs ``room``).
     """
     pl = params.planner
     lone = lone_person_bubbles(peds, intents, bubbles, params, goal) if pass_still else []
