@@ -124,6 +124,23 @@ def _walking_groups(
     return out
 
 
+def _meeting(x: float, y: float, w: Walker, params: Params) -> tuple[float, float] | None:
+    """(s until walker ``w`` is level with the chair's centre at (x, y), the signed miss m,
+    > 0 with the chair left of its path) if that comes within
+    ``planner.oncoming_horizon_s`` and the miss within the passing distance + ``KEEP_M``;
+    else None."""
+    pl, env = params.planner, params.env
+    _, px, py, pr, ux, uy, speed = w
+    rx, ry = x - px, y - py
+    t_meet = (rx * ux + ry * uy) / speed
+    if t_meet <= 0.0 or t_meet > pl.oncoming_horizon_s:
+        return None  # walking away, or met too late to matter now
+    miss = ux * ry - uy * rx
+    if abs(miss) >= env.r_wc_m + pr + pl.oncoming_margin_m + KEEP_M:
+        return None
+    return t_meet, miss
+
+
 def _oncoming(
     x: float,
     y: float,
@@ -142,7 +159,6 @@ def _oncoming(
     ``planner.oncoming_horizon_s``; the one met first (a group only if sooner than every
     single walker). Returns it and the signed miss (m), > 0 when the chair lies to the
     left of the walker's path."""
-    pl, env = params.planner, params.env
     hx, hy = math.cos(theta), math.sin(theta)
     best = None
     singles = [
@@ -151,18 +167,11 @@ def _oncoming(
         if w[0] not in grouped and intents.get(w[0], "constant_velocity") != "rush"
     ]
     for w in singles + list(groups):
-        pid, px, py, pr, ux, uy, speed = w
-        rx, ry = x - px, y - py
-        t_meet = (rx * ux + ry * uy) / speed
-        if t_meet <= 0.0 or t_meet > pl.oncoming_horizon_s:
-            continue  # walking away, or met too late to matter now
-        if rx * hx + ry * hy > 0.0 and not any_heading:
+        if (x - w[1]) * hx + (y - w[2]) * hy > 0.0 and not any_heading:
             continue  # the walker is behind the chair
-        miss = ux * ry - uy * rx
-        if abs(miss) >= env.r_wc_m + pr + pl.oncoming_margin_m + KEEP_M:
-            continue
-        if best is None or t_meet < best[0]:
-            best = (t_meet, (w, miss))
+        met = _meeting(x, y, w, params)
+        if met is not None and (best is None or met[0] < best[0]):
+            best = (met[0], (w, met[1]))
     return None if best is None else best[1]
 
 
@@ -185,7 +194,7 @@ def _from_behind(
     Eq. 8 never sees such a walker, and a chair that slowed before a group was walked into
     from behind for 10 s. People crossing behind the chair are left out: in crowds,
     stepping aside for them too cost travel time and social space."""
-    pl, env = params.planner, params.env
+    pl = params.planner
     hx, hy = math.cos(theta), math.sin(theta)
     cos_lim = math.cos(math.radians(pl.oncoming_half_angle_deg))
     best = None
@@ -203,16 +212,10 @@ def _from_behind(
         speed = math.hypot(rvx, rvy)
         if speed < pl.still_speed_mps:
             continue
-        ux, uy = rvx / speed, rvy / speed
-        rx, ry = -dx, -dy  # the chair from the walker
-        t_meet = (rx * ux + ry * uy) / speed
-        if t_meet <= 0.0 or t_meet > pl.oncoming_horizon_s:
-            continue  # falling behind, or too far back to matter now
-        miss = ux * ry - uy * rx
-        if abs(miss) >= env.r_wc_m + pr + pl.oncoming_margin_m + KEEP_M:
-            continue
-        if best is None or t_meet < best[0]:
-            best = (t_meet, ((pid, px, py, pr, ux, uy, speed), miss))
+        w = (pid, px, py, pr, rvx / speed, rvy / speed, speed)
+        met = _meeting(x, y, w, params)  # None: falling behind, or too far back or off
+        if met is not None and (best is None or met[0] < best[0]):
+            best = (met[0], (w, met[1]))
     return None if best is None else best[1]
 
 
