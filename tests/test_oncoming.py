@@ -200,6 +200,53 @@ def test_a_walker_coming_up_behind_is_let_past():
     assert step_aside(5.0, 3.0, UP, peds, cv, [], ROOM, off, v=0.5) is None
 
 
+def test_a_walking_group_coming_up_behind_is_let_past_as_one_walker():
+    """A pair walking side by side (0.8 m apart, named a group) comes up behind the chair
+    at 1.4 m/s: the chair moves off the path of the whole pair, outside its bubble, and
+    drives on; with ``planner.step_aside_walking_groups`` off the members, being in a
+    bubble, are not looked at (the earlier behaviour: the pair walked into the chair)."""
+    pair = [_walker(4.7, 1.0, 0.0, 1.4, 0), _walker(5.5, 1.0, 0.0, 1.4, 1)]
+    bubble = make_bubble([(0, (4.7, 1.0)), (1, (5.5, 1.0))], P)
+    cv = {0: "constant_velocity", 1: "constant_velocity"}
+    aside = step_aside(5.0, 3.0, UP, pair, cv, [bubble], ROOM, P, v=0.5)
+    assert aside is not None and aside.behind and aside.members == (0, 1)
+    assert "walking group of 0+1 comes up behind" in aside.note
+    passing = P.env.r_wc_m + 0.3 + P.planner.oncoming_margin_m
+    assert not 4.7 - passing < aside.waypoint[0] < 5.5 + passing  # off both members' lines
+    assert aside.waypoint[1] > 3.0  # ahead: the chair drives on
+    off = replace(P, planner=replace(P.planner, step_aside_walking_groups=False))
+    assert step_aside(5.0, 3.0, UP, pair, cv, [bubble], ROOM, off, v=0.5) is None
+
+
+def test_a_corridor_just_wide_enough_for_two_gives_a_tight_pass(monkeypatch):
+    """A 2.6 m corridor, a walker coming head-on along its middle: no spot keeps
+    FREE_GAP_M from the walker and the wall margin from the walls, so the chair takes the
+    pass TIGHT_GAP_M clear of both instead of stopping in the walker's way; where the
+    corridor is narrower still, Eq. 8's stop stands (None)."""
+    from saatt_mj.nav import oncoming
+
+    cv = {0: "constant_velocity"}
+    walker = [_walker(1.3, 8.9, 0.0, -1.2)]
+    aside = step_aside(1.28, 5.4, UP, walker, cv, [], (2.6, 14.0), P)
+    assert aside is not None and aside.in_path and "stepping aside" in aside.note
+    assert abs(aside.waypoint[0] - 1.3) >= P.env.r_wc_m + 0.3 + oncoming.TIGHT_GAP_M - 1e-9
+    assert P.env.r_wc_m <= aside.waypoint[0] <= 2.6 - P.env.r_wc_m  # inside the walls
+    narrower = [_walker(1.1, 8.9, 0.0, -1.2)]
+    assert step_aside(1.1, 5.4, UP, narrower, cv, [], (2.2, 14.0), P) is None
+    # with the tight pass as wide as the free one, nothing fits there
+    monkeypatch.setattr(oncoming, "TIGHT_GAP_M", oncoming.FREE_GAP_M)
+    assert step_aside(1.28, 5.4, UP, walker, cv, [], (2.6, 14.0), P) is None
+    monkeypatch.undo()
+    # a whole 2D episode (the truth as the reading) collides less than with the rule off
+    script = PedestrianScript(0, ((1.4, 13.7), (1.2, 0.4)), 1.2)
+    layout = Layout("narrow", 0, 2.6, 14.0, (1.25, 1.1, UP), (1.3, 12.2), (script,))
+    res = run_episode(World2D(P.env), SAATTMethod(P, OracleSource()), layout, P)
+    off = replace(P, planner=replace(P.planner, step_aside_oncoming=False))
+    stopped = run_episode(World2D(P.env), SAATTMethod(off, OracleSource()), layout, off)
+    assert res.metrics["success"] == 1.0
+    assert res.metrics["collision_count"] < stopped.metrics["collision_count"]
+
+
 def _overtaken(params):
     """A 3.5 x 16 m corridor; the chair drives at params' v_nom, a person starts 4 m
     behind it on almost its line and walks the corridor's length at 1.3 m/s."""

@@ -674,6 +674,27 @@ def test_saatt_episode_round_a_person_standing_on_the_line():
     assert ablation.metrics["min_ped_distance"] < P.env.r_wc_m + 0.3 + 0.2
 
 
+def test_a_person_standing_just_short_of_the_goal_is_passed_then_turned_in_from():
+    """A person 1.2 m short of the goal on the line to it (the goal inside their avoidance
+    circle, outside their bubble of one): the detour passes them and turns in to the goal,
+    where the chair drove at them at v_nom and Eq. 8's stop came too late to brake. In a
+    whole 2D episode (oracle source) the chair reaches the goal without contact; a person
+    with the goal inside their bubble still gets no detour (test above)."""
+    from saatt_mj.hypotheses.oracle import OracleSource
+    from saatt_mj.nav.saatt import SAATTMethod
+
+    plan = _lone_plan((5.0, 7.8), {0: "constant_velocity"})
+    assert plan.detour_plan is not None and plan.detour_plan.bubble.members == (0,)
+    assert plan.detour_plan.mode == "turn_in"
+    assert abs(plan.waypoint[0] - 5.0) > 0.1  # off the straight line through them
+    person = PedestrianScript(0, ((7.6, 4.2),), 0.0)
+    for goal_x in (8.6, 8.8):
+        layout = Layout("t", 0, 10.0, 8.0, (1.5, 4.3, 0.0), (goal_x, 4.28), (person,))
+        res = run_episode(World2D(ENV), SAATTMethod(P, OracleSource()), layout, P)
+        assert res.metrics["success"] == 1.0, goal_x
+        assert res.metrics["collision_count"] == 0.0, goal_x
+
+
 def test_a_detour_round_a_lone_person_is_not_a_needless_group_detour():
     from saatt_mj.metrics.reading import reading_scores
 

@@ -11,6 +11,8 @@ from saatt_mj.params import Params
 
 Vec = tuple[float, float]
 
+GOAL_MARGIN_M = 0.1  # a goal this far outside the bubble can be reached without entering it
+
 
 @dataclass(frozen=True)
 class Bubble:
@@ -73,10 +75,14 @@ def lone_person_bubbles(
     group's outermost member, instead of stopping before them. The bubble (r_ped + r_wc +
     m_personal) is where the chair's centre may not go even where walls or bystanders
     shrink the detour: its footprint then keeps m_personal from the person. A person
-    within that avoidance circle of the goal gets none: the chair drives up to the goal as
-    the paper's planner does (slowing, and stopping d_stop short of them), never holds off
-    it for as long as they stand there. Beyond the paper (``planner.pass_still_people``;
-    docs/paper_mapping.md)."""
+    standing beside the goal, within the avoidance circle of it but with the goal outside
+    the bubble, gets one too: the detour passes them on the shorter free arc and turns in
+    to the goal (``turn_in``). Without it the chair drove at them at v_nom, and Eq. 8's stop
+    at d_stop came too late to brake (a person 1.2 m before the goal: 23-25 collision steps
+    per episode, MuJoCo). A person with the goal inside the bubble gets none: the chair
+    drives up to the goal as the paper's planner does (stopping d_stop short of them),
+    never holds off it for as long as they stand there. Beyond the paper
+    (``planner.pass_still_people``; docs/paper_mapping.md)."""
     pl = params.planner
     if not pl.pass_still_people:
         return []
@@ -90,6 +96,6 @@ def lone_person_bubbles(
             continue
         radius = pr + params.env.r_wc_m + pl.m_personal_m
         b = Bubble((px, py), radius, (pid,), 0.0, ((px, py),))
-        if math.dist(goal, (px, py)) > avoid_radius(b, params):
+        if math.dist(goal, (px, py)) > radius + GOAL_MARGIN_M:
             out.append(b)
     return out

@@ -12,13 +12,12 @@ import functools
 import math
 from dataclasses import dataclass
 
-from saatt_mj.nav.bubbles import Bubble, Vec, avoid_radius
+from saatt_mj.nav.bubbles import GOAL_MARGIN_M, Bubble, Vec, avoid_radius
 from saatt_mj.nav.walls import clamp_into_room
 from saatt_mj.params import Params
 
 DETOUR_ANGLE_SAMPLES = 24  # bearings around a bubble where the free radius is tabulated
 DETOUR_RADIUS_STEP_M = 0.05  # radius grid of that table (m)
-GOAL_MARGIN_M = 0.1  # a goal this far outside the bubble can be reached without entering it
 STOP_MARGIN_M = 0.5  # a stop point lies this far outside the bubble (room to coast)
 # slow down this close to a stop point, a turned-in goal, a blocking circle or a tight arc (m)
 STOP_APPROACH_M = 2.0

@@ -27,6 +27,9 @@ from saatt_mj.params import Params
 AIM_BEYOND_M = 0.15  # the step aside aims this far past the passing distance (m)
 KEEP_M = 0.3  # stay aside until the walker's path is this far past the passing distance (m)
 FREE_GAP_M = 0.1  # the chair's spot beside the path keeps this gap to others (m)
+# where no spot keeps FREE_GAP_M (a corridor just wide enough for two), the chair's spot
+# keeps this much from the walker's path and from the walls instead (m)
+TIGHT_GAP_M = 0.03
 AIM_STEP_M = 0.05  # where the passing distance does not fit, try this much less each time (m)
 SIDE_AHEAD_M = 1.0  # the waypoint lies this far along the way past the spot beside the path
 
@@ -87,6 +90,37 @@ def _walkers_against(
     return [w for q in peds if (w := _against(q, theta, params, any_heading)) is not None]
 
 
+def _group_units(
+    peds: list[tuple[int, float, float, float, float, float]],
+    bubbles: list[Bubble],
+    params: Params,
+) -> list[tuple[tuple[int, float, float, float, float, float], tuple[int, ...]]]:
+    """Each bubble of two or more members who all walk as one pedestrian (id, x, y,
+    radius, vx, vy): the lowest member's id, the members' mean position and velocity, as
+    wide as the group (the farthest member's distance across the walking direction plus
+    the largest body radius); with the members' ids (sorted)."""
+    still = params.planner.still_speed_mps
+    by_id = {q[0]: q for q in peds}
+    out = []
+    for b in bubbles:
+        members = [by_id[m] for m in b.members if m in by_id]
+        if len(members) < 2 or len(members) != len(b.members):
+            continue
+        if any(math.hypot(q[4], q[5]) < still for q in members):
+            continue
+        n = len(members)
+        cx, cy = sum(q[1] for q in members) / n, sum(q[2] for q in members) / n
+        vx, vy = sum(q[4] for q in members) / n, sum(q[5] for q in members) / n
+        speed = math.hypot(vx, vy)
+        if speed < 1e-9:
+            continue
+        ux, uy = vx / speed, vy / speed
+        across = max(abs(ux * (q[2] - cy) - uy * (q[1] - cx)) for q in members)
+        width = across + max(q[3] for q in members)
+        out.append(((min(b.members), cx, cy, width, vx, vy), tuple(sorted(b.members))))
+    return out
+
+
 def _walking_groups(
     theta: float,
     peds: list[tuple[int, float, float, float, float, float]],
@@ -95,32 +129,19 @@ def _walking_groups(
     params: Params,
     any_heading: bool = False,
 ) -> dict[Walker, tuple[int, ...]]:
-    """The bubbles of two or more members who all walk, none read as rushing, each as one
-    walker against the chair's heading (:func:`_against`): from the members' mean
-    position, at their mean velocity, as wide as the group (the farthest member's
-    distance across the walking direction plus the largest body radius); with the
-    members' ids. Its id is the lowest member's."""
-    still = params.planner.still_speed_mps
-    by_id = {q[0]: q for q in peds}
+    """The walking groups (:func:`_group_units`), none of them read as rushing, that walk
+    against the chair's heading (:func:`_against`), each as one walker; with the members'
+    ids."""
     out = {}
-    for b in bubbles:
-        members = [by_id[m] for m in b.members if m in by_id]
-        if len(members) < 2 or len(members) != len(b.members):
+    for unit, members in _group_units(peds, bubbles, params):
+        if any(intents.get(m, "constant_velocity") == "rush" for m in members):
             continue
-        if any(math.hypot(q[4], q[5]) < still for q in members):
+        pid, cx, cy, width, vx, vy = unit
+        walker = _against((pid, cx, cy, 0.0, vx, vy), theta, params, any_heading)
+        if walker is None:
             continue
-        if any(intents.get(q[0], "constant_velocity") == "rush" for q in members):
-            continue
-        n = len(members)
-        cx, cy = sum(q[1] for q in members) / n, sum(q[2] for q in members) / n
-        vx, vy = sum(q[4] for q in members) / n, sum(q[5] for q in members) / n
-        unit = _against((min(b.members), cx, cy, 0.0, vx, vy), theta, params, any_heading)
-        if unit is None:
-            continue
-        pid, _, _, _, ux, uy, speed = unit
-        across = max(abs(ux * (q[2] - cy) - uy * (q[1] - cx)) for q in members)
-        width = across + max(q[3] for q in members)
-        out[(pid, cx, cy, width, ux, uy, speed)] = tuple(sorted(b.members))
+        _, _, _, _, ux, uy, speed = walker
+        out[(pid, cx, cy, width, ux, uy, speed)] = members
     return out
 
 
@@ -183,14 +204,16 @@ def _from_behind(
     peds: list[tuple[int, float, float, float, float, float]],
     grouped: frozenset[int],
     params: Params,
-) -> tuple[Walker, float] | None:
-    """The overtaker, whatever it is read as: a walker in no bubble, behind the chair
-    (within ``planner.oncoming_half_angle_deg`` of straight behind it) and walking its
-    way (within that angle of its heading), that comes within the passing distance +
-    ``KEEP_M`` of the chair's centre soonest, within ``planner.oncoming_horizon_s``,
-    walking straight on while the chair drives straight on at ``v`` (m/s). Returned as a
-    :data:`Walker` moving along its velocity relative to the chair (its path is the line
-    it draws in the chair's frame), with the signed miss (m) as in :func:`_oncoming`.
+    groups: list[tuple[tuple[int, float, float, float, float, float], tuple[int, ...]]] = (),
+) -> tuple[Walker, float, tuple[int, ...]] | None:
+    """The overtaker, whatever it is read as: a walker in no bubble, or a walking group as
+    one walker (``groups``: :func:`_group_units`), behind the chair (within
+    ``planner.oncoming_half_angle_deg`` of straight behind it) and walking its way (within
+    that angle of its heading), that comes within the passing distance + ``KEEP_M`` of the
+    chair's centre soonest, within ``planner.oncoming_horizon_s``, walking straight on
+    while the chair drives straight on at ``v`` (m/s). Returned as a :data:`Walker` moving
+    along its velocity relative to the chair (its path is the line it draws in the chair's
+    frame), with the signed miss (m) as in :func:`_oncoming` and the members' ids.
     Eq. 8 never sees such a walker, and a chair that slowed before a group was walked into
     from behind for 10 s. People crossing behind the chair are left out: in crowds,
     stepping aside for them too cost travel time and social space."""
@@ -198,9 +221,10 @@ def _from_behind(
     hx, hy = math.cos(theta), math.sin(theta)
     cos_lim = math.cos(math.radians(pl.oncoming_half_angle_deg))
     best = None
-    for pid, px, py, pr, vx, vy in peds:
+    singles = [(q, (q[0],)) for q in peds if q[0] not in grouped]
+    for (pid, px, py, pr, vx, vy), members in singles + list(groups):
         walking = math.hypot(vx, vy)
-        if pid in grouped or walking < pl.still_speed_mps:
+        if walking < pl.still_speed_mps:
             continue
         dx, dy = px - x, py - y
         dist = math.hypot(dx, dy)
@@ -215,7 +239,7 @@ def _from_behind(
         w = (pid, px, py, pr, rvx / speed, rvy / speed, speed)
         met = _meeting(x, y, w, params)  # None: falling behind, or too far back or off
         if met is not None and (best is None or met[0] < best[0]):
-            best = (met[0], (w, met[1]))
+            best = (met[0], (w, met[1], members))
     return None if best is None else best[1]
 
 
@@ -227,14 +251,15 @@ def _free(
     bubbles: list[Bubble],
     room: tuple[float, float] | None,
     params: Params,
+    wall_m: float | None = None,
 ) -> bool:
-    """Whether the chair's footprint at ``q`` is inside the walls (with the wall margin),
-    outside every bubble, ``FREE_GAP_M`` clear of every pedestrian but the walker, and
-    ``FREE_GAP_M`` clear of the straight path ahead of every other of ``walkers`` (a spot
-    beside one walker of a pair is in the other's way)."""
+    """Whether the chair's footprint at ``q`` is inside the walls (with the wall margin,
+    or ``wall_m``), outside every bubble, ``FREE_GAP_M`` clear of every pedestrian but the
+    walker, and ``FREE_GAP_M`` clear of the straight path ahead of every other of
+    ``walkers`` (a spot beside one walker of a pair is in the other's way)."""
     r = params.env.r_wc_m
     if room is not None:
-        lo = r + params.planner.wall_margin_m
+        lo = r + (params.planner.wall_margin_m if wall_m is None else wall_m)
         if not (lo <= q[0] <= room[0] - lo and lo <= q[1] <= room[1] - lo):
             return False
     for pid, px, py, pr, _, _ in peds:
@@ -246,6 +271,40 @@ def _free(
         if pid != walker and ahead > 0.0 and abs(ux * ry - uy * rx) < r + pr + FREE_GAP_M:
             return False
     return all(math.dist(q, b.centre) >= b.radius_m for b in bubbles)
+
+
+def _spot_beside(
+    x: float,
+    y: float,
+    walker: Walker,
+    miss: float,
+    peds: list[tuple[int, float, float, float, float, float]],
+    walkers: list[Walker],
+    bubbles: list[Bubble],
+    room: tuple[float, float] | None,
+    params: Params,
+) -> tuple[int, float, Vec] | None:
+    """(side: +1 left of the walker's path; the pass it gives, m; the chair's spot) beside
+    the path of ``walker``, as :func:`step_aside` describes: first keeping ``FREE_GAP_M``
+    from the walker and the wall margin from the walls, then (where nothing fits)
+    ``TIGHT_GAP_M`` from both. In a corridor just wide enough for two, the chair otherwise
+    stayed in the walker's way, stopped there, and was walked into. None: nothing fits."""
+    pid, _, _, pr, ux, uy, _ = walker
+    aim = params.env.r_wc_m + pr + params.planner.oncoming_margin_m + AIM_BEYOND_M
+    nx, ny = -uy, ux  # left normal of the walker's path
+    own = 1 if miss >= 0.0 else -1
+    for gap, wall_m in ((FREE_GAP_M, None), (TIGHT_GAP_M, TIGHT_GAP_M)):
+        least = params.env.r_wc_m + pr + gap  # the closest pass that is no collision
+        n_aims = max(0, int((aim - least) / AIM_STEP_M)) + 1
+        for side in sorted((own, -own), key=lambda s: abs(s * aim - miss)):
+            # the full passing distance where the room allows, else as much of it as fits
+            for k in range(n_aims):
+                target = aim - k * AIM_STEP_M
+                shift = side * target - miss if side * miss < target else 0.0  # along (nx, ny)
+                spot = (x + nx * shift, y + ny * shift)
+                if _free(spot, pid, peds, walkers, bubbles, room, params, wall_m):
+                    return side, target, spot
+    return None
 
 
 def step_aside(
@@ -271,8 +330,9 @@ def step_aside(
 
     The chair's spot beside the path is its centre moved across the path to the passing
     distance + ``AIM_BEYOND_M``, or as far as fits down to a pass ``FREE_GAP_M`` clear of a
-    collision; the side is the one that moves it least, the chair's own side of the path
-    first when both cost the same.
+    collision (where nothing fits, ``TIGHT_GAP_M``: :func:`_spot_beside`); the side is the
+    one that moves it least, the chair's own side of the path first when both cost the
+    same. A walking group overtaking the chair is one walker, as one coming head-on is.
     """
     walkers = _walkers_against(theta, peds, params, any_heading)
     grouped = frozenset(m for b in bubbles for m in b.members)
@@ -287,62 +347,55 @@ def step_aside(
         else None
     )
     behind = False
-    if found is None and v is not None and params.planner.step_aside_overtakers:
-        found = _from_behind(x, y, theta, v, peds, grouped, params)
-        behind = found is not None
+    if found is not None:
+        members = groups.get(found[0], (found[0][0],))
+    elif v is not None and params.planner.step_aside_overtakers:
+        units = (
+            _group_units(peds, bubbles, params) if params.planner.step_aside_walking_groups else []
+        )
+        overtaker = _from_behind(x, y, theta, v, peds, grouped, params, units)
+        if overtaker is not None:
+            found, members, behind = overtaker[:2], overtaker[2], True
     if found is None:
         return None
     walker, miss = found
     pid, _, _, pr, ux, uy, _ = walker
-    members = groups.get(walker, (pid,))
     passing = params.env.r_wc_m + pr + params.planner.oncoming_margin_m
-    aim = passing + AIM_BEYOND_M
-    nx, ny = -uy, ux  # left normal of the walker's path
-    own = 1 if miss >= 0.0 else -1
-    least = params.env.r_wc_m + pr + FREE_GAP_M  # the closest pass that is no collision
-    n_aims = max(0, int((aim - least) / AIM_STEP_M)) + 1
-    for side in sorted((own, -own), key=lambda s: abs(s * aim - miss)):
-        # the full passing distance where the room allows, else as much of it as fits
-        for k in range(n_aims):
-            target = aim - k * AIM_STEP_M
-            shift = side * target - miss if side * miss < target else 0.0  # along (nx, ny)
-            spot = (x + nx * shift, y + ny * shift)
-            if _free(spot, pid, peds, walkers, bubbles, room, params):
-                break
-        else:
-            continue
-        # along the way: against the walker's direction (a walking group: the chair's own
-        # heading; a group seen coming at an angle may turn, and against its direction
-        # took the chair across its way), past the spot, but short of any bubble (a
-        # waypoint inside one steered the chair into a group; the spot is free)
-        # (a walker from behind: the chair's heading too, driving on as it lets them past)
-        single = len(members) == 1 and not behind
-        ax, ay = (-ux, -uy) if single else (math.cos(theta), math.sin(theta))
-        for ahead in (SIDE_AHEAD_M, 0.5 * SIDE_AHEAD_M, 0.0):
-            wp = clamp_into_room((spot[0] + ax * ahead, spot[1] + ay * ahead), room, params)
-            if all(math.dist(wp, b.centre) >= b.radius_m for b in bubbles):
-                break
-        # the walker's side as the chair sees it, facing against the walker (from behind:
-        # facing their way)
-        hand = "left" if (side > 0) != behind else "right"
-        # not yet at the spot (or the full passing distance): still in the walker's way
-        in_path = side * miss < min(passing, target - AIM_STEP_M)
-        who = (
-            f"pedestrian {pid}"
-            if len(members) == 1
-            else "the walking group of " + "+".join(map(str, members))
+    placed = _spot_beside(x, y, walker, miss, peds, walkers, bubbles, room, params)
+    if placed is None:
+        return None  # no room on either side of their path: Eq. 8's stop stands
+    side, target, spot = placed
+    # along the way: against the walker's direction (a walking group: the chair's own
+    # heading; a group seen coming at an angle may turn, and against its direction
+    # took the chair across its way), past the spot, but short of any bubble (a
+    # waypoint inside one steered the chair into a group; the spot is free)
+    # (a walker from behind: the chair's heading too, driving on as it lets them past)
+    single = len(members) == 1 and not behind
+    ax, ay = (-ux, -uy) if single else (math.cos(theta), math.sin(theta))
+    for ahead in (SIDE_AHEAD_M, 0.5 * SIDE_AHEAD_M, 0.0):
+        wp = clamp_into_room((spot[0] + ax * ahead, spot[1] + ay * ahead), room, params)
+        if all(math.dist(wp, b.centre) >= b.radius_m for b in bubbles):
+            break
+    # the walker's side as the chair sees it, facing against the walker (from behind:
+    # facing their way)
+    hand = "left" if (side > 0) != behind else "right"
+    # not yet at the spot (or the full passing distance): still in the walker's way
+    in_path = side * miss < min(passing, target - AIM_STEP_M)
+    who = (
+        f"pedestrian {pid}"
+        if len(members) == 1
+        else "the walking group of " + "+".join(map(str, members))
+    )
+    if behind:
+        note = (
+            f"{who} comes up behind the chair: "
+            + ("moving aside" if in_path else "keeping aside")
+            + f" to let them pass on the {hand}"
         )
-        if behind:
-            note = (
-                f"{who} comes up behind the chair: "
-                + ("moving aside" if in_path else "keeping aside")
-                + f" to let them pass on the {hand}"
-            )
-        else:
-            note = (
-                f"{who} walks head-on at the chair: "
-                + ("stepping aside" if in_path else "keeping aside")
-                + f", passing with them on the {hand}"
-            )
-        return StepAside(wp, pid, in_path, note, members, behind)
-    return None
+    else:
+        note = (
+            f"{who} walks head-on at the chair: "
+            + ("stepping aside" if in_path else "keeping aside")
+            + f", passing with them on the {hand}"
+        )
+    return StepAside(wp, pid, in_path, note, members, behind)
