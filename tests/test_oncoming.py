@@ -200,6 +200,19 @@ def test_a_walker_coming_up_behind_is_let_past():
     assert step_aside(5.0, 3.0, UP, peds, cv, [], ROOM, off, v=0.5) is None
 
 
+def test_people_walking_abreast_not_read_as_a_group_are_all_stepped_aside_from():
+    """Three people walk down at the chair abreast, 0.8 m apart, the middle one first in
+    the list and none grouped: beside the middle one's path lies another's, so the chair
+    takes the spot beside an outer one, clear of all three paths (it used to give up, and
+    Eq. 8 stopped it in their way)."""
+    cv = {0: "constant_velocity", 1: "constant_velocity", 2: "constant_velocity"}
+    abreast = [_walker(5.0, 5.0, pid=0), _walker(4.2, 5.0, pid=1), _walker(5.8, 5.0, pid=2)]
+    aside = step_aside(5.0, 1.0, UP, abreast, cv, [], ROOM, P)
+    assert aside is not None and aside.pid in (1, 2)
+    passing = P.env.r_wc_m + 0.3 + P.planner.oncoming_margin_m
+    assert not 4.2 - passing < aside.waypoint[0] < 5.8 + passing
+
+
 def test_a_walking_group_coming_up_behind_is_let_past_as_one_walker():
     """A pair walking side by side (0.8 m apart, named a group) comes up behind the chair
     at 1.4 m/s: the chair moves off the path of the whole pair, outside its bubble, and

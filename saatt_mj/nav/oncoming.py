@@ -172,16 +172,16 @@ def _oncoming(
     params: Params,
     any_heading: bool = False,
     groups: tuple[Walker, ...] = (),
-) -> tuple[Walker, float] | None:
+) -> list[tuple[Walker, float]]:
     """Of ``walkers`` (:func:`_walkers_against`) read as anything but rushing and in no
     bubble (their groups are the detour's), and of the walking ``groups`` (each one
-    walker, :func:`_walking_groups`), the one ahead of the chair whose straight path
+    walker, :func:`_walking_groups`), those ahead of the chair whose straight path
     passes within the passing distance + ``KEEP_M`` of the chair's centre within
-    ``planner.oncoming_horizon_s``; the one met first (a group only if sooner than every
-    single walker). Returns it and the signed miss (m), > 0 when the chair lies to the
-    left of the walker's path."""
+    ``planner.oncoming_horizon_s``, the one met first first (at a tie, singles before
+    groups, each in the given order). Each with the signed miss (m), > 0 when the chair
+    lies to the left of the walker's path."""
     hx, hy = math.cos(theta), math.sin(theta)
-    best = None
+    met_all = []
     singles = [
         w
         for w in walkers
@@ -191,9 +191,10 @@ def _oncoming(
         if (x - w[1]) * hx + (y - w[2]) * hy > 0.0 and not any_heading:
             continue  # the walker is behind the chair
         met = _meeting(x, y, w, params)
-        if met is not None and (best is None or met[0] < best[0]):
-            best = (met[0], (w, met[1]))
-    return None if best is None else best[1]
+        if met is not None:
+            met_all.append((met[0], (w, met[1])))
+    met_all.sort(key=lambda m: m[0])  # stable: ties keep the order above
+    return [m[1] for m in met_all]
 
 
 def _from_behind(
@@ -341,30 +342,33 @@ def step_aside(
         if params.planner.step_aside_walking_groups
         else {}
     )
-    found = (
+    coming = (
         _oncoming(x, y, theta, walkers, intents, grouped, params, any_heading, tuple(groups))
         if walkers or groups
-        else None
+        else []
     )
+    candidates = [(w, miss, groups.get(w, (w[0],))) for w, miss in coming]
     behind = False
-    if found is not None:
-        members = groups.get(found[0], (found[0][0],))
-    elif v is not None and params.planner.step_aside_overtakers:
+    if not candidates and v is not None and params.planner.step_aside_overtakers:
         units = (
             _group_units(peds, bubbles, params) if params.planner.step_aside_walking_groups else []
         )
         overtaker = _from_behind(x, y, theta, v, peds, grouped, params, units)
         if overtaker is not None:
-            found, members, behind = overtaker[:2], overtaker[2], True
-    if found is None:
-        return None
-    walker, miss = found
+            candidates, behind = [overtaker], True
+    # the walker met first; where its path has no room on either side (the middle one of
+    # people walking abreast, not read as a group), the next one met: a spot beside the
+    # outermost keeps clear of the others' paths too
+    placed = None
+    for walker, miss, members in candidates:  # noqa: B007 - the one placed is used below
+        placed = _spot_beside(x, y, walker, miss, peds, walkers, bubbles, room, params)
+        if placed is not None:
+            break
+    if placed is None:
+        return None  # no room beside anyone's path: Eq. 8's stop stands
+    side, target, spot = placed
     pid, _, _, pr, ux, uy, _ = walker
     passing = params.env.r_wc_m + pr + params.planner.oncoming_margin_m
-    placed = _spot_beside(x, y, walker, miss, peds, walkers, bubbles, room, params)
-    if placed is None:
-        return None  # no room on either side of their path: Eq. 8's stop stands
-    side, target, spot = placed
     # along the way: against the walker's direction (a walking group: the chair's own
     # heading; a group seen coming at an angle may turn, and against its direction
     # took the chair across its way), past the spot, but short of any bubble (a
