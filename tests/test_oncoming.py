@@ -232,22 +232,23 @@ def test_a_walking_group_coming_up_behind_is_let_past_as_one_walker():
 
 
 def test_a_corridor_just_wide_enough_for_two_gives_a_tight_pass(monkeypatch):
-    """A 2.6 m corridor, a walker coming head-on along its middle: no spot keeps
-    FREE_GAP_M from the walker and the wall margin from the walls, so the chair takes the
-    pass TIGHT_GAP_M clear of both instead of stopping in the walker's way; where the
-    corridor is narrower still, Eq. 8's stop stands (None)."""
+    """A 2.6 m corridor, a walker coming head-on along its middle: no spot beside their
+    path keeps the wall margin from the walls, so the chair's spot keeps TIGHT_WALL_M from
+    them instead of the chair stopping in the walker's way (the pass still keeps
+    FREE_GAP_M from the walker); where the corridor is narrower still, Eq. 8's stop stands
+    (None)."""
     from saatt_mj.nav import oncoming
 
     cv = {0: "constant_velocity"}
     walker = [_walker(1.3, 8.9, 0.0, -1.2)]
     aside = step_aside(1.28, 5.4, UP, walker, cv, [], (2.6, 14.0), P)
     assert aside is not None and aside.in_path and "stepping aside" in aside.note
-    assert abs(aside.waypoint[0] - 1.3) >= P.env.r_wc_m + 0.3 + oncoming.TIGHT_GAP_M - 1e-9
+    assert abs(aside.waypoint[0] - 1.3) >= P.env.r_wc_m + 0.3 + oncoming.FREE_GAP_M - 1e-9
     assert P.env.r_wc_m <= aside.waypoint[0] <= 2.6 - P.env.r_wc_m  # inside the walls
     narrower = [_walker(1.1, 8.9, 0.0, -1.2)]
     assert step_aside(1.1, 5.4, UP, narrower, cv, [], (2.2, 14.0), P) is None
-    # with the tight pass as wide as the free one, nothing fits there
-    monkeypatch.setattr(oncoming, "TIGHT_GAP_M", oncoming.FREE_GAP_M)
+    # with the tight wall margin as wide as the planner's, nothing fits there
+    monkeypatch.setattr(oncoming, "TIGHT_WALL_M", P.planner.wall_margin_m)
     assert step_aside(1.28, 5.4, UP, walker, cv, [], (2.6, 14.0), P) is None
     monkeypatch.undo()
     # a whole 2D episode (the truth as the reading) collides less than with the rule off

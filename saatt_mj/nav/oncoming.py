@@ -27,9 +27,9 @@ from saatt_mj.params import Params
 AIM_BEYOND_M = 0.15  # the step aside aims this far past the passing distance (m)
 KEEP_M = 0.3  # stay aside until the walker's path is this far past the passing distance (m)
 FREE_GAP_M = 0.1  # the chair's spot beside the path keeps this gap to others (m)
-# where no spot keeps FREE_GAP_M (a corridor just wide enough for two), the chair's spot
-# keeps this much from the walker's path and from the walls instead (m)
-TIGHT_GAP_M = 0.03
+# where no spot keeps the wall margin (a corridor just wide enough for two), the chair's
+# spot keeps this much from the walls instead (m)
+TIGHT_WALL_M = 0.03
 AIM_STEP_M = 0.05  # where the passing distance does not fit, try this much less each time (m)
 SIDE_AHEAD_M = 1.0  # the waypoint lies this far along the way past the spot beside the path
 
@@ -286,17 +286,17 @@ def _spot_beside(
     params: Params,
 ) -> tuple[int, float, Vec] | None:
     """(side: +1 left of the walker's path; the pass it gives, m; the chair's spot) beside
-    the path of ``walker``, as :func:`step_aside` describes: first keeping ``FREE_GAP_M``
-    from the walker and the wall margin from the walls, then (where nothing fits)
-    ``TIGHT_GAP_M`` from both. In a corridor just wide enough for two, the chair otherwise
-    stayed in the walker's way, stopped there, and was walked into. None: nothing fits."""
+    the path of ``walker``, as :func:`step_aside` describes: first keeping the wall margin
+    from the walls, then (where nothing fits) ``TIGHT_WALL_M``. In a corridor just wide
+    enough for two, the chair otherwise stayed in the walker's way, stopped there, and was
+    walked into. None: nothing fits."""
     pid, _, _, pr, ux, uy, _ = walker
     aim = params.env.r_wc_m + pr + params.planner.oncoming_margin_m + AIM_BEYOND_M
     nx, ny = -uy, ux  # left normal of the walker's path
     own = 1 if miss >= 0.0 else -1
-    for gap, wall_m in ((FREE_GAP_M, None), (TIGHT_GAP_M, TIGHT_GAP_M)):
-        least = params.env.r_wc_m + pr + gap  # the closest pass that is no collision
-        n_aims = max(0, int((aim - least) / AIM_STEP_M)) + 1
+    least = params.env.r_wc_m + pr + FREE_GAP_M  # the closest pass that is no collision
+    n_aims = max(0, int((aim - least) / AIM_STEP_M)) + 1
+    for wall_m in (None, TIGHT_WALL_M):
         for side in sorted((own, -own), key=lambda s: abs(s * aim - miss)):
             # the full passing distance where the room allows, else as much of it as fits
             for k in range(n_aims):
@@ -331,9 +331,10 @@ def step_aside(
 
     The chair's spot beside the path is its centre moved across the path to the passing
     distance + ``AIM_BEYOND_M``, or as far as fits down to a pass ``FREE_GAP_M`` clear of a
-    collision (where nothing fits, ``TIGHT_GAP_M``: :func:`_spot_beside`); the side is the
-    one that moves it least, the chair's own side of the path first when both cost the
-    same. A walking group overtaking the chair is one walker, as one coming head-on is.
+    collision (where the wall margin leaves no room, ``TIGHT_WALL_M`` from the walls:
+    :func:`_spot_beside`); the side is the one that moves it least, the chair's own side of
+    the path first when both cost the same. A walking group overtaking the chair is one
+    walker, as one coming head-on is.
     """
     walkers = _walkers_against(theta, peds, params, any_heading)
     grouped = frozenset(m for b in bubbles for m in b.members)
