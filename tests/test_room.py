@@ -675,8 +675,8 @@ def test_saatt_episode_round_a_person_standing_on_the_line():
 
 
 def test_a_person_standing_just_short_of_the_goal_is_passed_then_turned_in_from():
-    """A person read as constant velocity 1.2 m short of the goal on the line to it (the
-    goal inside their avoidance circle, outside their bubble of one): the detour passes
+    """A still person 1.2 m short of the goal on the line to it (the goal inside their
+    avoidance circle, outside their bubble of one): the detour passes
     them and turns in to the goal, where the chair drove at them at v_nom and Eq. 8's stop
     came too late to brake. In a whole 2D episode (oracle source) the chair reaches the
     goal without contact; a person with the goal inside their bubble still gets no detour
@@ -688,8 +688,8 @@ def test_a_person_standing_just_short_of_the_goal_is_passed_then_turned_in_from(
     assert plan.detour_plan is not None and plan.detour_plan.bubble.members == (0,)
     assert plan.detour_plan.mode == "turn_in"
     assert abs(plan.waypoint[0] - 5.0) > 0.1  # off the straight line through them
-    # a still yielder there: Eq. 8's yield set slows the chair before them, no detour
-    assert _lone_plan((5.0, 7.8), {0: "yield"}).detour is None
+    # a still yielder there too (read as yielding late, Eq. 8's slowing came too late)
+    assert _lone_plan((5.0, 7.8), {0: "yield"}).detour_plan.mode == "turn_in"
     person = PedestrianScript(0, ((7.6, 4.2),), 0.0)
     for goal_x in (8.6, 8.8):
         layout = Layout("t", 0, 10.0, 8.0, (1.5, 4.3, 0.0), (goal_x, 4.28), (person,))

@@ -75,15 +75,15 @@ def lone_person_bubbles(
     group's outermost member, instead of stopping before them. The bubble (r_ped + r_wc +
     m_personal) is where the chair's centre may not go even where walls or bystanders
     shrink the detour: its footprint then keeps m_personal from the person. A person
-    read as constant velocity standing beside the goal, within the avoidance circle of it
-    but with the goal outside the bubble, gets one too: the detour passes them on the
-    shorter free arc and turns in to the goal (``turn_in``). Without it the chair drove at
-    them at v_nom, and Eq. 8's stop at d_stop came too late to brake (a person 1.2 m before
-    the goal: 23-25 collision steps per episode, MuJoCo). A yielder there gets none: Eq. 8's
-    yield set slows the chair before them in time. Nor does a person with the goal inside
-    the bubble: the chair drives up to the goal as the paper's planner does (stopping d_stop
-    short of them), never holds off it for as long as they stand there. Beyond the paper
-    (``planner.pass_still_people``; docs/paper_mapping.md)."""
+    standing beside the goal, within the avoidance circle of it but with the goal outside
+    the bubble, gets one too: the detour passes them on the shorter free arc and turns in
+    to the goal (``turn_in``). Without it the chair drove at them at v_nom, and Eq. 8's stop
+    at d_stop came too late to brake (a person 1.2 m before the goal: 23-25 collision steps
+    per episode, MuJoCo; a yielder read as yielding only 0.8 m away, likewise). A person
+    with the goal inside the bubble gets none: the chair drives up to the goal as the
+    paper's planner does (stopping d_stop short of them), never holds off it for as long as
+    they stand there. Beyond the paper (``planner.pass_still_people``;
+    docs/paper_mapping.md)."""
     pl = params.planner
     if not pl.pass_still_people:
         return []
@@ -93,14 +93,10 @@ def lone_person_bubbles(
     for pid, px, py, pr, pvx, pvy in peds:
         if pid in in_groups or math.hypot(pvx, pvy) >= pl.still_speed_mps:
             continue
-        intent = "constant_velocity" if intents is None else intents.get(pid, "constant_velocity")
-        if intent not in passed:
+        if intents is not None and intents.get(pid, "constant_velocity") not in passed:
             continue
         radius = pr + params.env.r_wc_m + pl.m_personal_m
         b = Bubble((px, py), radius, (pid,), 0.0, ((px, py),))
-        to_goal = math.dist(goal, (px, py))
-        if to_goal > avoid_radius(b, params) or (
-            intent == "constant_velocity" and to_goal > radius + GOAL_MARGIN_M
-        ):
+        if math.dist(goal, (px, py)) > radius + GOAL_MARGIN_M:
             out.append(b)
     return out
