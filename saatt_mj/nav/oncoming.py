@@ -32,6 +32,9 @@ FREE_GAP_M = 0.1  # the chair's spot beside the path keeps this gap to others (m
 TIGHT_WALL_M = 0.03
 AIM_STEP_M = 0.05  # where the passing distance does not fit, try this much less each time (m)
 SIDE_AHEAD_M = 1.0  # the waypoint lies this far along the way past the spot beside the path
+# walkers met within this long of the first one met walk abreast of them: where the first
+# one's path has no room beside it, a spot beside one of theirs is tried (s)
+ABREAST_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -172,14 +175,14 @@ def _oncoming(
     params: Params,
     any_heading: bool = False,
     groups: tuple[Walker, ...] = (),
-) -> list[tuple[Walker, float]]:
+) -> list[tuple[Walker, float, float]]:
     """Of ``walkers`` (:func:`_walkers_against`) read as anything but rushing and in no
     bubble (their groups are the detour's), and of the walking ``groups`` (each one
     walker, :func:`_walking_groups`), those ahead of the chair whose straight path
     passes within the passing distance + ``KEEP_M`` of the chair's centre within
     ``planner.oncoming_horizon_s``, the one met first first (at a tie, singles before
     groups, each in the given order). Each with the signed miss (m), > 0 when the chair
-    lies to the left of the walker's path."""
+    lies to the left of the walker's path, and the time until they meet (s)."""
     hx, hy = math.cos(theta), math.sin(theta)
     met_all = []
     singles = [
@@ -192,9 +195,9 @@ def _oncoming(
             continue  # the walker is behind the chair
         met = _meeting(x, y, w, params)
         if met is not None:
-            met_all.append((met[0], (w, met[1])))
-    met_all.sort(key=lambda m: m[0])  # stable: ties keep the order above
-    return [m[1] for m in met_all]
+            met_all.append((w, met[1], met[0]))
+    met_all.sort(key=lambda m: m[2])  # stable: ties keep the order above
+    return met_all
 
 
 def _from_behind(
@@ -348,7 +351,12 @@ def step_aside(
         if walkers or groups
         else []
     )
-    candidates = [(w, miss, groups.get(w, (w[0],))) for w, miss in coming]
+    # the first one met, and those met within ABREAST_S of them
+    candidates = [
+        (w, miss, groups.get(w, (w[0],)))
+        for w, miss, t_meet in coming
+        if t_meet - coming[0][2] <= ABREAST_S
+    ]
     behind = False
     if not candidates and v is not None and params.planner.step_aside_overtakers:
         units = (
@@ -358,8 +366,9 @@ def step_aside(
         if overtaker is not None:
             candidates, behind = [overtaker], True
     # the walker met first; where its path has no room on either side (the middle one of
-    # people walking abreast, not read as a group), the next one met: a spot beside the
-    # outermost keeps clear of the others' paths too
+    # people walking abreast, not read as a group), the next one met within ABREAST_S: a
+    # spot beside the outermost keeps clear of the others' paths too (one met seconds later
+    # is no reason to leave the way now: in D_crowd that took the chair into worse routes)
     placed = None
     for walker, miss, members in candidates:  # noqa: B007 - the one placed is used below
         placed = _spot_beside(x, y, walker, miss, peds, walkers, bubbles, room, params)
