@@ -676,11 +676,11 @@ def test_saatt_episode_round_a_person_standing_on_the_line():
 
 def test_a_person_standing_just_short_of_the_goal_is_passed_then_turned_in_from():
     """A still person 1.2 m short of the goal on the line to it (the goal inside their
-    avoidance circle, outside their bubble of one): the detour passes
-    them and turns in to the goal, where the chair drove at them at v_nom and Eq. 8's stop
-    came too late to brake. In a whole 2D episode (oracle source) the chair reaches the
-    goal without contact; a person with the goal inside their bubble still gets no detour
-    (test above)."""
+    avoidance circle, outside their bubble of one): the detour passes them and turns in to
+    the goal, where the chair drove at them at v_nom and Eq. 8's stop came too late to
+    brake. In a whole 2D episode (oracle source) the chair reaches the goal without
+    contact; a person with the goal inside their bubble still gets no detour (test
+    above)."""
     from saatt_mj.hypotheses.oracle import OracleSource
     from saatt_mj.nav.saatt import SAATTMethod
 
