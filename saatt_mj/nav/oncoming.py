@@ -180,7 +180,7 @@ def _oncoming(
     bubble (their groups are the detour's), and of the walking ``groups`` (each one
     walker, :func:`_walking_groups`), those ahead of the chair whose straight path
     passes within the passing distance + ``KEEP_M`` of the chair's centre within
-    ``planner.oncoming_horizon_s``, the one met first first (at a tie, singles before
+    ``planner.oncoming_horizon_s``, in the order they are met (at a tie, singles before
     groups, each in the given order). Each with the signed miss (m), > 0 when the chair
     lies to the left of the walker's path, and the time until they meet (s)."""
     hx, hy = math.cos(theta), math.sin(theta)
