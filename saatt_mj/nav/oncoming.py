@@ -102,6 +102,8 @@ def _group_units(
     radius, vx, vy): the lowest member's id, the members' mean position and velocity, as
     wide as the group (the farthest member's distance across the walking direction plus
     the largest body radius); with the members' ids (sorted)."""
+    if not bubbles:
+        return []
     still = params.planner.still_speed_mps
     by_id = {q[0]: q for q in peds}
     out = []
@@ -126,17 +128,16 @@ def _group_units(
 
 def _walking_groups(
     theta: float,
-    peds: list[tuple[int, float, float, float, float, float]],
-    bubbles: list[Bubble],
+    units: list[tuple[tuple[int, float, float, float, float, float], tuple[int, ...]]],
     intents: dict[int, str],
     params: Params,
     any_heading: bool = False,
 ) -> dict[Walker, tuple[int, ...]]:
-    """The walking groups (:func:`_group_units`), none of them read as rushing, that walk
-    against the chair's heading (:func:`_against`), each as one walker; with the members'
-    ids."""
+    """Of the walking groups ``units`` (:func:`_group_units`), those none of them read as
+    rushing that walk against the chair's heading (:func:`_against`), each as one walker;
+    with the members' ids."""
     out = {}
-    for unit, members in _group_units(peds, bubbles, params):
+    for unit, members in units:
         if any(intents.get(m, "constant_velocity") == "rush" for m in members):
             continue
         pid, cx, cy, width, vx, vy = unit
@@ -341,11 +342,9 @@ def step_aside(
     """
     walkers = _walkers_against(theta, peds, params, any_heading)
     grouped = frozenset(m for b in bubbles for m in b.members)
-    groups = (
-        _walking_groups(theta, peds, bubbles, intents, params, any_heading)
-        if params.planner.step_aside_walking_groups
-        else {}
-    )
+    # the walking groups, each one walker (planner.step_aside_walking_groups)
+    units = _group_units(peds, bubbles, params) if params.planner.step_aside_walking_groups else []
+    groups = _walking_groups(theta, units, intents, params, any_heading)
     coming = (
         _oncoming(x, y, theta, walkers, intents, grouped, params, any_heading, tuple(groups))
         if walkers or groups
@@ -359,9 +358,6 @@ def step_aside(
     ]
     behind = False
     if not candidates and v is not None and params.planner.step_aside_overtakers:
-        units = (
-            _group_units(peds, bubbles, params) if params.planner.step_aside_walking_groups else []
-        )
         overtaker = _from_behind(x, y, theta, v, peds, grouped, params, units)
         if overtaker is not None:
             candidates, behind = [overtaker], True
