@@ -144,6 +144,16 @@ class PlannerParams:
     # past: the chair moves across that path and drives on, then slowly (beyond the paper,
     # nav/oncoming.py). False: Eq. 8 and the head-on step aside only.
     step_aside_overtakers: bool = True
+    # SAATT overtakes a walker (a walking group the chosen hypothesis names: as one) who
+    # walks the chair's way ahead of it more slowly, on a lane beside their path where
+    # there is room (beyond the paper, nav/overtake.py). False: Eq. 8 behind them, and a
+    # walking group's bubble as a detour round people standing still.
+    overtake_slower_walkers: bool = True
+    # With pass_still_people, a still person in the way with no room to pass on either
+    # side is approached at the yield set's v_slow within the avoidance circle + the
+    # detour lookahead + 2 m, as a blocked group is, so that Eq. 8's stop at d_stop holds
+    # (beyond the paper). False: v_nom up to the stop.
+    slow_before_blocked_people: bool = True
     oncoming_half_angle_deg: float = 45.0
     oncoming_horizon_s: float = 4.0
     oncoming_margin_m: float = 0.3

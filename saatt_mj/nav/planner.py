@@ -20,7 +20,8 @@ from saatt_mj.nav.detour import STOP_APPROACH_M as STOP_APPROACH_M
 from saatt_mj.nav.detour import DetourPlan as DetourPlan
 from saatt_mj.nav.detour import detour_waypoint as detour_waypoint
 from saatt_mj.nav.detour import plan_detour as plan_detour
-from saatt_mj.nav.oncoming import step_aside
+from saatt_mj.nav.oncoming import FREE_GAP_M, _group_units, step_aside
+from saatt_mj.nav.overtake import overtake
 from saatt_mj.nav.walls import clamp_into_room, facing_wall
 from saatt_mj.params import IntentThresholds, Params
 
@@ -77,12 +78,14 @@ def _nearest_ahead(
     still_floor_m: float = 0.0,
     still_cos: float | None = None,
     among: frozenset[int] | None = None,
+    passing: frozenset[int] = frozenset(),
 ) -> tuple[float, int | None, Vec | None]:
     """(d_ped m, its id, where it will be after ``rush_prediction_s`` at alpha_rush times
     its velocity) of the nearest pedestrian ahead (``peds`` as in :func:`rule_plan`). With
     ``still_cos``, a still pedestrian (of ``among``; None: anyone) whose bearing's cosine
     from the heading is at most ``still_cos`` counts only when their clearance is below
-    ``still_floor_m``."""
+    ``still_floor_m``. The walkers in ``passing`` (being overtaken on a lane beside their
+    path) count only within ``FREE_GAP_M``."""
     pl, env = params.planner, params.env
     cos_limit = math.cos(math.radians(pl.ahead_half_angle_deg))
     hx, hy = math.cos(theta), math.sin(theta)
@@ -94,6 +97,8 @@ def _nearest_ahead(
         if bearing_cos < cos_limit:
             continue
         clearance = dist - env.r_wc_m - pr
+        if pid in passing and clearance >= FREE_GAP_M:
+            continue
         if (
             still_cos is not None
             and clearance >= still_floor_m
@@ -148,6 +153,29 @@ def _eq8(
     return intent, v_ref_for(intent, d_ped_m, params)
 
 
+def _plan_route(
+    p: Vec,
+    goal: Vec,
+    route: list[Bubble],
+    lone: list[Bubble],
+    params: Params,
+    room: tuple[float, float] | None,
+    others: tuple[tuple[float, float, float], ...],
+    movers: tuple[tuple[float, float, float, float, float], ...],
+) -> tuple[DetourPlan | None, list[Bubble]]:
+    """:func:`plan_detour` over the bubbles of ``route``, and the bubbles of one (of
+    ``lone``) left out of it: a lone person with no room to pass on either side gets no
+    detour (the paper's planner: slow, stop, and the recovery), never a wait that lasts as
+    long as they stand there."""
+    blocked: list[Bubble] = []
+    dplan = plan_detour(p, goal, route, params, room, others, movers)
+    while dplan is not None and dplan.mode == "blocked" and dplan.bubble in lone:
+        blocked.append(dplan.bubble)
+        route = [b for b in route if b != dplan.bubble]
+        dplan = plan_detour(p, goal, route, params, room, others, movers)
+    return dplan, blocked
+
+
 def rule_plan(
     x: float,
     y: float,
@@ -190,17 +218,24 @@ def rule_plan(
     """
     pl = params.planner
     lone = lone_person_bubbles(peds, intents, bubbles, params, goal) if pass_still else []
+    # SAATT: a slower walker ahead on the chair's way is overtaken where there is room
+    ahead = None
+    if pass_still and pl.overtake_slower_walkers:
+        units = _group_units(peds, bubbles, params) if pl.step_aside_walking_groups else []
+        ahead = overtake(x, y, goal, peds, list(bubbles) + lone, units, room, params)
+    overtaken = frozenset(ahead.members) if ahead is not None else frozenset()
     # SAATT, after a close pass (the squeeze below): a still person of a bubble beside the
     # chair no longer stops it; Eq. 8 keeps everyone within SQUEEZE_SIDE_DEG of the heading
     passed = frozenset(m for b in list(bubbles) + lone for m in b.members)
     beside = _BESIDE_COS if pass_still and pl.squeeze_past_groups and passed else None
     d_ped, nearest, near_xy = _nearest_ahead(
-        x, y, theta, peds, params, SQUEEZE_FLOOR_M, beside, passed
+        x, y, theta, peds, params, SQUEEZE_FLOOR_M, beside, passed, overtaken
     )
     stopped = _stopped_yielders(peds, intents, params) if pass_still else frozenset()
     intent, v_ref = _eq8(nearest, d_ped, intents, params, stopped)
 
     dplan = None
+    blocked: list[Bubble] = []
     if bubbles or lone:
         in_groups = {m for b in bubbles for m in b.members}
         still = pl.still_speed_mps
@@ -212,13 +247,19 @@ def rule_plan(
         movers = tuple(
             (q[1], q[2], q[3], q[4], q[5]) for q in peds if math.hypot(q[4], q[5]) >= still
         )
-        dplan = plan_detour((x, y), goal, list(bubbles) + lone, params, room, others, movers)
-        # a lone person with no room to pass on either side: no detour round them (the
-        # paper's planner: slow, stop, and the recovery), never a wait that lasts as long
-        # as they stand there
-        while dplan is not None and dplan.mode == "blocked" and dplan.bubble in lone:
-            lone.remove(dplan.bubble)
-            dplan = plan_detour((x, y), goal, list(bubbles) + lone, params, room, others, movers)
+        everyone = list(bubbles) + lone
+        # the walking group overtaken is passed on its lane, not round its bubble
+        route = [b for b in everyone if not (ahead and set(b.members) <= overtaken)]
+        dplan, blocked = _plan_route((x, y), goal, route, lone, params, room, others, movers)
+        if dplan is not None and ahead is not None:
+            # a detour round people standing in the way comes first: no overtaking then
+            ahead, overtaken = None, frozenset()
+            dplan, blocked = _plan_route((x, y), goal, everyone, lone, params, room, others, movers)
+            d_ped, nearest, near_xy = _nearest_ahead(
+                x, y, theta, peds, params, SQUEEZE_FLOOR_M, beside, passed
+            )
+            intent, v_ref = _eq8(nearest, d_ped, intents, params, stopped)
+        lone = [b for b in lone if b not in blocked]
     detour = None if dplan is None else dplan.waypoint
     if dplan is not None and dplan.squeeze:
         # the squeeze's circle keeps planner.squeeze_clearance_m from the still people it
@@ -232,6 +273,22 @@ def rule_plan(
     if dplan is not None:
         v_ref = 0.0 if dplan.hold else min(v_ref, dplan.v_cap_mps)
     waypoint = detour if detour is not None else goal
+    if ahead is not None:
+        waypoint = ahead.waypoint
+    slowed_for = None
+    if dplan is None and blocked and pl.slow_before_blocked_people:
+        # no room to pass them: come up slowly, so that Eq. 8's stop at d_stop holds (from
+        # v_nom the chair's brakes need more than d_stop; a line of people standing 1.6 m
+        # apart across the room: 19 collision steps, MuJoCo), as before a blocked group
+        near = [
+            b
+            for b in blocked
+            if math.dist((x, y), b.centre)
+            <= avoid_radius(b, params) + pl.detour_lookahead_m + STOP_APPROACH_M
+        ]
+        if near:
+            slowed_for = near[0].members[0]
+            v_ref = min(v_ref, pl.yield_thresholds.v_slow_mps)
     lateral = False
     if (
         lateral_steering
@@ -298,6 +355,10 @@ def rule_plan(
         parts.append(aside.note)
     if at_wall:
         parts.append("turning away from the wall on the spot")
+    if ahead is not None:
+        parts.append(ahead.note)
+    if slowed_for is not None:
+        parts.append(f"no room to pass pedestrian {slowed_for} on either side: coming up slowly")
     if dplan is not None:
         parts.append(dplan.note)
     return PlanOutput(
