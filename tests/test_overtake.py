@@ -26,7 +26,7 @@ def _walker(x=1.5, y=4.0, vx=0.0, vy=0.5, pid=0):
 
 
 def test_a_slower_walker_ahead_is_overtaken_on_a_lane_beside_their_path():
-    lane = overtake(1.5, 1.0, GOAL, [_walker()], [], [], CORRIDOR, P)
+    lane = overtake(1.5, 1.0, UP, GOAL, [_walker()], [], [], CORRIDOR, P)
     assert lane is not None and lane.pid == 0 and lane.members == (0,)
     # beside their path by at least their personal space, inside the walls' margin
     assert lane.lateral_m >= P.env.r_wc_m + 0.3 + P.planner.m_personal_m - 1e-9
@@ -39,14 +39,18 @@ def test_a_slower_walker_ahead_is_overtaken_on_a_lane_beside_their_path():
 
 def test_who_is_not_overtaken():
     # as fast as the chair drives, walking at it, off the chair's way, or behind it
-    assert overtake(1.5, 1.0, GOAL, [_walker(vy=1.4)], [], [], CORRIDOR, P) is None
-    assert overtake(1.5, 1.0, GOAL, [_walker(vy=-0.5)], [], [], CORRIDOR, P) is None
-    assert overtake(1.5, 1.0, (8.0, 15.0), [_walker(x=6.0)], [], [], (10.0, 16.0), P) is None
-    assert overtake(1.5, 6.0, GOAL, [_walker()], [], [], CORRIDOR, P) is None
+    assert overtake(1.5, 1.0, UP, GOAL, [_walker(vy=1.4)], [], [], CORRIDOR, P) is None
+    assert overtake(1.5, 1.0, UP, GOAL, [_walker(vy=-0.5)], [], [], CORRIDOR, P) is None
+    assert overtake(1.5, 1.0, UP, (8.0, 15.0), [_walker(x=6.0)], [], [], (10.0, 16.0), P) is None
+    assert overtake(1.5, 6.0, UP, GOAL, [_walker()], [], [], CORRIDOR, P) is None
     # too far ahead yet
-    assert overtake(1.5, 1.0, GOAL, [_walker(y=9.0)], [], [], CORRIDOR, P) is None
+    assert overtake(1.5, 1.0, UP, GOAL, [_walker(y=9.0)], [], [], CORRIDOR, P) is None
+    # beside the chair, not in its way: kept as a lane only while the chair heads their way
+    beside = [_walker(x=2.6, y=1.2)]
+    assert overtake(1.5, 1.0, UP, GOAL, beside, [], [], CORRIDOR, P) is not None
+    assert overtake(1.5, 1.0, UP - 1.05, GOAL, beside, [], [], CORRIDOR, P) is None
     # a 1.6 m corridor leaves no lane beside them
-    assert overtake(0.8, 1.0, (0.8, 15.0), [_walker(x=0.8)], [], [], (1.6, 16.0), P) is None
+    assert overtake(0.8, 1.0, UP, (0.8, 15.0), [_walker(x=0.8)], [], [], (1.6, 16.0), P) is None
 
 
 def test_a_walking_group_ahead_is_overtaken_as_one_walker():
@@ -54,15 +58,15 @@ def test_a_walking_group_ahead_is_overtaken_as_one_walker():
     passes the whole pair, not between them; a lane through a still bystander is refused."""
     pair = [_walker(1.6, 4.0, 0.0, 0.5, 0), _walker(2.4, 4.0, 0.0, 0.5, 1)]
     unit = ((0, 2.0, 4.0, 0.7, 0.0, 0.5), (0, 1))
-    lane = overtake(2.0, 1.0, (2.0, 15.0), pair, [], [unit], (4.0, 16.0), P)
+    lane = overtake(2.0, 1.0, UP, (2.0, 15.0), pair, [], [unit], (4.0, 16.0), P)
     assert lane is not None and lane.members == (0, 1)
     assert not 1.6 - 0.7 < lane.waypoint[0] < 2.4 + 0.7  # beside the pair, not between
     # the pair's own bubble is not in the lane's way; a bystander standing on the lane is
     bubble = make_bubble([(0, (1.6, 4.0)), (1, (2.4, 4.0))], P)
-    assert overtake(2.0, 1.0, (2.0, 15.0), pair, [bubble], [unit], (4.0, 16.0), P) is not None
+    assert overtake(2.0, 1.0, UP, (2.0, 15.0), pair, [bubble], [unit], (4.0, 16.0), P) is not None
     side = 1.0 if lane.waypoint[0] > 2.0 else -1.0
     blocker = (2, 2.0 + side * lane.lateral_m, 4.5, 0.3, 0.0, 0.0)
-    other = overtake(2.0, 1.0, (2.0, 15.0), [*pair, blocker], [], [unit], (4.0, 16.0), P)
+    other = overtake(2.0, 1.0, UP, (2.0, 15.0), [*pair, blocker], [], [unit], (4.0, 16.0), P)
     assert other is None or (other.waypoint[0] - 2.0) * side < 0.0
 
 
@@ -93,17 +97,22 @@ def _line_of_people(gap_m: float) -> list[tuple[int, float, float, float, float,
 
 def test_people_standing_with_no_room_between_them_are_come_up_to_slowly():
     """A line of still people 1.6 m apart across an 8 m room: no detour passes them, so
-    the chair comes up slowly (Eq. 8's stop at d_stop then holds); with the rule off it
-    drives at v_nom up to d_stop, as the paper's planner does."""
+    within the yield set's d_slow the chair comes up slowly (Eq. 8's stop at d_stop then
+    holds); with the rule off it drives at v_nom up to d_stop, as the paper's planner
+    does; farther off it drives at v_nom either way."""
     peds = _line_of_people(1.6)
     cv = {i: "constant_velocity" for i in range(5)}
-    args = (4.0, 2.0, UP, (4.0, 9.0), peds, cv, [], False)
+    args = (4.0, 3.0, UP, (4.0, 9.0), peds, cv, [], False)
     plan = rule_plan(*args, P, (8.0, 10.0), pass_still=True)
     assert plan.detour is None
     assert plan.v_ref == P.planner.yield_thresholds.v_slow_mps
     assert "no room to pass pedestrian 2 on either side: coming up slowly" in plan.reason
     off = replace(P, planner=replace(P.planner, slow_before_blocked_people=False))
     assert rule_plan(*args, off, (8.0, 10.0), pass_still=True).v_ref == P.planner.v_nom_mps
+    far = rule_plan(4.0, 1.0, *args[2:], P, (8.0, 10.0), pass_still=True)
+    assert far.v_ref == P.planner.v_nom_mps and "coming up slowly" not in far.reason
     # 2.0 m apart there is a way between them (a close pass, slowly: the squeeze)
-    wide = rule_plan(*args[:4], _line_of_people(2.0), cv, [], False, P, (10.0, 10.0), pass_still=True)
+    wide = rule_plan(
+        *args[:4], _line_of_people(2.0), cv, [], False, P, (10.0, 10.0), pass_still=True
+    )
     assert wide.detour is not None and "coming up slowly" not in wide.reason

@@ -45,6 +45,7 @@ class Overtake:
 def _ahead_of(
     x: float,
     y: float,
+    theta: float,
     goal: Vec,
     unit: tuple[int, float, float, float, float, float],
     params: Params,
@@ -55,9 +56,9 @@ def _ahead_of(
     ``RANGE_M`` ahead of the chair and short of the goal, and is in the way: the chair's
     straight way passes nearer than r_wc + its radius + ``planner.oncoming_margin_m``
     (and they are d_stop or more ahead), or the chair is already on a lane beside their
-    path (between their personal space and :func:`lane_distance` from it) and not yet
-    ``KEEP_M`` past them. Turning back to its way while still beside them took the chair
-    within 0.12 m of them."""
+    path (between their personal space and :func:`lane_distance` from it, heading within
+    ``HALF_ANGLE_DEG`` of their way) and not yet ``KEEP_M`` past them. Turning back to
+    its way while still beside them took the chair within 0.12 m of them."""
     pl, env = params.planner, params.env
     _, px, py, pr, vx, vy = unit
     gx, gy = goal[0] - x, goal[1] - y
@@ -87,7 +88,9 @@ def _ahead_of(
     # on the lane already: keep to it until they are KEEP_M behind the chair
     beside = abs((vx * dy - vy * dx) / speed)  # the chair's distance from their path
     on_lane = env.r_wc_m + pr + pl.m_personal_m - AIM_STEP_M <= beside
-    if on_lane and beside <= lane_distance(pr, params) + AIM_STEP_M:
+    heading_along = vx * math.cos(theta) + vy * math.sin(theta)
+    parallel = heading_along >= math.cos(math.radians(HALF_ANGLE_DEG)) * speed
+    if on_lane and parallel and beside <= lane_distance(pr, params) + AIM_STEP_M:
         if along > -(env.r_wc_m + pr + KEEP_M):
             return clearance, lateral
     return None
@@ -125,6 +128,7 @@ def _lane_free(
 def overtake(
     x: float,
     y: float,
+    theta: float,
     goal: Vec,
     peds: list[tuple[int, float, float, float, float, float]],
     bubbles: list[Bubble],
@@ -149,7 +153,7 @@ def overtake(
     candidates = [(q, (q[0],)) for q in peds if q[0] not in grouped] + list(units)
     best = None
     for unit, members in candidates:
-        met = _ahead_of(x, y, goal, unit, params)
+        met = _ahead_of(x, y, theta, goal, unit, params)
         if met is not None and (best is None or met[0] < best[0]):
             best = (met[0], met[1], unit, members)
     if best is None:

@@ -222,7 +222,7 @@ def rule_plan(
     ahead = None
     if pass_still and pl.overtake_slower_walkers:
         units = _group_units(peds, bubbles, params) if pl.step_aside_walking_groups else []
-        ahead = overtake(x, y, goal, peds, list(bubbles) + lone, units, room, params)
+        ahead = overtake(x, y, theta, goal, peds, list(bubbles) + lone, units, room, params)
     overtaken = frozenset(ahead.members) if ahead is not None else frozenset()
     # SAATT, after a close pass (the squeeze below): a still person of a bubble beside the
     # chair no longer stops it; Eq. 8 keeps everyone within SQUEEZE_SIDE_DEG of the heading
@@ -277,18 +277,18 @@ def rule_plan(
         waypoint = ahead.waypoint
     slowed_for = None
     if dplan is None and blocked and pl.slow_before_blocked_people:
-        # no room to pass them: come up slowly, so that Eq. 8's stop at d_stop holds (from
-        # v_nom the chair's brakes need more than d_stop; a line of people standing 1.6 m
-        # apart across the room: 19 collision steps, MuJoCo), as before a blocked group
-        near = [
-            b
-            for b in blocked
-            if math.dist((x, y), b.centre)
-            <= avoid_radius(b, params) + pl.detour_lookahead_m + STOP_APPROACH_M
-        ]
-        if near:
-            slowed_for = near[0].members[0]
-            v_ref = min(v_ref, pl.yield_thresholds.v_slow_mps)
+        # no room to pass them: come up slowly, as to a yielder (the yield set's v_slow
+        # within its d_slow), so that Eq. 8's stop at d_stop holds (from v_nom the chair's
+        # brakes need more than d_stop; a line of people standing 1.6 m apart across the
+        # room: 19 collision steps, MuJoCo)
+        th = pl.yield_thresholds
+        radius = {q[0]: q[3] for q in peds}
+        for b in blocked:
+            pid = b.members[0]
+            if math.dist((x, y), b.centre) - params.env.r_wc_m - radius[pid] < th.d_slow_m:
+                slowed_for = pid
+                v_ref = min(v_ref, th.v_slow_mps)
+                break
     lateral = False
     if (
         lateral_steering
