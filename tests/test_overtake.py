@@ -45,6 +45,9 @@ def test_who_is_not_overtaken():
     assert overtake(1.5, 6.0, UP, GOAL, [_walker()], [], [], CORRIDOR, P) is None
     # too far ahead yet
     assert overtake(1.5, 1.0, UP, GOAL, [_walker(y=9.0)], [], [], CORRIDOR, P) is None
+    # someone crossing the corridor would walk into either lane
+    crosser = (1, 0.3, 3.0, 0.3, 1.0, 0.0)
+    assert overtake(1.5, 1.0, UP, GOAL, [_walker(), crosser], [], [], CORRIDOR, P) is None
     # beside the chair, not in its way: kept as a lane only while the chair heads their way
     beside = [_walker(x=2.6, y=1.2)]
     assert overtake(1.5, 1.0, UP, GOAL, beside, [], [], CORRIDOR, P) is not None

@@ -27,6 +27,7 @@ LEAD_M = 1.5  # the lane's waypoint lies this far ahead of the chair along it (m
 LANE_STEP_M = 0.25  # the lane is checked for room every this many metres along it
 SPEED_SHARE = 2.0 / 3.0  # overtake a walker no faster than this share of v_nom along the way
 HALF_ANGLE_DEG = 25.0  # a walker within this of the chair's way walks its way (deg)
+HORIZON_STEP_S = 0.5  # others' straight paths are checked against the lane this often (s)
 
 
 @dataclass(frozen=True)
@@ -125,6 +126,30 @@ def _lane_free(
     return all(math.dist(q, b.centre) >= b.radius_m for b in bubbles)
 
 
+def _walked_into(
+    lane: list[Vec],
+    members: tuple[int, ...],
+    peds: list[tuple[int, float, float, float, float, float]],
+    params: Params,
+) -> bool:
+    """Whether someone walking (not of ``members``) comes, on their straight path within
+    ``planner.oncoming_horizon_s`` (every ``HORIZON_STEP_S``), within d_stop of the
+    chair's footprint anywhere on ``lane``: the lane is theirs first. In a 7 x 7 m room
+    with eight walkers an overtake begun among them cost up to 100 collision steps."""
+    pl, env = params.planner, params.env
+    n = int(pl.oncoming_horizon_s / HORIZON_STEP_S)
+    for pid, px, py, pr, vx, vy in peds:
+        if pid in members or math.hypot(vx, vy) < pl.still_speed_mps:
+            continue
+        near = env.r_wc_m + pr + pl.d_stop_m
+        for k in range(n + 1):
+            t = k * HORIZON_STEP_S
+            qx, qy = px + vx * t, py + vy * t
+            if any(math.hypot(qx - lx, qy - ly) < near for lx, ly in lane):
+                return True
+    return False
+
+
 def overtake(
     x: float,
     y: float,
@@ -146,8 +171,9 @@ def overtake(
     down to their personal space (r_wc + radius + ``planner.m_personal_m``), on the
     chair's own side of their path first. It must be free (:func:`_lane_free`: walls,
     everyone else, bubbles) from beside the chair to ``LEAD_M`` past the walker (or past
-    the chair, if it leads); where the wall margin leaves no room, ``TIGHT_WALL_M`` from
-    the walls. The waypoint lies on it ``LEAD_M`` ahead of the chair.
+    the chair, if it leads), and nobody else may be walking into it (:func:`_walked_into`);
+    where the wall margin leaves no room, ``TIGHT_WALL_M`` from the walls. The waypoint
+    lies on it ``LEAD_M`` ahead of the chair.
     """
     grouped = {m for b in bubbles for m in b.members}
     candidates = [(q, (q[0],)) for q in peds if q[0] not in grouped] + list(units)
@@ -189,7 +215,9 @@ def overtake(
                         for j in range(n_checks + 1)
                     )
                 ]
-                if all(_lane_free(q, members, peds, others, room, params, wall_m) for q in lane):
+                if all(
+                    _lane_free(q, members, peds, others, room, params, wall_m) for q in lane
+                ) and not _walked_into(lane, members, peds, params):
                     wp = clamp_into_room(
                         (px + wx * wp_along + nx * off, py + wy * wp_along + ny * off), room, params
                     )
