@@ -149,10 +149,6 @@ class PlannerParams:
     # there is room (beyond the paper, nav/overtake.py). False: Eq. 8 behind them, and a
     # walking group's bubble as a detour round people standing still.
     overtake_slower_walkers: bool = True
-    # With pass_still_people, a still person in the way with no room to pass on either
-    # side is approached as a yielder is, at the yield set's v_slow within its d_slow, so
-    # that Eq. 8's stop at d_stop holds (beyond the paper). False: v_nom up to the stop.
-    slow_before_blocked_people: bool = True
     oncoming_half_angle_deg: float = 45.0
     oncoming_horizon_s: float = 4.0
     oncoming_margin_m: float = 0.3

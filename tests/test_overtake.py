@@ -1,5 +1,4 @@
-"""Overtaking a slower walker ahead (nav/overtake.py) and coming up slowly to people
-standing in the way with no room to pass (planner.slow_before_blocked_people)."""
+"""Overtaking a slower walker ahead who walks the chair's way (nav/overtake.py)."""
 
 from __future__ import annotations
 
@@ -9,7 +8,7 @@ from dataclasses import replace
 from saatt_mj.episode import run_episode
 from saatt_mj.hypotheses.oracle import OracleSource
 from saatt_mj.nav.overtake import overtake
-from saatt_mj.nav.planner import make_bubble, rule_plan
+from saatt_mj.nav.planner import make_bubble
 from saatt_mj.nav.saatt import SAATTMethod
 from saatt_mj.params import Params
 from saatt_mj.types import Layout, PedestrianScript
@@ -92,30 +91,3 @@ def test_saatt_overtakes_a_slow_walker_in_a_corridor():
     off = replace(P, planner=replace(P.planner, overtake_slower_walkers=False))
     behind = _slow_walker_corridor(off)
     assert res.metrics["travel_time"] < 0.6 * behind.metrics["travel_time"]
-
-
-def _line_of_people(gap_m: float) -> list[tuple[int, float, float, float, float, float]]:
-    return [(i, 0.8 + i * gap_m, 5.0, 0.3, 0.0, 0.0) for i in range(5)]
-
-
-def test_people_standing_with_no_room_between_them_are_come_up_to_slowly():
-    """A line of still people 1.6 m apart across an 8 m room: no detour passes them, so
-    within the yield set's d_slow the chair comes up slowly (Eq. 8's stop at d_stop then
-    holds); with the rule off it drives at v_nom up to d_stop, as the paper's planner
-    does; farther off it drives at v_nom either way."""
-    peds = _line_of_people(1.6)
-    cv = {i: "constant_velocity" for i in range(5)}
-    args = (4.0, 3.0, UP, (4.0, 9.0), peds, cv, [], False)
-    plan = rule_plan(*args, P, (8.0, 10.0), pass_still=True)
-    assert plan.detour is None
-    assert plan.v_ref == P.planner.yield_thresholds.v_slow_mps
-    assert "no room to pass pedestrian 2 on either side: coming up slowly" in plan.reason
-    off = replace(P, planner=replace(P.planner, slow_before_blocked_people=False))
-    assert rule_plan(*args, off, (8.0, 10.0), pass_still=True).v_ref == P.planner.v_nom_mps
-    far = rule_plan(4.0, 1.0, *args[2:], P, (8.0, 10.0), pass_still=True)
-    assert far.v_ref == P.planner.v_nom_mps and "coming up slowly" not in far.reason
-    # 2.0 m apart there is a way between them (a close pass, slowly: the squeeze)
-    wide = rule_plan(
-        *args[:4], _line_of_people(2.0), cv, [], False, P, (10.0, 10.0), pass_still=True
-    )
-    assert wide.detour is not None and "coming up slowly" not in wide.reason

@@ -275,20 +275,6 @@ def rule_plan(
     waypoint = detour if detour is not None else goal
     if ahead is not None:
         waypoint = ahead.waypoint
-    slowed_for = None
-    if dplan is None and blocked and pl.slow_before_blocked_people:
-        # no room to pass them: come up slowly, as to a yielder (the yield set's v_slow
-        # within its d_slow), so that Eq. 8's stop at d_stop holds (from v_nom the chair's
-        # brakes need more than d_stop; a line of people standing 1.6 m apart across the
-        # room: 19 collision steps, MuJoCo)
-        th = pl.yield_thresholds
-        radius = {q[0]: q[3] for q in peds}
-        for b in blocked:
-            pid = b.members[0]
-            if math.dist((x, y), b.centre) - params.env.r_wc_m - radius[pid] < th.d_slow_m:
-                slowed_for = pid
-                v_ref = min(v_ref, th.v_slow_mps)
-                break
     lateral = False
     if (
         lateral_steering
@@ -357,8 +343,6 @@ def rule_plan(
         parts.append("turning away from the wall on the spot")
     if ahead is not None:
         parts.append(ahead.note)
-    if slowed_for is not None:
-        parts.append(f"no room to pass pedestrian {slowed_for} on either side: coming up slowly")
     if dplan is not None:
         parts.append(dplan.note)
     return PlanOutput(

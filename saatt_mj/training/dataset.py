@@ -157,7 +157,7 @@ def driving_params() -> Params:
     SAATT rules added after adapter v7 was trained (stop 32: ``trigger.on_reaction_cue``
     and ``planner.pass_stopped_yielders``; stop 33: ``rollout.tie_margin``; stop 35:
     ``planner.step_aside_walking_groups``; stop 36: ``planner.step_aside_overtakers``; stop
-    38: ``planner.overtake_slower_walkers`` and ``planner.slow_before_blocked_people``), so
+    38: ``planner.overtake_slower_walkers``), so
     that ``make train`` still generates the scenes the committed adapters were trained on."""
     p = Params()
     return replace(
@@ -168,7 +168,6 @@ def driving_params() -> Params:
             step_aside_walking_groups=False,
             step_aside_overtakers=False,
             overtake_slower_walkers=False,
-            slow_before_blocked_people=False,
         ),
         trigger=replace(p.trigger, on_reaction_cue=False),
         rollout=replace(p.rollout, tie_margin=0.0),
