@@ -213,8 +213,12 @@ def rule_plan(
     v_slow within its d_slow (``planner.pass_stopped_yielders``). ``v`` (the chair's speed,
     m/s; with ``planner.step_aside_overtakers``): the chair also moves out of the path of a
     walker overtaking it, at no less than v_slow, and once out of their path drives on at
-    no more than v_slow, so that they pass. At a wall and heading into it, the chair turns
-    on the spot first, braking (:func:`saatt_mj.nav.walls.facing_wall`; needs ``room``).
+    no more than v_slow, so that they pass. With ``pass_still`` and
+    ``planner.overtake_slower_walkers``, a slower walker (or a walking group named as one)
+    ahead on the chair's way is overtaken on a lane beside their path where there is room
+    (:func:`saatt_mj.nav.overtake.overtake`), unless a detour round people standing in the
+    way is needed first. At a wall and heading into it, the chair turns on the spot first,
+    braking (:func:`saatt_mj.nav.walls.facing_wall`; needs ``room``).
     """
     pl = params.planner
     lone = lone_person_bubbles(peds, intents, bubbles, params, goal) if pass_still else []
@@ -235,7 +239,6 @@ def rule_plan(
     intent, v_ref = _eq8(nearest, d_ped, intents, params, stopped)
 
     dplan = None
-    blocked: list[Bubble] = []
     if bubbles or lone:
         in_groups = {m for b in bubbles for m in b.members}
         still = pl.still_speed_mps
