@@ -126,28 +126,27 @@ def _lane_free(
     return all(math.dist(q, b.centre) >= b.radius_m for b in bubbles)
 
 
-def _walked_into(
-    lane: list[Vec],
+def _paths_ahead(
     members: tuple[int, ...],
     peds: list[tuple[int, float, float, float, float, float]],
     params: Params,
-) -> bool:
-    """Whether someone walking (not of ``members``) comes, on their straight path within
-    ``planner.oncoming_horizon_s`` (every ``HORIZON_STEP_S``), within d_stop of the
-    chair's footprint anywhere on ``lane``: the lane is theirs first. In a 7 x 7 m room
-    with eight walkers an overtake begun among them cost up to 100 collision steps."""
+) -> list[tuple[float, float, float]]:
+    """(x, y, reach m) of everyone walking (not of ``members``) on their straight path,
+    every ``HORIZON_STEP_S`` up to ``planner.oncoming_horizon_s``: a lane the chair's
+    footprint comes within d_stop of (the reach) is theirs first. In a 7 x 7 m room with
+    eight walkers an overtake begun among them cost up to 100 collision steps."""
     pl, env = params.planner, params.env
     n = int(pl.oncoming_horizon_s / HORIZON_STEP_S)
+    out = []
     for pid, px, py, pr, vx, vy in peds:
         if pid in members or math.hypot(vx, vy) < pl.still_speed_mps:
             continue
-        near = env.r_wc_m + pr + pl.d_stop_m
-        for k in range(n + 1):
-            t = k * HORIZON_STEP_S
-            qx, qy = px + vx * t, py + vy * t
-            if any(math.hypot(qx - lx, qy - ly) < near for lx, ly in lane):
-                return True
-    return False
+        reach = env.r_wc_m + pr + pl.d_stop_m
+        out.extend(
+            (px + vx * k * HORIZON_STEP_S, py + vy * k * HORIZON_STEP_S, reach)
+            for k in range(n + 1)
+        )
+    return out
 
 
 def overtake(
@@ -171,7 +170,7 @@ def overtake(
     down to their personal space (r_wc + radius + ``planner.m_personal_m``), on the
     chair's own side of their path first. It must be free (:func:`_lane_free`: walls,
     everyone else, bubbles) from beside the chair to ``LEAD_M`` past the walker (or past
-    the chair, if it leads), and nobody else may be walking into it (:func:`_walked_into`);
+    the chair, if it leads), and nobody else may be walking into it (:func:`_paths_ahead`);
     where the wall margin leaves no room, ``TIGHT_WALL_M`` from the walls. The waypoint
     lies on it ``LEAD_M`` ahead of the chair.
     """
@@ -201,6 +200,7 @@ def overtake(
     # the lane before it comes up beside them
     wp_along = chair_along + LEAD_M
     others = [b for b in bubbles if not set(b.members) <= set(members)]
+    coming = _paths_ahead(members, peds, params)
     for wall_m in (None, TIGHT_WALL_M):
         for side in (own, -own):
             for k in range(n_aims):
@@ -217,7 +217,11 @@ def overtake(
                 ]
                 if all(
                     _lane_free(q, members, peds, others, room, params, wall_m) for q in lane
-                ) and not _walked_into(lane, members, peds, params):
+                ) and not any(
+                    math.hypot(cx - lx, cy - ly) < reach
+                    for cx, cy, reach in coming
+                    for lx, ly in lane
+                ):
                     wp = clamp_into_room(
                         (px + wx * wp_along + nx * off, py + wy * wp_along + ny * off), room, params
                     )
