@@ -200,7 +200,17 @@ def overtake(
     # the lane before it comes up beside them
     wp_along = chair_along + LEAD_M
     others = [b for b in bubbles if not set(b.members) <= set(members)]
-    coming = _paths_ahead(members, peds, params)
+    # only what can reach the lanes' rectangle (their path's frame: along s0..s1, across
+    # +-full) is checked; the rest could not fail a check anyway (a speed-up only)
+    s0, s1 = min(chair_along, 0.0), lead_along
+
+    def near(qx: float, qy: float, reach: float) -> bool:
+        a, b = (qx - px) * wx + (qy - py) * wy, (qx - px) * nx + (qy - py) * ny
+        return math.hypot(max(s0 - a, 0.0, a - s1), max(abs(b) - full, 0.0)) < reach + 1e-6
+
+    d_stop = pl.d_stop_m
+    close = [q for q in peds if near(q[1], q[2], env.r_wc_m + q[3] + d_stop)]
+    coming = [c for c in _paths_ahead(members, peds, params) if near(*c)]
     for wall_m in (None, TIGHT_WALL_M):
         for side in (own, -own):
             for k in range(n_aims):
@@ -216,7 +226,7 @@ def overtake(
                     )
                 ]
                 if all(
-                    _lane_free(q, members, peds, others, room, params, wall_m) for q in lane
+                    _lane_free(q, members, close, others, room, params, wall_m) for q in lane
                 ) and not any(
                     math.hypot(cx - lx, cy - ly) < reach
                     for cx, cy, reach in coming
