@@ -220,10 +220,7 @@ def overtake(
                         px + wx * s + nx * off,
                         py + wy * s + ny * off,
                     )
-                    for s in (
-                        min(chair_along, 0.0) + j * (lead_along - min(chair_along, 0.0)) / n_checks
-                        for j in range(n_checks + 1)
-                    )
+                    for s in (s0 + j * (s1 - s0) / n_checks for j in range(n_checks + 1))
                 ]
                 if all(
                     _lane_free(q, members, close, others, room, params, wall_m) for q in lane
