@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass
 
 from saatt_mj.nav.bubbles import GOAL_MARGIN_M, Bubble, Vec, avoid_radius
-from saatt_mj.nav.walls import clamp_into_room
+from saatt_mj.nav.walls import clamp_into_room, inside_walls
 from saatt_mj.params import Params
 
 DETOUR_ANGLE_SAMPLES = 24  # bearings around a bubble where the free radius is tabulated
@@ -63,10 +63,8 @@ def _point_free(
     margin, and ``clear_m`` (default d_stop + 0.05 m) from the bodies of the group's
     members and of still bystanders."""
     pl, env = params.planner, params.env
-    if room is not None:
-        lo = env.r_wc_m + pl.wall_margin_m
-        if not (lo <= q[0] <= room[0] - lo and lo <= q[1] <= room[1] - lo):
-            return False
+    if not inside_walls(q, room, params):
+        return False
     need = env.r_wc_m + (pl.d_stop_m + 0.05 if clear_m is None else clear_m)
     for m in b.member_xy:
         if math.dist(q, m) < need + env.r_ped_m:

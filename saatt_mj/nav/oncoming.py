@@ -21,7 +21,7 @@ import math
 from dataclasses import dataclass
 
 from saatt_mj.nav.bubbles import Bubble, Vec
-from saatt_mj.nav.walls import clamp_into_room
+from saatt_mj.nav.walls import clamp_into_room, inside_walls
 from saatt_mj.params import Params
 
 AIM_BEYOND_M = 0.15  # the step aside aims this far past the passing distance (m)
@@ -124,6 +124,15 @@ def _group_units(
         width = across + max(q[3] for q in members)
         out.append(((min(b.members), cx, cy, width, vx, vy), tuple(sorted(b.members))))
     return out
+
+
+def walking_units(
+    peds: list[tuple[int, float, float, float, float, float]],
+    bubbles: list[Bubble],
+    params: Params,
+) -> list[tuple[tuple[int, float, float, float, float, float], tuple[int, ...]]]:
+    """:func:`_group_units` where ``planner.step_aside_walking_groups`` is on, else none."""
+    return _group_units(peds, bubbles, params) if params.planner.step_aside_walking_groups else []
 
 
 def _walking_groups(
@@ -248,6 +257,21 @@ def _from_behind(
     return None if best is None else best[1]
 
 
+def clear_of(
+    q: Vec,
+    peds: list[tuple[int, float, float, float, float, float]],
+    skip: tuple[int, ...],
+    gap_m: float,
+    params: Params,
+) -> bool:
+    """Whether the chair's footprint at ``q`` keeps ``gap_m`` (m) from the body of every
+    pedestrian of ``peds`` (id, x, y, radius, vx, vy) but those in ``skip``."""
+    r = params.env.r_wc_m
+    return all(
+        pid in skip or math.dist(q, (px, py)) >= r + pr + gap_m for pid, px, py, pr, _, _ in peds
+    )
+
+
 def _free(
     q: Vec,
     walker: int,
@@ -263,13 +287,10 @@ def _free(
     walker, and ``FREE_GAP_M`` clear of the straight path ahead of every other of
     ``walkers`` (a spot beside one walker of a pair is in the other's way)."""
     r = params.env.r_wc_m
-    if room is not None:
-        lo = r + (params.planner.wall_margin_m if wall_m is None else wall_m)
-        if not (lo <= q[0] <= room[0] - lo and lo <= q[1] <= room[1] - lo):
-            return False
-    for pid, px, py, pr, _, _ in peds:
-        if pid != walker and math.dist(q, (px, py)) < r + pr + FREE_GAP_M:
-            return False
+    if not inside_walls(q, room, params, wall_m) or not clear_of(
+        q, peds, (walker,), FREE_GAP_M, params
+    ):
+        return False
     for pid, px, py, pr, ux, uy, _ in walkers:
         rx, ry = q[0] - px, q[1] - py
         ahead = rx * ux + ry * uy  # along their walk, m
@@ -323,6 +344,8 @@ def step_aside(
     params: Params,
     any_heading: bool = False,
     v: float | None = None,
+    units: list[tuple[tuple[int, float, float, float, float, float], tuple[int, ...]]]
+    | None = None,
 ) -> StepAside | None:
     """The step aside from the first oncoming walker (:func:`_oncoming`), or None: nobody
     walks at the chair, or neither side of the walker's path has room for the chair
@@ -343,7 +366,8 @@ def step_aside(
     walkers = _walkers_against(theta, peds, params, any_heading)
     grouped = frozenset(m for b in bubbles for m in b.members)
     # the walking groups, each one walker (planner.step_aside_walking_groups)
-    units = _group_units(peds, bubbles, params) if params.planner.step_aside_walking_groups else []
+    if units is None:
+        units = walking_units(peds, bubbles, params)
     groups = _walking_groups(theta, units, intents, params, any_heading)
     coming = (
         _oncoming(x, y, theta, walkers, intents, grouped, params, any_heading, tuple(groups))

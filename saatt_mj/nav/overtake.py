@@ -18,8 +18,8 @@ import math
 from dataclasses import dataclass
 
 from saatt_mj.nav.bubbles import Bubble, Vec
-from saatt_mj.nav.oncoming import AIM_BEYOND_M, AIM_STEP_M, KEEP_M, TIGHT_WALL_M
-from saatt_mj.nav.walls import clamp_into_room
+from saatt_mj.nav.oncoming import AIM_BEYOND_M, AIM_STEP_M, KEEP_M, TIGHT_WALL_M, clear_of
+from saatt_mj.nav.walls import clamp_into_room, inside_walls
 from saatt_mj.params import Params
 
 RANGE_M = 4.0  # a walker this far ahead (clearance, m) or nearer is overtaken
@@ -115,14 +115,10 @@ def _lane_free(
     """Whether the chair's footprint at ``q`` is inside the walls (the wall margin, or
     ``wall_m``), d_stop clear of every pedestrian but ``members`` (so that Eq. 8 does not
     stop it on the lane), and outside every bubble."""
-    r = params.env.r_wc_m
-    if room is not None:
-        lo = r + (params.planner.wall_margin_m if wall_m is None else wall_m)
-        if not (lo <= q[0] <= room[0] - lo and lo <= q[1] <= room[1] - lo):
-            return False
-    for pid, px, py, pr, _, _ in peds:
-        if pid not in members and math.dist(q, (px, py)) < r + pr + params.planner.d_stop_m:
-            return False
+    if not inside_walls(q, room, params, wall_m):
+        return False
+    if not clear_of(q, peds, members, params.planner.d_stop_m, params):
+        return False
     return all(math.dist(q, b.centre) >= b.radius_m for b in bubbles)
 
 

@@ -20,7 +20,7 @@ from saatt_mj.nav.detour import STOP_APPROACH_M as STOP_APPROACH_M
 from saatt_mj.nav.detour import DetourPlan as DetourPlan
 from saatt_mj.nav.detour import detour_waypoint as detour_waypoint
 from saatt_mj.nav.detour import plan_detour as plan_detour
-from saatt_mj.nav.oncoming import FREE_GAP_M, _group_units, step_aside
+from saatt_mj.nav.oncoming import FREE_GAP_M, step_aside, walking_units
 from saatt_mj.nav.overtake import overtake
 from saatt_mj.nav.walls import clamp_into_room, facing_wall
 from saatt_mj.params import IntentThresholds, Params
@@ -224,8 +224,8 @@ def rule_plan(
     lone = lone_person_bubbles(peds, intents, bubbles, params, goal) if pass_still else []
     # SAATT: a slower walker ahead on the chair's way is overtaken where there is room
     ahead = None
+    units = walking_units(peds, bubbles, params)  # walking groups, each one walker
     if pass_still and pl.overtake_slower_walkers:
-        units = _group_units(peds, bubbles, params) if pl.step_aside_walking_groups else []
         ahead = overtake(x, y, theta, goal, peds, list(bubbles) + lone, units, room, params)
     overtaken = frozenset(ahead.members) if ahead is not None else frozenset()
     # SAATT, after a close pass (the squeeze below): a still person of a bubble beside the
@@ -307,7 +307,9 @@ def rule_plan(
     aside = None
     if not lateral and lateral_steering and pl.step_aside_oncoming and intents is not None:
         # waiting before a group, the chair's heading says nothing of who walks at it
-        aside = step_aside(x, y, theta, peds, intents, list(bubbles) + lone, room, params, held, v)
+        aside = step_aside(
+            x, y, theta, peds, intents, list(bubbles) + lone, room, params, held, v, units
+        )
     if aside is not None and aside.behind:
         waypoint = aside.waypoint
         v_slow = pl.yield_thresholds.v_slow_mps

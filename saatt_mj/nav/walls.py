@@ -28,6 +28,17 @@ def clamp_into_room(q: Vec, room: tuple[float, float] | None, params: Params) ->
     return (min(max(q[0], lo), room[0] - lo), min(max(q[1], lo), room[1] - lo))
 
 
+def inside_walls(
+    q: Vec, room: tuple[float, float] | None, params: Params, wall_m: float | None = None
+) -> bool:
+    """Whether the chair centred at ``q`` keeps its footprint ``wall_m`` (default
+    ``planner.wall_margin_m``) inside the walls; True without a room."""
+    if room is None:
+        return True
+    lo = params.env.r_wc_m + (params.planner.wall_margin_m if wall_m is None else wall_m)
+    return lo <= q[0] <= room[0] - lo and lo <= q[1] <= room[1] - lo
+
+
 def facing_wall(
     x: float,
     y: float,
