@@ -41,8 +41,11 @@ HELDOUT_LOSS_SAMPLES = 32
 MAX_SCENE_TOKENS = 240  # training scenes longer than this are left out (CPU time)
 
 
-def sample_kind(s: Any) -> str:
-    """What a sample teaches most (for balancing): the rarest label it carries."""
+def sample_kind(s: Any, big_groups: bool = False) -> str:
+    """What a sample teaches most (for balancing): the rarest label it carries;
+    ``big_groups`` (label rules v8): a group of three or more is a kind of its own."""
+    if big_groups and any(len(g) >= 3 for g in s.groups):
+        return "big_group"
     intents = set(s.intents.values())
     if "yield" in intents:
         return "yield"
@@ -57,12 +60,14 @@ def sample_kind(s: Any) -> str:
     return "plain"
 
 
-def select_balanced(samples: list[Any], n: int, seed: int) -> list[Any]:
+def select_balanced(
+    samples: list[Any], n: int, seed: int, big_groups: bool = False
+) -> list[Any]:
     """``n`` samples, drawn round-robin over :func:`sample_kind` (shuffled, seeded)."""
     rng = random.Random(seed)
     by_kind: dict[str, list[Any]] = collections.defaultdict(list)
     for s in samples:
-        by_kind[sample_kind(s)].append(s)
+        by_kind[sample_kind(s, big_groups)].append(s)
     for v in by_kind.values():
         rng.shuffle(v)
     kinds = sorted(by_kind)
@@ -240,7 +245,7 @@ def main(argv: list[str] | None = None) -> int:
     conf["base_model_name_or_path"] = lora.BASE_MODEL_ID
     conf_path.write_text(json.dumps(conf, indent=2, sort_keys=True) + "\n")
     lora.plot_curve(out / "loss.csv", out / "loss.png")
-    kinds = collections.Counter(sample_kind(s) for s in chosen)
+    kinds = collections.Counter(sample_kind(s, rules.big_groups) for s in chosen)
     gguf = loader.default_gguf_path()
     manifest = {
         "adapter": loader.ADAPTER_WEIGHTS,
@@ -297,7 +302,7 @@ def _generate_samples(
     pool = [s for s in generated if not (rules.drop_contradicting and s.cue_contradictions)]
     tok0 = load_tokenizer(None)
     short = [s for s in pool if len(tok0.encode(s.user)) <= MAX_SCENE_TOKENS]
-    chosen = select_balanced(short, a.samples, a.seed)
+    chosen = select_balanced(short, a.samples, a.seed, rules.big_groups)
     heldout = list(generate(held_seeds, workers=a.gen_workers, labels=a.labels))
     print(
         f"generated {len(generated)} samples from {a.train_episodes} episodes "

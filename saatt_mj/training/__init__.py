@@ -31,8 +31,15 @@
 # follows its reaction cue wherever the cue is shown, and samples whose label contradicts
 # a reaction cue shown (a steady walker that "gave way") are left out (labels.contradicts_cue)
 # (the committed adapter is v7 since stop 31, docs/training.md; ``--labels v6`` trains the
-# earlier one, kept as saatt_mj/models/smollm2-135m-saatt-lora-v6)
-GENERATOR_VERSIONS = {"v6": "saatt-train-scenes-v6", "v7": "saatt-train-scenes-v7"}
+# earlier one, kept as saatt_mj/models/smollm2-135m-saatt-lora-v6); v8: v7's label rules on
+# scenes that also hold walking groups of 3-5 (abreast; crossing, wandering, or on the chair's
+# path head-on or ahead of it) and conversing groups of 5 (``scenes.sample_layout``'s
+# ``version``), with their own share of the drawn samples (``train.sample_kind``)
+GENERATOR_VERSIONS = {
+    "v6": "saatt-train-scenes-v6",
+    "v7": "saatt-train-scenes-v7",
+    "v8": "saatt-train-scenes-v8",
+}
 DEFAULT_LABELS = "v7"  # the label rules of the committed adapter (its manifest's version)
 GENERATOR_VERSION = GENERATOR_VERSIONS[DEFAULT_LABELS]
 # Training and held-out seeds: far from the evaluation seeds (tasks/ use 0-29 and up).

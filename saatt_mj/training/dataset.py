@@ -197,7 +197,7 @@ def episode_scenes(
     rules = label_rules(labels)
     drop = rules.drop_contradicting and not keep_contradicting
     params = params or driving_params()
-    layout = sample_layout(seed)
+    layout = sample_layout(seed, rules.scenes)
     world = World2D(params.env)
     oracle = OracleSource()
     oracle.reset(layout)

@@ -55,6 +55,9 @@ def heldout_calls(
     labelled by the rules ``labels`` (default: the committed adapter's)."""
     from saatt_mj.train import sample_kind
     from saatt_mj.training.dataset import episode_scenes
+    from saatt_mj.training.labels import label_rules
+
+    big_groups = label_rules(labels).big_groups
 
     pairs = []
     for s in range(HELDOUT_SEED_BASE, HELDOUT_SEED_BASE + n_episodes):
@@ -62,7 +65,7 @@ def heldout_calls(
     rng = random.Random(seed)
     by_kind: dict[str, list] = {}
     for p in pairs:
-        by_kind.setdefault(sample_kind(p[1]), []).append(p)
+        by_kind.setdefault(sample_kind(p[1], big_groups), []).append(p)
     for v in by_kind.values():
         rng.shuffle(v)
     out: list = []

@@ -64,12 +64,16 @@ intent_label = knowable_intent
 
 @dataclass(frozen=True)
 class LabelRules:
-    """How samples are labelled and kept; the generator versions v6 and v7 differ only here
-    (the scenes and their texts are the same)."""
+    """How samples are made, labelled and kept. v6 and v7 differ in labels only (the same
+    scenes); v8 labels as v7 does, on scenes that also hold walking groups of 3-5 and
+    conversing groups of 5 (``scenes``), and draws those with groups of 3 or more as a kind
+    of their own (``big_groups``)."""
 
-    name: str  # "v6" / "v7" (``--labels``)
+    name: str  # "v6" / "v7" / "v8" (``--labels``)
     cue_memory_s: float | None  # the cue labels a reaction only within this past (s); None: any
     drop_contradicting: bool  # leave out samples whose label contradicts a cue shown
+    scenes: str = "v7"  # the scene generator's version (``scenes.sample_layout``)
+    big_groups: bool = False  # samples naming a group of 3+ are a sampling kind of their own
 
     @property
     def generator_version(self) -> str:
@@ -79,6 +83,7 @@ class LabelRules:
 LABEL_RULES = {
     "v6": LabelRules("v6", MEMORY_S, False),
     "v7": LabelRules("v7", None, True),
+    "v8": LabelRules("v8", None, True, scenes="v8", big_groups=True),
 }
 
 

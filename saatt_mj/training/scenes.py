@@ -17,6 +17,12 @@ Pedestrians come as *elements* (:data:`ELEMENT_WEIGHTS`):
 
 Crossers and walkers draw their behaviour (the true intent) from ``yield``, ``rush`` and
 ``constant_velocity`` with equal probability.
+
+Version ``"v8"`` (label rules v8) widens two elements to every size the scenario schema
+allows: ``walking_pair`` becomes a walking group of 2-5 abreast, 0.6-1.1 m apart, crossing,
+wandering, or on the chair's path (head-on, or ahead of it walking its way); ``conversing``
+holds 2-5 people. ``"v7"`` draws exactly the scenes the committed adapters v6 and v7 were
+trained on.
 """
 
 from __future__ import annotations
@@ -25,7 +31,7 @@ import math
 
 import numpy as np
 
-from saatt_mj.training import GENERATOR_VERSION
+from saatt_mj.training import GENERATOR_VERSIONS
 from saatt_mj.types import Layout, PedestrianScript
 
 MAX_PEDESTRIANS = 12
@@ -39,6 +45,7 @@ ELEMENT_WEIGHTS: dict[str, float] = {
     "side_by_side": 1.0,
     "opposite_crossers": 1.0,
 }
+ELEMENT_WEIGHTS_V8 = {**ELEMENT_WEIGHTS, "walking_pair": 1.6}  # walking groups of 2-5
 ELEMENT_SIZE = {
     "crosser": 1,
     "walker": 1,
@@ -59,9 +66,18 @@ CLEAR_OF_CHAIR_M = 1.3  # pedestrians start this far from the chair's start and 
 _COUNT_WEIGHTS = np.array([0.4, 2.0, 2.4, 1.6, 1.3, 1.0, 0.8, 0.6, 0.5, 0.4, 0.35, 0.3, 0.3])
 
 
+SCENE_VERSIONS = ("v7", "v8")
+WALKING_GROUP_SIZES_V8 = (2, 2, 3, 3, 4, 5)  # drawn uniformly: pairs stay the commonest
+CONVERSING_SIZES_V7 = (2, 2, 3, 4)
+CONVERSING_SIZES_V8 = (2, 2, 3, 4, 5)
+
+
 class _Builder:
-    def __init__(self, rng: np.random.Generator, w: float, h: float, start, goal) -> None:
+    def __init__(
+        self, rng: np.random.Generator, w: float, h: float, start, goal, version: str = "v7"
+    ) -> None:
         self.rng = rng
+        self.version = version
         self.w, self.h = w, h
         self.start = np.asarray(start, float)
         self.goal = np.asarray(goal, float)
@@ -203,7 +219,8 @@ class _Builder:
             )
             return self.add([s])
         if kind == "conversing":
-            n = int(rng.choice([2, 2, 3, 4]))
+            sizes = CONVERSING_SIZES_V8 if self.version == "v8" else CONVERSING_SIZES_V7
+            n = int(rng.choice(sizes))
             centre = self.on_path(float(rng.uniform(0.3, 0.75)), float(rng.uniform(-2.5, 2.5)))
             if n == 2:  # 1.0-4.2 m apart: close pairs and wide ones
                 r = float(rng.uniform(0.5, 2.1))
@@ -234,6 +251,8 @@ class _Builder:
             a = PedestrianScript(pid, (tuple(centre - e * half),), 0.0, 0.0, self.radius(), fa)
             b = PedestrianScript(pid + 1, (tuple(centre + e * half),), 0.0, 0.0, self.radius(), fb)
             return self.add([a, b])
+        if kind == "walking_pair" and self.version == "v8":
+            return self.walking_group(pid)
         if kind == "walking_pair":
             if rng.random() < 0.5:
                 lead = self.crossing_script(
@@ -271,19 +290,96 @@ class _Builder:
             return self.add([lead, mate], group=True)
         raise ValueError(f"unknown element {kind!r}")
 
+    def walking_group(self, pid: int) -> bool:
+        """v8: 2-5 people walking abreast, 0.6-1.1 m apart, centred on one line: a crossing
+        timed to meet the chair (40 %), a straight walk from a random point (30 %), or the
+        chair's own path, head-on or ahead of it walking its way (30 %)."""
+        rng = self.rng
+        n = int(rng.choice(WALKING_GROUP_SIZES_V8))
+        spacing = float(rng.uniform(0.6, 1.1))
+        speed = float(rng.uniform(0.5, 1.4))
+        delay = 0.0
+        r = rng.random()
+        if r < 0.4:
+            lead = self.crossing_script(
+                pid,
+                float(rng.choice([-1.0, 1.0])),
+                float(rng.uniform(0.3, 0.8)),
+                speed,
+                "constant_velocity",
+                float(rng.uniform(-2.5, 2.5)),
+            )
+            if lead is None:
+                return False
+            a, b = (np.asarray(p, float) for p in lead.waypoints)
+            delay = lead.start_delay_s
+        elif r < 0.7:
+            a = np.array([rng.uniform(1, self.w - 1), rng.uniform(1, self.h - 1)])
+            ang = float(rng.uniform(0, 2 * math.pi))
+            b = self.exit_point(a, np.array([math.cos(ang), math.sin(ang)]))
+        else:
+            offset = float(rng.uniform(-1.5, 1.5))
+            if rng.random() < 0.5:  # head-on: from beyond the goal towards the start
+                a = self.on_path(float(rng.uniform(0.75, 1.0)), offset)
+                b = self.exit_point(a, -self.u)
+            else:  # ahead of the chair, walking its way
+                a = self.on_path(float(rng.uniform(0.2, 0.45)), offset)
+                b = self.exit_point(a, self.u)
+        length = float(np.hypot(*(b - a)))
+        if length < 2.0:
+            return False
+        d = (b - a) / length
+        side = np.array([-d[1], d[0]])
+        offsets = [side * (k - (n - 1) / 2.0) * spacing for k in range(n)]
+        # the stretch of the line every member can walk inside the room, abreast
+        t0, t1 = 0.0, length
+        for off in offsets:
+            lo, hi = self.line_span(a + off, d)
+            t0, t1 = max(t0, lo), min(t1, hi)
+        if t1 - t0 < 2.0:
+            return False
+        scripts = [
+            PedestrianScript(
+                pid + k,
+                (tuple(a + off + t0 * d), tuple(a + off + t1 * d)),
+                speed,
+                delay,
+                self.radius(),
+            )
+            for k, off in enumerate(offsets)
+        ]
+        return self.add(scripts, group=True)
 
-def sample_layout(seed: int) -> Layout:
-    """The training layout of ``seed`` (deterministic)."""
+    def line_span(self, p: np.ndarray, d: np.ndarray) -> tuple[float, float]:
+        """The range of t (m) with ``p + t d`` inside the room's margin (empty: lo > hi)."""
+        lo, hi = -math.inf, math.inf
+        for k, top in ((0, self.w), (1, self.h)):
+            a, b = WALL_MARGIN_M + 1e-9, top - WALL_MARGIN_M - 1e-9
+            if abs(d[k]) < 1e-12:
+                if not a <= p[k] <= b:
+                    return (1.0, 0.0)
+                continue
+            ta, tb = (a - p[k]) / d[k], (b - p[k]) / d[k]
+            lo, hi = max(lo, min(ta, tb)), min(hi, max(ta, tb))
+        return (lo, hi)
+
+
+def sample_layout(seed: int, version: str = "v7") -> Layout:
+    """The training layout of ``seed`` (deterministic) by the scene generator ``version``
+    (:data:`SCENE_VERSIONS`)."""
+    if version not in SCENE_VERSIONS:
+        raise ValueError(f"unknown scene version {version!r}; valid: {list(SCENE_VERSIONS)}")
     rng = np.random.default_rng([0x5A477, int(seed)])
     w = float(rng.uniform(8.0, 14.0))
     h = float(rng.uniform(8.0, 14.0))
     # local frame: start near y = 0, goal near y = h
     start = (float(rng.uniform(1.5, w - 1.5)), float(rng.uniform(0.8, 1.6)))
     goal = (float(rng.uniform(1.5, w - 1.5)), float(rng.uniform(h - 1.6, h - 0.8)))
-    b = _Builder(rng, w, h, start, goal)
+    b = _Builder(rng, w, h, start, goal, version)
     target = int(rng.choice(len(_COUNT_WEIGHTS), p=_COUNT_WEIGHTS / _COUNT_WEIGHTS.sum()))
-    kinds = list(ELEMENT_WEIGHTS)
-    probs = np.array([ELEMENT_WEIGHTS[k] for k in kinds])
+    weights = ELEMENT_WEIGHTS_V8 if version == "v8" else ELEMENT_WEIGHTS
+    kinds = list(weights)
+    probs = np.array([weights[k] for k in kinds])
     probs = probs / probs.sum()
     tries = 0
     while len(b.peds) < target and tries < 60:
@@ -310,7 +406,7 @@ def sample_layout(seed: int) -> Layout:
         goal=goal,
         pedestrians=tuple(b.peds),
         groups=tuple(b.groups),
-        description=GENERATOR_VERSION,
+        description=GENERATOR_VERSIONS[version],
     )
     return rotate_layout(layout, int(rng.integers(0, 4)))
 
