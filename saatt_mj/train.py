@@ -60,9 +60,7 @@ def sample_kind(s: Any, big_groups: bool = False) -> str:
     return "plain"
 
 
-def select_balanced(
-    samples: list[Any], n: int, seed: int, big_groups: bool = False
-) -> list[Any]:
+def select_balanced(samples: list[Any], n: int, seed: int, big_groups: bool = False) -> list[Any]:
     """``n`` samples, drawn round-robin over :func:`sample_kind` (shuffled, seeded)."""
     rng = random.Random(seed)
     by_kind: dict[str, list[Any]] = collections.defaultdict(list)
