@@ -39,6 +39,10 @@ DEFAULT_HELDOUT_EPISODES = 30
 DEFAULT_SAMPLES = 3600
 HELDOUT_LOSS_SAMPLES = 32
 MAX_SCENE_TOKENS = 240  # training scenes longer than this are left out (CPU time)
+# label rules with a scene budget (v9) trim every text to MAX_SCENE_TOKENS as the evaluation
+# does; one that stays longer is a single group the budget cannot split (a walking group of
+# five: 300-370 tokens), shown so in the evaluation too, and kept up to this length
+MAX_UNIT_SCENE_TOKENS = 400
 
 
 def sample_kind(s: Any, big_groups: bool = False) -> str:
@@ -133,7 +137,8 @@ def main(argv: list[str] | None = None) -> int:
         default=DEFAULT_LABELS,
         help=f"label rules (default {DEFAULT_LABELS}: the committed adapter's; v7 labels a "
         "reactive person by its reaction cue wherever shown and leaves out samples whose "
-        "label contradicts a cue shown, v6 does not; docs/training.md)",
+        "label contradicts a cue shown, v6 does not; v8 labels as v7 on scenes that also "
+        "hold walking groups of 3-5 and conversing groups of 5; docs/training.md)",
     )
     p.add_argument(
         "--gen-workers",
@@ -299,7 +304,8 @@ def _generate_samples(
     contradicting = sum(1 for s in generated if s.cue_contradictions)
     pool = [s for s in generated if not (rules.drop_contradicting and s.cue_contradictions)]
     tok0 = load_tokenizer(None)
-    short = [s for s in pool if len(tok0.encode(s.user)) <= MAX_SCENE_TOKENS]
+    limit = MAX_SCENE_TOKENS if rules.budget_tokens is None else MAX_UNIT_SCENE_TOKENS
+    short = [s for s in pool if len(tok0.encode(s.user)) <= limit]
     chosen = select_balanced(short, a.samples, a.seed, rules.big_groups)
     heldout = list(generate(held_seeds, workers=a.gen_workers, labels=a.labels))
     print(

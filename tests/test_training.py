@@ -107,9 +107,9 @@ def test_label_rules_are_named_and_an_unknown_name_is_refused():
     assert label_rules().name == DEFAULT_LABELS == committed["label_rules"] == "v7"
     assert label_rules("v7").generator_version == GENERATOR_VERSIONS["v7"]
     with pytest.raises(ValueError, match="v6"):
-        label_rules("v8")
+        label_rules("v5")
     with pytest.raises(ValueError, match="unknown label rules"):
-        list(generate(range(TRAIN_SEED_BASE, TRAIN_SEED_BASE + 2), workers=2, labels="v8"))
+        list(generate(range(TRAIN_SEED_BASE, TRAIN_SEED_BASE + 2), workers=2, labels="v10"))
 
 
 def test_a_label_that_contradicts_the_reaction_cue_shown_is_found():
@@ -692,7 +692,7 @@ def test_train_command_end_to_end_writes_a_loadable_adapter(tmp_path, monkeypatc
     assert "training samples differ" in capsys.readouterr().err
     # other settings than the samples were drawn with: generated again, not reused
     assert train._reuse_samples(out / "data", "other settings", 0) is None
-    for bad in (["--dtype", "float16"], ["--labels", "v8"]):
+    for bad in (["--dtype", "float16"], ["--labels", "v10"]):
         with pytest.raises(SystemExit):
             train.main(["--out", str(out), *bad])
 

@@ -56,7 +56,7 @@ def test_v7_scenes_have_walking_pairs_only_and_v8_is_another_generator():
     assert sample_layout(SEEDS[0]) == sample_layout(SEEDS[0], "v7")
     assert sample_layout(SEEDS[0], "v8").description == "saatt-train-scenes-v8"
     with pytest.raises(ValueError, match="v8"):
-        sample_layout(SEEDS[0], "v9")
+        sample_layout(SEEDS[0], "v10")
 
 
 def test_a_walking_trio_or_larger_is_labelled_one_group_and_drawn_as_its_own_kind():
@@ -83,3 +83,30 @@ def test_a_walking_trio_or_larger_is_labelled_one_group_and_drawn_as_its_own_kin
     assert all(v != "none" and int(v[1:]) in group for v in links.values())
     assert sample_kind(s, big_groups=True) == "big_group"
     assert sample_kind(s) != "big_group"  # v7's kinds are as before
+
+
+def test_v9_trims_scene_texts_to_the_evaluations_budget_and_keeps_large_groups():
+    from saatt_mj.hypotheses.llm.loader import load_tokenizer
+    from saatt_mj.train import MAX_SCENE_TOKENS, MAX_UNIT_SCENE_TOKENS
+
+    rules = label_rules("v9")
+    assert rules.budget_tokens == MAX_SCENE_TOKENS and rules.scenes == "v9"
+    assert label_rules("v8").budget_tokens is None
+    tok = load_tokenizer(None)
+    big_walking = over_budget = 0
+    for seed in SEEDS[:40]:
+        lay = sample_layout(seed, "v9")
+        walking = {tuple(sorted(g)) for g in _walking_groups(lay) if len(g) >= 4}
+        if not walking:
+            continue
+        for s in episode_samples(seed, labels="v9"):
+            n = len(tok.encode(s.user))
+            big_walking += any(tuple(sorted(g)) in walking for g in s.groups)
+            if n > MAX_SCENE_TOKENS:
+                # only a unit the budget cannot split stays longer: one group, listed whole
+                over_budget += 1
+                assert n <= MAX_UNIT_SCENE_TOKENS
+                assert len(s.groups) == 1 and set(s.groups[0]) == set(s.listed)
+        if big_walking >= 3 and over_budget:
+            break
+    assert big_walking >= 3 and over_budget >= 1

@@ -34,11 +34,14 @@
 # earlier one, kept as saatt_mj/models/smollm2-135m-saatt-lora-v6); v8: v7's label rules on
 # scenes that also hold walking groups of 3-5 (abreast; crossing, wandering, or on the chair's
 # path head-on or ahead of it) and conversing groups of 5 (``scenes.sample_layout``'s
-# ``version``), with their own share of the drawn samples (``train.sample_kind``)
+# ``version``), with their own share of the drawn samples (``train.sample_kind``); v9: v8's
+# scenes, their texts trimmed to the adapter's scene budget as the evaluation trims them
+# (``labels.LabelRules.budget_tokens``), where v8 left the longer ones out
 GENERATOR_VERSIONS = {
     "v6": "saatt-train-scenes-v6",
     "v7": "saatt-train-scenes-v7",
     "v8": "saatt-train-scenes-v8",
+    "v9": "saatt-train-scenes-v9",
 }
 DEFAULT_LABELS = "v7"  # the label rules of the committed adapter (its manifest's version)
 GENERATOR_VERSION = GENERATOR_VERSIONS[DEFAULT_LABELS]

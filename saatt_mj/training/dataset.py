@@ -24,7 +24,7 @@ import numpy as np
 from saatt_mj.hypotheses.base import GenerationResult, Scene
 from saatt_mj.hypotheses.cues import scene_cues
 from saatt_mj.hypotheses.heuristic import HeuristicSource
-from saatt_mj.hypotheses.llm.prompt import TRAINED_SYSTEM, trained_scene_text
+from saatt_mj.hypotheses.llm.prompt import TRAINED_SYSTEM, SceneBudget, trained_scene_text
 from saatt_mj.hypotheses.oracle import OracleSource
 from saatt_mj.nav.saatt import SAATTMethod
 from saatt_mj.params import Params
@@ -109,6 +109,20 @@ class Sample:
         return [{"role": "system", "content": self.system}, {"role": "user", "content": self.user}]
 
 
+_TOKENIZER: list[Any] = []  # SmolLM2's tokenizer, loaded once per process
+
+
+def scene_budget(max_tokens: int) -> SceneBudget:
+    """The evaluation's scene budget (``LLMSource``'s, from the manifest's
+    ``max_scene_tokens``): ``max_tokens`` tokens of SmolLM2's tokenizer."""
+    if not _TOKENIZER:
+        from saatt_mj.hypotheses.llm.loader import load_tokenizer
+
+        _TOKENIZER.append(load_tokenizer(None))
+    tok = _TOKENIZER[0]
+    return SceneBudget(max_tokens, lambda text: len(tok.encode(text)))
+
+
 def label_scene(
     scene: Scene,
     layout: Any,
@@ -125,7 +139,10 @@ def label_scene(
     # the committed adapters' scenes: every pair abreast now shown walking together, the
     # nearest singles described (prompt v5's choice); docs/training.md
     cues = scene_cues(scene, apart_s=0.0)
-    text, cue_values, listed, partners = trained_scene_text(scene, cues, reactions_first=False)
+    budget = None if rules.budget_tokens is None else scene_budget(rules.budget_tokens)
+    text, cue_values, listed, partners = trained_scene_text(
+        scene, cues, budget=budget, reactions_first=False
+    )
     behaviours = {int(s.id): s.behaviour for s in layout.pedestrians}
     intents = {
         i: intent_label(

@@ -67,13 +67,17 @@ class LabelRules:
     """How samples are made, labelled and kept. v6 and v7 differ in labels only (the same
     scenes); v8 labels as v7 does, on scenes that also hold walking groups of 3-5 and
     conversing groups of 5 (``scenes``), and draws those with groups of 3 or more as a kind
-    of their own (``big_groups``)."""
+    of their own (``big_groups``); v9 labels v8's scenes with their texts trimmed to the
+    evaluation's budget (``budget_tokens``) instead of leaving the long ones out."""
 
-    name: str  # "v6" / "v7" / "v8" (``--labels``)
+    name: str  # "v6" ... "v9" (``--labels``)
     cue_memory_s: float | None  # the cue labels a reaction only within this past (s); None: any
     drop_contradicting: bool  # leave out samples whose label contradicts a cue shown
     scenes: str = "v7"  # the scene generator's version (``scenes.sample_layout``)
     big_groups: bool = False  # samples naming a group of 3+ are a sampling kind of their own
+    # scene texts trimmed to this many tokens as the evaluation trims them (prompt
+    # ``SceneBudget``), instead of leaving out the longer scenes (train.MAX_SCENE_TOKENS)
+    budget_tokens: int | None = None
 
     @property
     def generator_version(self) -> str:
@@ -84,6 +88,7 @@ LABEL_RULES = {
     "v6": LabelRules("v6", MEMORY_S, False),
     "v7": LabelRules("v7", None, True),
     "v8": LabelRules("v8", None, True, scenes="v8", big_groups=True),
+    "v9": LabelRules("v9", None, True, scenes="v9", big_groups=True, budget_tokens=240),
 }
 
 

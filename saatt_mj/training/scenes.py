@@ -46,6 +46,7 @@ ELEMENT_WEIGHTS: dict[str, float] = {
     "opposite_crossers": 1.0,
 }
 ELEMENT_WEIGHTS_V8 = {**ELEMENT_WEIGHTS, "walking_pair": 1.6}  # walking groups of 2-5
+ELEMENT_WEIGHTS_V9 = {**ELEMENT_WEIGHTS, "walking_pair": 2.4}
 ELEMENT_SIZE = {
     "crosser": 1,
     "walker": 1,
@@ -66,8 +67,9 @@ CLEAR_OF_CHAIR_M = 1.3  # pedestrians start this far from the chair's start and 
 _COUNT_WEIGHTS = np.array([0.4, 2.0, 2.4, 1.6, 1.3, 1.0, 0.8, 0.6, 0.5, 0.4, 0.35, 0.3, 0.3])
 
 
-SCENE_VERSIONS = ("v7", "v8")
+SCENE_VERSIONS = ("v7", "v8", "v9")
 WALKING_GROUP_SIZES_V8 = (2, 2, 3, 3, 4, 5)  # drawn uniformly: pairs stay the commonest
+WALKING_GROUP_SIZES_V9 = (2, 3, 3, 4, 4, 5, 5)  # v9: the large ones, rare in v8's samples
 CONVERSING_SIZES_V7 = (2, 2, 3, 4)
 CONVERSING_SIZES_V8 = (2, 2, 3, 4, 5)
 
@@ -219,7 +221,7 @@ class _Builder:
             )
             return self.add([s])
         if kind == "conversing":
-            sizes = CONVERSING_SIZES_V8 if self.version == "v8" else CONVERSING_SIZES_V7
+            sizes = CONVERSING_SIZES_V7 if self.version == "v7" else CONVERSING_SIZES_V8
             n = int(rng.choice(sizes))
             centre = self.on_path(float(rng.uniform(0.3, 0.75)), float(rng.uniform(-2.5, 2.5)))
             if n == 2:  # 1.0-4.2 m apart: close pairs and wide ones
@@ -251,7 +253,7 @@ class _Builder:
             a = PedestrianScript(pid, (tuple(centre - e * half),), 0.0, 0.0, self.radius(), fa)
             b = PedestrianScript(pid + 1, (tuple(centre + e * half),), 0.0, 0.0, self.radius(), fb)
             return self.add([a, b])
-        if kind == "walking_pair" and self.version == "v8":
+        if kind == "walking_pair" and self.version != "v7":
             return self.walking_group(pid)
         if kind == "walking_pair":
             if rng.random() < 0.5:
@@ -295,7 +297,9 @@ class _Builder:
         timed to meet the chair (40 %), a straight walk from a random point (30 %), or the
         chair's own path, head-on or ahead of it walking its way (30 %)."""
         rng = self.rng
-        n = int(rng.choice(WALKING_GROUP_SIZES_V8))
+        n = int(
+            rng.choice(WALKING_GROUP_SIZES_V9 if self.version == "v9" else WALKING_GROUP_SIZES_V8)
+        )
         spacing = float(rng.uniform(0.6, 1.1))
         speed = float(rng.uniform(0.5, 1.4))
         delay = 0.0
@@ -377,7 +381,7 @@ def sample_layout(seed: int, version: str = "v7") -> Layout:
     goal = (float(rng.uniform(1.5, w - 1.5)), float(rng.uniform(h - 1.6, h - 0.8)))
     b = _Builder(rng, w, h, start, goal, version)
     target = int(rng.choice(len(_COUNT_WEIGHTS), p=_COUNT_WEIGHTS / _COUNT_WEIGHTS.sum()))
-    weights = ELEMENT_WEIGHTS_V8 if version == "v8" else ELEMENT_WEIGHTS
+    weights = {"v8": ELEMENT_WEIGHTS_V8, "v9": ELEMENT_WEIGHTS_V9}.get(version, ELEMENT_WEIGHTS)
     kinds = list(weights)
     probs = np.array([weights[k] for k in kinds])
     probs = probs / probs.sum()
