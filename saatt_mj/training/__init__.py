@@ -31,12 +31,14 @@
 # follows its reaction cue wherever the cue is shown, and samples whose label contradicts
 # a reaction cue shown (a steady walker that "gave way") are left out (labels.contradicts_cue)
 # (the committed adapter is v7 since stop 31, docs/training.md; ``--labels v6`` trains the
-# earlier one, kept as saatt_mj/models/smollm2-135m-saatt-lora-v6); v8: v7's label rules on
+# earlier one, kept as saatt_mj/models/smollm2-135m-saatt-lora-v6); v8 (trained at stop 39,
+# kept as saatt_mj/models/smollm2-135m-saatt-lora-v8, not the default): v7's label rules on
 # scenes that also hold walking groups of 3-5 (abreast; crossing, wandering, or on the chair's
 # path head-on or ahead of it) and conversing groups of 5 (``scenes.sample_layout``'s
-# ``version``), with their own share of the drawn samples (``train.sample_kind``); v9: v8's
-# scenes, their texts trimmed to the adapter's scene budget as the evaluation trims them
-# (``labels.LabelRules.budget_tokens``), where v8 left the longer ones out
+# ``version``), with their own share of the drawn samples (``train.sample_kind``); v9 (not yet
+# trained): walking groups of 4-5 drawn more often, the texts trimmed to the adapter's scene
+# budget as the evaluation trims them (``labels.LabelRules.budget_tokens``), where v8 left
+# the longer ones out
 GENERATOR_VERSIONS = {
     "v6": "saatt-train-scenes-v6",
     "v7": "saatt-train-scenes-v7",

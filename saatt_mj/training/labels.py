@@ -67,8 +67,9 @@ class LabelRules:
     """How samples are made, labelled and kept. v6 and v7 differ in labels only (the same
     scenes); v8 labels as v7 does, on scenes that also hold walking groups of 3-5 and
     conversing groups of 5 (``scenes``), and draws those with groups of 3 or more as a kind
-    of their own (``big_groups``); v9 labels v8's scenes with their texts trimmed to the
-    evaluation's budget (``budget_tokens``) instead of leaving the long ones out."""
+    of their own (``big_groups``); v9 labels v9's scenes (larger walking groups drawn more
+    often) with their texts trimmed to the evaluation's budget (``budget_tokens``) instead
+    of leaving the long ones out."""
 
     name: str  # "v6" ... "v9" (``--labels``)
     cue_memory_s: float | None  # the cue labels a reaction only within this past (s); None: any

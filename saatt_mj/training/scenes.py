@@ -21,8 +21,8 @@ Crossers and walkers draw their behaviour (the true intent) from ``yield``, ``ru
 Version ``"v8"`` (label rules v8) widens two elements to every size the scenario schema
 allows: ``walking_pair`` becomes a walking group of 2-5 abreast, 0.6-1.1 m apart, crossing,
 wandering, or on the chair's path (head-on, or ahead of it walking its way); ``conversing``
-holds 2-5 people. ``"v7"`` draws exactly the scenes the committed adapters v6 and v7 were
-trained on.
+holds 2-5 people. ``"v9"`` draws walking groups more often (weight 2.4) and larger (sizes 2,
+3, 3, 4, 4, 5, 5). ``"v7"`` draws exactly the scenes adapters v6 and v7 were trained on.
 """
 
 from __future__ import annotations
@@ -293,7 +293,7 @@ class _Builder:
         raise ValueError(f"unknown element {kind!r}")
 
     def walking_group(self, pid: int) -> bool:
-        """v8: 2-5 people walking abreast, 0.6-1.1 m apart, centred on one line: a crossing
+        """v8 and v9: 2-5 people walking abreast, 0.6-1.1 m apart, centred on one line: a crossing
         timed to meet the chair (40 %), a straight walk from a random point (30 %), or the
         chair's own path, head-on or ahead of it walking its way (30 %)."""
         rng = self.rng
