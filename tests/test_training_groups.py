@@ -1,5 +1,6 @@
-"""Scene generator v8 (label rules v8): walking groups of 2-5 and conversing groups of 5, the
-sizes the scenario schema allows, labelled as one group; v7's scenes unchanged."""
+"""Scene generators v8 and v9 (label rules v8, v9): walking groups of 2-5 and conversing
+groups of 5, the sizes the scenario schema allows, labelled as one group; v9's texts trimmed
+to the evaluation's budget; v7's scenes unchanged."""
 
 from __future__ import annotations
 

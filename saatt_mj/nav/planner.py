@@ -224,8 +224,11 @@ def rule_plan(
     lone = lone_person_bubbles(peds, intents, bubbles, params, goal) if pass_still else []
     # SAATT: a slower walker ahead on the chair's way is overtaken where there is room
     ahead = None
-    units = walking_units(peds, bubbles, params)  # walking groups, each one walker
-    if pass_still and pl.overtake_slower_walkers:
+    # the walking groups, each one walker, for the overtake and the step aside (None: the
+    # step aside, if it runs, builds them)
+    overtaking = pass_still and pl.overtake_slower_walkers
+    units = walking_units(peds, bubbles, params) if overtaking else None
+    if overtaking:
         ahead = overtake(x, y, theta, goal, peds, list(bubbles) + lone, units, room, params)
     overtaken = frozenset(ahead.members) if ahead is not None else frozenset()
     # SAATT, after a close pass (the squeeze below): a still person of a bubble beside the

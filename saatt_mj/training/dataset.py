@@ -13,6 +13,7 @@ known then) and becomes one sample: the trained prompt's messages and the target
 
 from __future__ import annotations
 
+import functools
 import json
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
@@ -109,17 +110,14 @@ class Sample:
         return [{"role": "system", "content": self.system}, {"role": "user", "content": self.user}]
 
 
-_TOKENIZER: list[Any] = []  # SmolLM2's tokenizer, loaded once per process
-
-
+@functools.lru_cache(maxsize=4)
 def scene_budget(max_tokens: int) -> SceneBudget:
     """The evaluation's scene budget (``LLMSource``'s, from the manifest's
-    ``max_scene_tokens``): ``max_tokens`` tokens of SmolLM2's tokenizer."""
-    if not _TOKENIZER:
-        from saatt_mj.hypotheses.llm.loader import load_tokenizer
+    ``max_scene_tokens``): ``max_tokens`` tokens of SmolLM2's tokenizer (loaded once per
+    process)."""
+    from saatt_mj.hypotheses.llm.loader import load_tokenizer
 
-        _TOKENIZER.append(load_tokenizer(None))
-    tok = _TOKENIZER[0]
+    tok = load_tokenizer(None)
     return SceneBudget(max_tokens, lambda text: len(tok.encode(text)))
 
 

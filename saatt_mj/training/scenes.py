@@ -28,6 +28,7 @@ holds 2-5 people. ``"v9"`` draws walking groups more often (weight 2.4) and larg
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -45,8 +46,6 @@ ELEMENT_WEIGHTS: dict[str, float] = {
     "side_by_side": 1.0,
     "opposite_crossers": 1.0,
 }
-ELEMENT_WEIGHTS_V8 = {**ELEMENT_WEIGHTS, "walking_pair": 1.6}  # walking groups of 2-5
-ELEMENT_WEIGHTS_V9 = {**ELEMENT_WEIGHTS, "walking_pair": 2.4}
 ELEMENT_SIZE = {
     "crosser": 1,
     "walker": 1,
@@ -67,16 +66,38 @@ CLEAR_OF_CHAIR_M = 1.3  # pedestrians start this far from the chair's start and 
 _COUNT_WEIGHTS = np.array([0.4, 2.0, 2.4, 1.6, 1.3, 1.0, 0.8, 0.6, 0.5, 0.4, 0.35, 0.3, 0.3])
 
 
-SCENE_VERSIONS = ("v7", "v8", "v9")
-WALKING_GROUP_SIZES_V8 = (2, 2, 3, 3, 4, 5)  # drawn uniformly: pairs stay the commonest
-WALKING_GROUP_SIZES_V9 = (2, 3, 3, 4, 4, 5, 5)  # v9: the large ones, rare in v8's samples
-CONVERSING_SIZES_V7 = (2, 2, 3, 4)
-CONVERSING_SIZES_V8 = (2, 2, 3, 4, 5)
+@dataclass(frozen=True)
+class SceneVersion:
+    """What a scene generator version draws: element weights, conversing group sizes, and
+    walking group sizes (None: v7's walking pair element); each size list drawn uniformly."""
+
+    weights: dict[str, float]
+    conversing_sizes: tuple[int, ...]
+    walking_group_sizes: tuple[int, ...] | None
+
+
+SCENE_VERSIONS = {
+    "v7": SceneVersion(ELEMENT_WEIGHTS, (2, 2, 3, 4), None),
+    # walking groups of 2-5 (pairs stay the commonest) and conversing groups of 5
+    "v8": SceneVersion(
+        {**ELEMENT_WEIGHTS, "walking_pair": 1.6}, (2, 2, 3, 4, 5), (2, 2, 3, 3, 4, 5)
+    ),
+    # the large walking groups, rare in v8's drawn samples, more often
+    "v9": SceneVersion(
+        {**ELEMENT_WEIGHTS, "walking_pair": 2.4}, (2, 2, 3, 4, 5), (2, 3, 3, 4, 4, 5, 5)
+    ),
+}
 
 
 class _Builder:
     def __init__(
-        self, rng: np.random.Generator, w: float, h: float, start, goal, version: str = "v7"
+        self,
+        rng: np.random.Generator,
+        w: float,
+        h: float,
+        start,
+        goal,
+        version: SceneVersion = SCENE_VERSIONS["v7"],
     ) -> None:
         self.rng = rng
         self.version = version
@@ -221,8 +242,7 @@ class _Builder:
             )
             return self.add([s])
         if kind == "conversing":
-            sizes = CONVERSING_SIZES_V7 if self.version == "v7" else CONVERSING_SIZES_V8
-            n = int(rng.choice(sizes))
+            n = int(rng.choice(self.version.conversing_sizes))
             centre = self.on_path(float(rng.uniform(0.3, 0.75)), float(rng.uniform(-2.5, 2.5)))
             if n == 2:  # 1.0-4.2 m apart: close pairs and wide ones
                 r = float(rng.uniform(0.5, 2.1))
@@ -253,8 +273,8 @@ class _Builder:
             a = PedestrianScript(pid, (tuple(centre - e * half),), 0.0, 0.0, self.radius(), fa)
             b = PedestrianScript(pid + 1, (tuple(centre + e * half),), 0.0, 0.0, self.radius(), fb)
             return self.add([a, b])
-        if kind == "walking_pair" and self.version != "v7":
-            return self.walking_group(pid)
+        if kind == "walking_pair" and self.version.walking_group_sizes is not None:
+            return self.walking_group(pid, self.version.walking_group_sizes)
         if kind == "walking_pair":
             if rng.random() < 0.5:
                 lead = self.crossing_script(
@@ -292,14 +312,12 @@ class _Builder:
             return self.add([lead, mate], group=True)
         raise ValueError(f"unknown element {kind!r}")
 
-    def walking_group(self, pid: int) -> bool:
+    def walking_group(self, pid: int, sizes: tuple[int, ...]) -> bool:
         """v8 and v9: 2-5 people walking abreast, 0.6-1.1 m apart, centred on one line: a crossing
         timed to meet the chair (40 %), a straight walk from a random point (30 %), or the
         chair's own path, head-on or ahead of it walking its way (30 %)."""
         rng = self.rng
-        n = int(
-            rng.choice(WALKING_GROUP_SIZES_V9 if self.version == "v9" else WALKING_GROUP_SIZES_V8)
-        )
+        n = int(rng.choice(sizes))
         spacing = float(rng.uniform(0.6, 1.1))
         speed = float(rng.uniform(0.5, 1.4))
         delay = 0.0
@@ -379,9 +397,9 @@ def sample_layout(seed: int, version: str = "v7") -> Layout:
     # local frame: start near y = 0, goal near y = h
     start = (float(rng.uniform(1.5, w - 1.5)), float(rng.uniform(0.8, 1.6)))
     goal = (float(rng.uniform(1.5, w - 1.5)), float(rng.uniform(h - 1.6, h - 0.8)))
-    b = _Builder(rng, w, h, start, goal, version)
+    b = _Builder(rng, w, h, start, goal, SCENE_VERSIONS[version])
     target = int(rng.choice(len(_COUNT_WEIGHTS), p=_COUNT_WEIGHTS / _COUNT_WEIGHTS.sum()))
-    weights = {"v8": ELEMENT_WEIGHTS_V8, "v9": ELEMENT_WEIGHTS_V9}.get(version, ELEMENT_WEIGHTS)
+    weights = SCENE_VERSIONS[version].weights
     kinds = list(weights)
     probs = np.array([weights[k] for k in kinds])
     probs = probs / probs.sum()
