@@ -158,6 +158,16 @@ class PlannerParams:
     # bubble, instead of waiting before people who do not move. False: wait.
     squeeze_past_groups: bool = True
     squeeze_clearance_m: float = 0.2
+    # A walking group (every member of a chosen group walking) that crosses the chair's way
+    # (at detour_behind_cross_mps or more across it, 30 degrees or more from it) is passed
+    # behind, on the side it comes from, where that side has room (beyond the paper,
+    # nav/detour.py). False: the side the chair is on, which for a group still short of the
+    # chair's line is the side it walks to: a walking group of five crossing towards a wall
+    # cornered the chair there. The detour plans round where such a group will be when the
+    # chair reaches it at v_nom, at most detour_predict_s ahead (0: where it is).
+    detour_behind_walkers: bool = True
+    detour_behind_cross_mps: float = 0.2
+    detour_predict_s: float = 4.0
 
 
 @dataclass(frozen=True)
@@ -285,6 +295,8 @@ PARAM_LIMITS: dict[str, tuple[float, float, bool]] = {
     "planner.oncoming_horizon_s": (0.0, 60.0, False),
     "planner.oncoming_margin_m": (0.0, 10.0, False),
     "planner.squeeze_clearance_m": (0.0, 2.0, False),
+    "planner.detour_behind_cross_mps": (0.0, 3.0, False),
+    "planner.detour_predict_s": (0.0, 60.0, False),
     "pursuit.k_theta": (0.0, _S, False),
     "pursuit.k_v": (0.0, _S, False),
     "pursuit.omega_min_radps": (-10.0, 0.0, False),

@@ -21,6 +21,9 @@ DETOUR_RADIUS_STEP_M = 0.05  # radius grid of that table (m)
 STOP_MARGIN_M = 0.5  # a stop point lies this far outside the bubble (room to coast)
 # slow down this close to a stop point, a turned-in goal, a blocking circle or a tight arc (m)
 STOP_APPROACH_M = 2.0
+# a walking group crosses the way when its walk is this far or more from the way's line (deg)
+CROSSING_MIN_DEG = 30.0
+_CROSSING_SIN = math.sin(math.radians(CROSSING_MIN_DEG))
 
 
 @dataclass(frozen=True)
@@ -171,6 +174,7 @@ def plan_detour(
     room: tuple[float, float] | None = None,
     others: tuple[tuple[float, float, float], ...] = (),
     movers: tuple[tuple[float, float, float, float, float], ...] = (),
+    drifts: dict[tuple[int, ...], Vec] | None = None,
 ) -> DetourPlan | None:
     """The detour around the first bubble that stands in the way to the goal, or None.
 
@@ -192,6 +196,11 @@ def plan_detour(
     * With no room on either side at d_stop from the people, the chair passes closer
       (``planner.squeeze_clearance_m``), slowly, still never entering the bubble, when
       nobody walking (``movers``) is heading into the space round it (``squeeze``).
+    * A walking group that crosses the way (``drifts``: its members' mean velocity, m/s,
+      per bubble's ``members``) is passed behind, on the side it comes from, where that
+      side has room (``planner.detour_behind_walkers``): passing on the chair's side, in
+      front of a group still short of the chair's line, the chair met the group where it
+      walked to (a wall there cornered it).
     * ``room`` (width, height) m; ``others``: (x, y, radius) of still bystanders;
       ``movers``: (x, y, radius, vx, vy) of the pedestrians walking.
     """
@@ -202,6 +211,13 @@ def plan_detour(
     ux, uy = gx / seg_len, gy / seg_len
     best: tuple[float, Bubble, Vec, str] | None = None
     for b in bubbles:
+        drift = None if drifts is None else drifts.get(b.members)
+        if drift is not None and _crossing(gx, gy, drift, params):
+            moved = _moved_on(b, drift, p, (ux, uy), params)
+            # where the group will be, unless it walks over the goal: a goal it will
+            # have walked past is no reason to stop short of it now
+            if math.dist(goal, moved.centre) > avoid_radius(moved, params):
+                b = moved
         r_avoid = avoid_radius(b, params)
         d_goal = math.dist(goal, b.centre)
         wx, wy = b.centre[0] - p[0], b.centre[1] - p[1]
@@ -222,7 +238,8 @@ def plan_detour(
     if best is None:
         return None
     _, b, target, mode = best
-    return _route(p, goal, target, mode, b, params, room, others, movers)
+    drift = None if drifts is None else drifts.get(b.members)
+    return _route(p, goal, target, mode, b, params, room, others, movers, drift)
 
 
 def _stop_point(
@@ -317,6 +334,7 @@ def _route(
     room: tuple[float, float] | None,
     others: tuple[tuple[float, float, float], ...],
     movers: tuple[tuple[float, float, float, float, float], ...] = (),
+    drift: Vec | None = None,
 ) -> DetourPlan:
     pl, env = params.planner, params.env
     c = b.centre
@@ -352,11 +370,16 @@ def _route(
     gx, gy = target[0] - p[0], target[1] - p[1]
     wx, wy = c[0] - p[0], c[1] - p[1]
     default = 1 if (gx * wy - gy * wx) > 0 else -1
+    behind = _behind_orbit(gx, gy, drift, params)
+    if behind:
+        default = behind
     arcs = (math.dist(p, c), phi_p, math.dist(target, c), phi_t)
     options = _arc_options(arcs, default, r_full, table)
     squeeze = False
     if mode == "around" and options[0][1] >= r_full - 1e-9:
         chosen = options[0]
+    elif behind and options[0][1] > -math.inf:
+        chosen = options[0]  # behind a walking group, on what circle there is room for
     else:
         feasible = [o for o in options if o[1] > -math.inf]
         if (
@@ -426,11 +449,55 @@ def _route(
             f" with {_who(b)} on the {keep}: no room to keep d_stop from them, so passing"
             f" closely and slowly (circle {radius:.2f} m)"
         )
+    elif behind and orbit == behind:
+        note += f" behind the walking group, on the side it comes from (circle {radius:.2f} m)"
     elif radius < r_full - 1e-9 or orbit != default:
         note += f" with {_who(b)} on the {keep}, where there is room (circle {radius:.2f} m)"
     if v_cap < math.inf and not squeeze:
         note += ", slowly: the wall is close"
     return DetourPlan(wp, b, mode, orbit, radius, False, note, v_cap, squeeze)
+
+
+def _moved_on(b: Bubble, drift: Vec, p: Vec, u: Vec, params: Params) -> Bubble:
+    """``b`` moved on at ``drift`` (m/s) for the time the chair needs at v_nom to reach
+    its centre along the way ``u`` (unit), at most ``planner.detour_predict_s``."""
+    pl = params.planner
+    along = (b.centre[0] - p[0]) * u[0] + (b.centre[1] - p[1]) * u[1]
+    t = min(max(along / max(pl.v_nom_mps, 1e-9), 0.0), pl.detour_predict_s)
+    if t <= 0.0:
+        return b
+    dx, dy = drift[0] * t, drift[1] * t
+    return Bubble(
+        (b.centre[0] + dx, b.centre[1] + dy),
+        b.radius_m,
+        b.members,
+        b.extent_m,
+        tuple((q[0] + dx, q[1] + dy) for q in b.member_xy),
+    )
+
+
+def _behind_orbit(gx: float, gy: float, drift: Vec | None, params: Params) -> int:
+    """The orbit that passes behind a group walking at ``drift`` (m/s) across the way
+    (gx, gy) (m): +1 (group on the chair's left) when it walks to the way's left; 0 when
+    it does not cross at ``planner.detour_behind_cross_mps`` or more, or the rule is off."""
+    if drift is None or not params.planner.detour_behind_walkers:
+        return 0
+    return _crossing(gx, gy, drift, params)
+
+
+def _crossing(gx: float, gy: float, drift: Vec, params: Params) -> int:
+    """+1 / -1: a group walking at ``drift`` (m/s) crosses the way (gx, gy) (m) to its
+    left / right, at ``planner.detour_behind_cross_mps`` or more across it and at
+    ``CROSSING_MIN_DEG`` or more from it; 0 otherwise (walking along the way, towards
+    the chair or with it, is for the step aside and the overtake)."""
+    pl = params.planner
+    norm = math.hypot(gx, gy)
+    if norm < 1e-9:
+        return 0
+    across = (gx * drift[1] - gy * drift[0]) / norm  # speed towards the way's left (m/s)
+    if abs(across) < max(pl.detour_behind_cross_mps, _CROSSING_SIN * math.hypot(*drift)):
+        return 0
+    return 1 if across > 0 else -1
 
 
 def _tight_lane(

@@ -162,18 +162,42 @@ def _plan_route(
     room: tuple[float, float] | None,
     others: tuple[tuple[float, float, float], ...],
     movers: tuple[tuple[float, float, float, float, float], ...],
+    drifts: dict[tuple[int, ...], Vec] | None = None,
 ) -> tuple[DetourPlan | None, list[Bubble]]:
     """:func:`plan_detour` over the bubbles of ``route``, and the bubbles of one (of
     ``lone``) left out of it: a lone person with no room to pass on either side gets no
     detour (the paper's planner: slow, stop, and the recovery), never a wait that lasts as
     long as they stand there."""
     blocked: list[Bubble] = []
-    dplan = plan_detour(p, goal, route, params, room, others, movers)
+    dplan = plan_detour(p, goal, route, params, room, others, movers, drifts)
     while dplan is not None and dplan.mode == "blocked" and dplan.bubble in lone:
         blocked.append(dplan.bubble)
         route = [b for b in route if b != dplan.bubble]
-        dplan = plan_detour(p, goal, route, params, room, others, movers)
+        dplan = plan_detour(p, goal, route, params, room, others, movers, drifts)
     return dplan, blocked
+
+
+def _walking_drifts(
+    peds: list[tuple[int, float, float, float, float, float]],
+    bubbles: list[Bubble],
+    params: Params,
+) -> dict[tuple[int, ...], Vec] | None:
+    """Per bubble's ``members``: their mean velocity (m/s) where every member is seen
+    walking (``peds`` as in :func:`rule_plan`); None with ``planner.detour_behind_walkers``
+    off."""
+    pl = params.planner
+    if not (pl.detour_behind_walkers or pl.detour_predict_s > 0.0) or not bubbles:
+        return None
+    vel = {q[0]: (q[4], q[5]) for q in peds}
+    out: dict[tuple[int, ...], Vec] = {}
+    for b in bubbles:
+        vs = [vel[m] for m in b.members if m in vel]
+        if len(vs) < 2 or len(vs) != len(b.members):
+            continue
+        if min(math.hypot(*v) for v in vs) < pl.still_speed_mps:
+            continue
+        out[b.members] = (sum(v[0] for v in vs) / len(vs), sum(v[1] for v in vs) / len(vs))
+    return out
 
 
 def rule_plan(
@@ -254,13 +278,15 @@ def rule_plan(
             (q[1], q[2], q[3], q[4], q[5]) for q in peds if math.hypot(q[4], q[5]) >= still
         )
         everyone = list(bubbles) + lone
+        drifts = _walking_drifts(peds, bubbles, params)
         # the walking group overtaken is passed on its lane, not round its bubble
         route = [b for b in everyone if not (ahead and set(b.members) <= overtaken)]
-        dplan, blocked = _plan_route((x, y), goal, route, lone, params, room, others, movers)
+        args = (lone, params, room, others, movers, drifts)
+        dplan, blocked = _plan_route((x, y), goal, route, *args)
         if dplan is not None and ahead is not None:
             # a detour round people standing in the way comes first: no overtaking then
             ahead, overtaken = None, frozenset()
-            dplan, blocked = _plan_route((x, y), goal, everyone, lone, params, room, others, movers)
+            dplan, blocked = _plan_route((x, y), goal, everyone, *args)
             d_ped, nearest, near_xy = _nearest_ahead(
                 x, y, theta, peds, params, SQUEEZE_FLOOR_M, beside, passed
             )
