@@ -197,10 +197,12 @@ def plan_detour(
       (``planner.squeeze_clearance_m``), slowly, still never entering the bubble, when
       nobody walking (``movers``) is heading into the space round it (``squeeze``).
     * A walking group that crosses the way (``drifts``: its members' mean velocity, m/s,
-      per bubble's ``members``) is passed behind, on the side it comes from, where that
-      side has room (``planner.detour_behind_walkers``): passing on the chair's side, in
-      front of a group still short of the chair's line, the chair met the group where it
-      walked to (a wall there cornered it).
+      per bubble's ``members``; :func:`_crossing`) is planned round where it will be when
+      the chair reaches it at v_nom (at most ``planner.detour_predict_s`` ahead, and not
+      onto the goal), and passed behind, on the side it comes from, where that side has
+      room (``planner.detour_behind_walkers``): passing on the chair's side, in front of a
+      group still short of the chair's line, the chair met the group where it walked to
+      (a wall there cornered it).
     * ``room`` (width, height) m; ``others``: (x, y, radius) of still bystanders;
       ``movers``: (x, y, radius, vx, vy) of the pedestrians walking.
     """

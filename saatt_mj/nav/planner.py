@@ -184,7 +184,7 @@ def _walking_drifts(
 ) -> dict[tuple[int, ...], Vec] | None:
     """Per bubble's ``members``: their mean velocity (m/s) where every member is seen
     walking (``peds`` as in :func:`rule_plan`); None with ``planner.detour_behind_walkers``
-    off."""
+    off and ``planner.detour_predict_s`` 0 (the detour then ignores how groups walk)."""
     pl = params.planner
     if not (pl.detour_behind_walkers or pl.detour_predict_s > 0.0) or not bubbles:
         return None
