@@ -121,8 +121,9 @@ def test_a_label_that_contradicts_the_reaction_cue_shown_is_found():
 
 def test_training_samples_leave_out_labels_that_contradict_a_cue_shown():
     # these training episodes hold people whose labels contradict a cue shown (found with
-    # the chair driving as of stop 27; a change to how SAATT drives moves such moments)
-    seeds = [TRAIN_SEED_BASE + i for i in (50, 72, 94)]
+    # the chair driving as of stop 40, the only two among the first 200; a change to how
+    # SAATT drives moves such moments)
+    seeds = [TRAIN_SEED_BASE + i for i in (94, 136)]
     every = [
         p for seed in seeds for p in episode_scenes(seed, keep_contradicting=True, labels="v7")
     ]

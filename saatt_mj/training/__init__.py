@@ -35,10 +35,11 @@
 # kept as saatt_mj/models/smollm2-135m-saatt-lora-v8, not the default): v7's label rules on
 # scenes that also hold walking groups of 3-5 (abreast; crossing, wandering, or on the chair's
 # path head-on or ahead of it) and conversing groups of 5 (``scenes.sample_layout``'s
-# ``version``), with their own share of the drawn samples (``train.sample_kind``); v9 (not yet
-# trained): walking groups of 4-5 drawn more often, the texts trimmed to the adapter's scene
-# budget as the evaluation trims them (``labels.LabelRules.budget_tokens``), where v8 left
-# the longer ones out
+# ``version``), with their own share of the drawn samples (``train.sample_kind``); v9 (trained
+# at stop 40, kept as saatt_mj/models/smollm2-135m-saatt-lora-v9, not the default): walking
+# groups of 4-5 drawn more often, the texts trimmed to the adapter's scene budget as the
+# evaluation trims them (``labels.LabelRules.budget_tokens``), where v8 left the longer ones
+# out
 GENERATOR_VERSIONS = {
     "v6": "saatt-train-scenes-v6",
     "v7": "saatt-train-scenes-v7",
