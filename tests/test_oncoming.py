@@ -156,6 +156,24 @@ def test_a_walking_group_coming_head_on_is_stepped_aside_from_as_one_walker():
     assert "walking group of 0+1" in plan.reason and plan.v_ref > 0.0
 
 
+def test_a_walking_group_is_met_sooner_by_a_chair_driving_at_it():
+    """Four walking abreast down a 5 m corridor at 1 m/s, 7.4 m ahead: a standing chair
+    meets them in 7 s, beyond the horizon; driving at them at 1.4 m/s it meets them in
+    about 3 s, and steps aside now, not 3 m short of them (where it was too late and the
+    oracle reading took 58 collision steps per episode, MuJoCo)."""
+    four = [_walker(1.3 + 0.8 * i, 11.0, 0.0, -1.0, pid=i) for i in range(4)]
+    bubble = make_bubble([(i, (1.3 + 0.8 * i, 11.0)) for i in range(4)], P)
+    cv = {i: "constant_velocity" for i in range(4)}
+    corridor = (5.0, 14.0)
+    assert step_aside(2.4, 3.6, UP, four, cv, [bubble], corridor, P, v=0.0) is None
+    aside = step_aside(2.4, 3.6, UP, four, cv, [bubble], corridor, P, v=1.4)
+    assert aside is not None and aside.members == (0, 1, 2, 3) and aside.in_path
+    assert not 1.0 < aside.waypoint[0] < 4.0  # beside the four, by a wall
+    # a single walker is still met as by a standing chair
+    one = [_walker(2.4, 11.0, 0.0, -1.0, pid=0)]
+    assert step_aside(2.4, 3.6, UP, one, {0: "constant_velocity"}, [], corridor, P, v=1.4) is None
+
+
 def test_a_walker_coming_up_behind_is_let_past():
     """Chair at (5, 3) facing +y at 0.5 m/s, a person 2 m behind walking the same way at
     1.4 m/s on nearly the same line: the chair moves across that line (relative to the

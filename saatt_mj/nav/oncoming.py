@@ -158,15 +158,18 @@ def _walking_groups(
     return out
 
 
-def _meeting(x: float, y: float, w: Walker, params: Params) -> tuple[float, float] | None:
+def _meeting(
+    x: float, y: float, w: Walker, params: Params, closing_mps: float = 0.0
+) -> tuple[float, float] | None:
     """(s until walker ``w`` is level with the chair's centre at (x, y), the signed miss m,
     > 0 with the chair left of its path) if that comes within
     ``planner.oncoming_horizon_s`` and the miss within the passing distance + ``KEEP_M``;
-    else None."""
+    else None. ``closing_mps``: how fast the chair drives towards the walker along their
+    path (m/s; 0: the chair standing)."""
     pl, env = params.planner, params.env
     _, px, py, pr, ux, uy, speed = w
     rx, ry = x - px, y - py
-    t_meet = (rx * ux + ry * uy) / speed
+    t_meet = (rx * ux + ry * uy) / (speed + max(closing_mps, 0.0))
     if t_meet <= 0.0 or t_meet > pl.oncoming_horizon_s:
         return None  # walking away, or met too late to matter now
     miss = ux * ry - uy * rx
@@ -185,6 +188,7 @@ def _oncoming(
     params: Params,
     any_heading: bool = False,
     groups: tuple[Walker, ...] = (),
+    v: float = 0.0,
 ) -> list[tuple[Walker, float, float]]:
     """Of ``walkers`` (:func:`_walkers_against`) read as anything but rushing and in no
     bubble (their groups are the detour's), and of the walking ``groups`` (each one
@@ -192,7 +196,10 @@ def _oncoming(
     passes within the passing distance + ``KEEP_M`` of the chair's centre within
     ``planner.oncoming_horizon_s``, in the order they are met (at a tie, singles before
     groups, each in the given order). Each with the signed miss (m), > 0 when the chair
-    lies to the left of the walker's path, and the time until they meet (s)."""
+    lies to the left of the walker's path, and the time until they meet (s): for a
+    group, with the chair driving on at ``v`` (m/s) towards it (a walking group as wide as
+    a corridor's free width, met 4 s after it came within reach of a standing chair, was
+    met at 2.9 m, too late to step aside), for a single walker as if the chair stood."""
     hx, hy = math.cos(theta), math.sin(theta)
     met_all = []
     singles = [
@@ -200,10 +207,12 @@ def _oncoming(
         for w in walkers
         if w[0] not in grouped and intents.get(w[0], "constant_velocity") != "rush"
     ]
-    for w in singles + list(groups):
+    n_singles = len(singles)
+    for k, w in enumerate(singles + list(groups)):
         if (x - w[1]) * hx + (y - w[2]) * hy > 0.0 and not any_heading:
             continue  # the walker is behind the chair
-        met = _meeting(x, y, w, params)
+        closing = 0.0 if k < n_singles else -v * (hx * w[4] + hy * w[5])
+        met = _meeting(x, y, w, params, closing)
         if met is not None:
             met_all.append((w, met[1], met[0]))
     met_all.sort(key=lambda m: m[2])  # stable: ties keep the order above
@@ -370,7 +379,9 @@ def step_aside(
         units = walking_units(peds, bubbles, params)
     groups = _walking_groups(theta, units, intents, params, any_heading)
     coming = (
-        _oncoming(x, y, theta, walkers, intents, grouped, params, any_heading, tuple(groups))
+        _oncoming(
+            x, y, theta, walkers, intents, grouped, params, any_heading, tuple(groups), v or 0.0
+        )
         if walkers or groups
         else []
     )
