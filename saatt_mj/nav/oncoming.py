@@ -197,9 +197,10 @@ def _oncoming(
     ``planner.oncoming_horizon_s``, in the order they are met (at a tie, singles before
     groups, each in the given order). Each with the signed miss (m), > 0 when the chair
     lies to the left of the walker's path, and the time until they meet (s): for a
-    group, with the chair driving on at ``v`` (m/s) towards it (a walking group as wide as
-    a corridor's free width, met 4 s after it came within reach of a standing chair, was
-    met at 2.9 m, too late to step aside), for a single walker as if the chair stood."""
+    group, with the chair driving on at ``v`` (m/s) towards it, for a single walker as if
+    the chair stood (four walking abreast in a 5 m corridor, timed as by a standing chair,
+    came within the horizon only 4 m away, too late for the chair driving at them to get
+    beside them)."""
     hx, hy = math.cos(theta), math.sin(theta)
     met_all = []
     singles = [
@@ -360,7 +361,8 @@ def step_aside(
     walks at the chair, or neither side of the walker's path has room for the chair
     (walls, bystanders, bubbles; then Eq. 8's stop stands). ``any_heading`` (the chair
     waits before a group): walkers count whatever the chair's heading, and behind it too.
-    With none oncoming, ``v`` (the chair's speed, m/s) and
+    ``v`` (the chair's speed, m/s) times the meeting with a walking group head-on
+    (:func:`_oncoming`). With none oncoming, ``v`` and
     ``planner.step_aside_overtakers``: the same from a walker overtaking the chair
     (:func:`_from_behind`), whose path is its line relative to the chair; the waypoint then
     lies ahead along the chair's heading.
