@@ -138,7 +138,8 @@ def main(argv: list[str] | None = None) -> int:
         help=f"label rules (default {DEFAULT_LABELS}: the committed adapter's; v7 labels a "
         "reactive person by its reaction cue wherever shown and leaves out samples whose "
         "label contradicts a cue shown, v6 does not; v8 labels as v7 on scenes that also "
-        "hold walking groups of 3-5 and conversing groups of 5; docs/training.md)",
+        "hold walking groups of 3-5 and conversing groups of 5; v9 draws large walking groups "
+        "more often and trims every scene text to the evaluation's budget; docs/training.md)",
     )
     p.add_argument(
         "--gen-workers",

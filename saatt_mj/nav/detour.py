@@ -211,7 +211,7 @@ def plan_detour(
     if seg_len < 1e-9:
         return None
     ux, uy = gx / seg_len, gy / seg_len
-    best: tuple[float, Bubble, Vec, str] | None = None
+    best: tuple[float, Bubble, Vec, str, Vec | None] | None = None
     for b in bubbles:
         drift = None if drifts is None else drifts.get(b.members)
         if drift is not None and _crossing(gx, gy, drift, params):
@@ -236,11 +236,10 @@ def plan_detour(
         else:
             mode, target = "stop_short", _stop_point(p, goal, b, room, others, params)
         if best is None or along < best[0]:
-            best = (along, b, target, mode)
+            best = (along, b, target, mode, drift)
     if best is None:
         return None
-    _, b, target, mode = best
-    drift = None if drifts is None else drifts.get(b.members)
+    _, b, target, mode, drift = best
     return _route(p, goal, target, mode, b, params, room, others, movers, drift)
 
 

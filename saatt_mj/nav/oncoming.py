@@ -93,7 +93,7 @@ def _walkers_against(
     return [w for q in peds if (w := _against(q, theta, params, any_heading)) is not None]
 
 
-def _group_units(
+def group_units(
     peds: list[tuple[int, float, float, float, float, float]],
     bubbles: list[Bubble],
     params: Params,
@@ -131,8 +131,8 @@ def walking_units(
     bubbles: list[Bubble],
     params: Params,
 ) -> list[tuple[tuple[int, float, float, float, float, float], tuple[int, ...]]]:
-    """:func:`_group_units` where ``planner.step_aside_walking_groups`` is on, else none."""
-    return _group_units(peds, bubbles, params) if params.planner.step_aside_walking_groups else []
+    """:func:`group_units` where ``planner.step_aside_walking_groups`` is on, else none."""
+    return group_units(peds, bubbles, params) if params.planner.step_aside_walking_groups else []
 
 
 def _walking_groups(
@@ -142,7 +142,7 @@ def _walking_groups(
     params: Params,
     any_heading: bool = False,
 ) -> dict[Walker, tuple[int, ...]]:
-    """Of the walking groups ``units`` (:func:`_group_units`), those none of them read as
+    """Of the walking groups ``units`` (:func:`group_units`), those none of them read as
     rushing that walk against the chair's heading (:func:`_against`), each as one walker;
     with the members' ids."""
     out = {}
@@ -208,11 +208,10 @@ def _oncoming(
         for w in walkers
         if w[0] not in grouped and intents.get(w[0], "constant_velocity") != "rush"
     ]
-    n_singles = len(singles)
-    for k, w in enumerate(singles + list(groups)):
+    timed = [(w, 0.0) for w in singles] + [(w, -v * (hx * w[4] + hy * w[5])) for w in groups]
+    for w, closing in timed:
         if (x - w[1]) * hx + (y - w[2]) * hy > 0.0 and not any_heading:
             continue  # the walker is behind the chair
-        closing = 0.0 if k < n_singles else -v * (hx * w[4] + hy * w[5])
         met = _meeting(x, y, w, params, closing)
         if met is not None:
             met_all.append((w, met[1], met[0]))
@@ -231,7 +230,7 @@ def _from_behind(
     groups: list[tuple[tuple[int, float, float, float, float, float], tuple[int, ...]]] = (),
 ) -> tuple[Walker, float, tuple[int, ...]] | None:
     """The overtaker, whatever it is read as: a walker in no bubble, or a walking group as
-    one walker (``groups``: :func:`_group_units`), behind the chair (within
+    one walker (``groups``: :func:`group_units`), behind the chair (within
     ``planner.oncoming_half_angle_deg`` of straight behind it) and walking its way (within
     that angle of its heading), that comes within the passing distance + ``KEEP_M`` of the
     chair's centre soonest, within ``planner.oncoming_horizon_s``, walking straight on

@@ -157,7 +157,7 @@ def overtake(
     params: Params,
 ) -> Overtake | None:
     """The lane past the nearest slower walker ahead (:func:`_ahead_of`; a walking group
-    of ``units``, from :func:`saatt_mj.nav.oncoming._group_units`, is one walker as wide as
+    of ``units``, from :func:`saatt_mj.nav.oncoming.group_units`, is one walker as wide as
     the group; people in the other ``bubbles`` are left to the detour), or None: nobody
     to overtake, or no room beside their path.
 

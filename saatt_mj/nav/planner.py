@@ -20,7 +20,7 @@ from saatt_mj.nav.detour import STOP_APPROACH_M as STOP_APPROACH_M
 from saatt_mj.nav.detour import DetourPlan as DetourPlan
 from saatt_mj.nav.detour import detour_waypoint as detour_waypoint
 from saatt_mj.nav.detour import plan_detour as plan_detour
-from saatt_mj.nav.oncoming import FREE_GAP_M, step_aside, walking_units
+from saatt_mj.nav.oncoming import FREE_GAP_M, group_units, step_aside, walking_units
 from saatt_mj.nav.overtake import overtake
 from saatt_mj.nav.walls import clamp_into_room, facing_wall
 from saatt_mj.params import IntentThresholds, Params
@@ -183,21 +183,13 @@ def _walking_drifts(
     params: Params,
 ) -> dict[tuple[int, ...], Vec] | None:
     """Per bubble's ``members``: their mean velocity (m/s) where every member is seen
-    walking (``peds`` as in :func:`rule_plan`); None with ``planner.detour_behind_walkers``
-    off and ``planner.detour_predict_s`` 0 (the detour then ignores how groups walk)."""
+    walking (the walking groups of :func:`group_units`; ``peds`` as in :func:`rule_plan`);
+    None with ``planner.detour_behind_walkers`` off and ``planner.detour_predict_s`` 0 (the
+    detour then ignores how groups walk)."""
     pl = params.planner
     if not (pl.detour_behind_walkers or pl.detour_predict_s > 0.0) or not bubbles:
         return None
-    vel = {q[0]: (q[4], q[5]) for q in peds}
-    out: dict[tuple[int, ...], Vec] = {}
-    for b in bubbles:
-        vs = [vel[m] for m in b.members if m in vel]
-        if len(vs) < 2 or len(vs) != len(b.members):
-            continue
-        if min(math.hypot(*v) for v in vs) < pl.still_speed_mps:
-            continue
-        out[b.members] = (sum(v[0] for v in vs) / len(vs), sum(v[1] for v in vs) / len(vs))
-    return out
+    return {members: (u[4], u[5]) for u, members in group_units(peds, bubbles, params)}
 
 
 def rule_plan(

@@ -399,7 +399,7 @@ def sample_layout(seed: int, version: str = "v7") -> Layout:
     goal = (float(rng.uniform(1.5, w - 1.5)), float(rng.uniform(h - 1.6, h - 0.8)))
     b = _Builder(rng, w, h, start, goal, SCENE_VERSIONS[version])
     target = int(rng.choice(len(_COUNT_WEIGHTS), p=_COUNT_WEIGHTS / _COUNT_WEIGHTS.sum()))
-    weights = SCENE_VERSIONS[version].weights
+    weights = b.version.weights
     kinds = list(weights)
     probs = np.array([weights[k] for k in kinds])
     probs = probs / probs.sum()
